@@ -1,0 +1,398 @@
+//! Camera and stereo rig model: intrinsics, distortion, the pose of the right camera, the
+//! reference plane (bin floor), rectification, and the calibration file format.
+//!
+//! Frames (see `docs/architecture.md`): the *left camera frame* has x to the image right, y to
+//! the image down and z along the optical axis toward the bin, in millimetres. After
+//! rectification everything is expressed in the *left rectified frame*, which is the left camera
+//! frame rotated by `R1` of OpenCV's `stereoRectify` (the identity for an ideal rig).
+
+mod file;
+mod rectify;
+mod yaml;
+
+pub use file::{load_rig, save_rig};
+pub use rectify::RectifiedRig;
+pub use yaml::{ImportOptions, import_opencv_yaml};
+
+use nalgebra::{Matrix3, Point2, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Errors of loading, validating and using a stereo rig.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The file is not valid JSON of the calibration format.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A field holds a value the model cannot use.
+    #[error("{path}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file (empty for a rig built in code).
+        path: PathBuf,
+        /// Dotted path of the field, e.g. `left.fx`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// OpenCV failed while rectifying or reading a FileStorage file.
+    #[error("{context}: {source}")]
+    OpenCv {
+        /// What was being done.
+        context: String,
+        /// OpenCV's error.
+        source: opencv::Error,
+    },
+    /// Images handed to the rectifier do not have the rig's image size.
+    #[error(
+        "image is {actual_width}x{actual_height} but the calibration is for {rig_width}x{rig_height}"
+    )]
+    ImageSize {
+        /// Width of the image given.
+        actual_width: u32,
+        /// Height of the image given.
+        actual_height: u32,
+        /// Width the rig was calibrated for.
+        rig_width: u32,
+        /// Height the rig was calibrated for.
+        rig_height: u32,
+    },
+}
+
+/// Pinhole intrinsics of one camera in pixels, with Brown-Conrady distortion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraIntrinsics {
+    /// Focal length along x, in pixels.
+    pub fx_px: f64,
+    /// Focal length along y, in pixels.
+    pub fy_px: f64,
+    /// Principal point column, in pixels (pixel centres at integer coordinates).
+    pub cx_px: f64,
+    /// Principal point row, in pixels.
+    pub cy_px: f64,
+    /// Distortion coefficients in OpenCV order `[k1, k2, p1, p2, k3]`.
+    #[serde(default)]
+    pub distortion: [f64; 5],
+}
+
+impl CameraIntrinsics {
+    /// The 3x3 camera matrix `K`.
+    #[must_use]
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            self.fx_px, 0.0, self.cx_px, 0.0, self.fy_px, self.cy_px, 0.0, 0.0, 1.0,
+        )
+    }
+
+    /// True when all distortion coefficients are zero.
+    #[must_use]
+    pub fn is_undistorted(&self) -> bool {
+        self.distortion.iter().all(|&k| k == 0.0)
+    }
+
+    /// Projects a point of this camera's frame (mm) to pixels, applying the distortion model
+    /// exactly as OpenCV's `projectPoints` does. Returns `None` behind the camera.
+    #[must_use]
+    pub fn project(&self, p_camera_mm: &Point3<f64>) -> Option<Point2<f64>> {
+        if p_camera_mm.z <= 0.0 {
+            return None;
+        }
+        let x = p_camera_mm.x / p_camera_mm.z;
+        let y = p_camera_mm.y / p_camera_mm.z;
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+        Some(Point2::new(
+            self.fx_px * xd + self.cx_px,
+            self.fy_px * yd + self.cy_px,
+        ))
+    }
+}
+
+/// Rigid transform taking points of the left camera frame into the right camera frame
+/// (`p_right = rotation * p_left + translation_mm`), OpenCV's `R`, `T` of `stereoCalibrate`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RightFromLeft {
+    /// Rotation matrix, row-major.
+    pub rotation: [[f64; 3]; 3],
+    /// Translation in millimetres; `[-baseline, 0, 0]` for an ideal side-by-side rig.
+    pub translation_mm: [f64; 3],
+}
+
+impl RightFromLeft {
+    /// The rotation as a matrix.
+    #[must_use]
+    pub fn rotation_matrix(&self) -> Matrix3<f64> {
+        let r = &self.rotation;
+        Matrix3::new(
+            r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
+        )
+    }
+
+    /// The translation as a vector, in millimetres.
+    #[must_use]
+    pub fn translation(&self) -> Vector3<f64> {
+        Vector3::from(self.translation_mm)
+    }
+
+    /// Maps a point of the left camera frame into the right camera frame.
+    #[must_use]
+    pub fn apply(&self, p_left_mm: &Point3<f64>) -> Point3<f64> {
+        Point3::from(self.rotation_matrix() * p_left_mm.coords + self.translation())
+    }
+}
+
+/// A plane `normal . p = distance_mm`, with `normal` a unit vector pointing away from the
+/// cameras (into the bin). Heights are measured from it toward the cameras.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plane {
+    /// Unit normal, pointing away from the cameras.
+    pub normal: [f64; 3],
+    /// Distance of the plane from the origin along `normal`, in millimetres.
+    pub distance_mm: f64,
+}
+
+impl Plane {
+    /// The normal as a vector.
+    #[must_use]
+    pub fn normal_vector(&self) -> Vector3<f64> {
+        Vector3::from(self.normal)
+    }
+
+    /// Height of a point above the plane (toward the cameras), in millimetres.
+    #[must_use]
+    pub fn height_mm(&self, p: &Point3<f64>) -> f64 {
+        self.distance_mm - self.normal_vector().dot(&p.coords)
+    }
+
+    /// The same plane expressed in a frame rotated by `new_from_old`.
+    #[must_use]
+    pub fn rotated(&self, new_from_old: &Matrix3<f64>) -> Self {
+        let n = new_from_old * self.normal_vector();
+        Self {
+            normal: [n.x, n.y, n.z],
+            distance_mm: self.distance_mm,
+        }
+    }
+}
+
+/// A calibrated stereo rig: two cameras, their relative pose and the reference plane.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StereoRig {
+    /// Short name shown in the UI and reports.
+    pub name: String,
+    /// Free text: where the numbers come from.
+    #[serde(default)]
+    pub description: String,
+    /// Image width and height in pixels, both cameras.
+    pub image_size: [u32; 2],
+    /// Physical pixel size in micrometres, when known (documentation and the paper's formulas).
+    #[serde(default)]
+    pub pixel_size_um: Option<f64>,
+    /// Left camera intrinsics.
+    pub left: CameraIntrinsics,
+    /// Right camera intrinsics.
+    pub right: CameraIntrinsics,
+    /// Pose of the right camera relative to the left.
+    pub right_from_left: RightFromLeft,
+    /// The bin floor in the left camera frame; the paper's `L0` is its distance.
+    pub reference_plane: Plane,
+}
+
+impl StereoRig {
+    /// An ideal parallel rig: identical undistorted cameras, the right one `baseline_mm` to the
+    /// right of the left, both looking straight down at a floor `floor_distance_mm` away.
+    #[must_use]
+    pub fn ideal(
+        name: &str,
+        image_size: [u32; 2],
+        focal_px: f64,
+        baseline_mm: f64,
+        floor_distance_mm: f64,
+    ) -> Self {
+        let camera = CameraIntrinsics {
+            fx_px: focal_px,
+            fy_px: focal_px,
+            cx_px: (f64::from(image_size[0]) - 1.0) / 2.0,
+            cy_px: (f64::from(image_size[1]) - 1.0) / 2.0,
+            distortion: [0.0; 5],
+        };
+        Self {
+            name: name.to_owned(),
+            description: String::new(),
+            image_size,
+            pixel_size_um: None,
+            left: camera.clone(),
+            right: camera,
+            right_from_left: RightFromLeft {
+                rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                translation_mm: [-baseline_mm, 0.0, 0.0],
+            },
+            reference_plane: Plane {
+                normal: [0.0, 0.0, 1.0],
+                distance_mm: floor_distance_mm,
+            },
+        }
+    }
+
+    /// The paper's Environment A (Table I): 1296x964, 3.45 um pixels, f = 16 mm, T = 51 mm,
+    /// L0 = 782 mm, ideal parallel cameras. The same numbers as `calib/paper-env-a.json`.
+    #[must_use]
+    pub fn paper_env_a() -> Self {
+        let mut rig = Self::ideal("paper-env-a", [1296, 964], 16.0 / 3.45e-3, 51.0, 782.0);
+        rig.pixel_size_um = Some(3.45);
+        rig.description =
+            "Environment A of the paper (Table I): f 16 mm, pixel 3.45 um, baseline 51 mm, L0 782 mm"
+                .to_owned();
+        rig
+    }
+
+    /// True when no rectification is needed: identical undistorted cameras, no rotation and a
+    /// purely horizontal baseline.
+    #[must_use]
+    pub fn is_ideal(&self) -> bool {
+        let r = self.right_from_left.rotation_matrix();
+        let t = self.right_from_left.translation_mm;
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+        self.left.is_undistorted()
+            && self.right.is_undistorted()
+            && same(self.left.fx_px, self.right.fx_px)
+            && same(self.left.fy_px, self.right.fy_px)
+            && same(self.left.fx_px, self.left.fy_px)
+            && same(self.left.cx_px, self.right.cx_px)
+            && same(self.left.cy_px, self.right.cy_px)
+            && (r - Matrix3::identity()).abs().max() <= 1e-12
+            && t[0] < 0.0
+            && t[1] == 0.0
+            && t[2] == 0.0
+    }
+
+    /// Checks every value; `path` is only used to name the file in the error.
+    ///
+    /// # Errors
+    /// [`CalibError::Invalid`] naming the first bad field.
+    pub fn validate(&self, path: &std::path::Path) -> Result<(), CalibError> {
+        let bad = |field: &str, problem: &str| CalibError::Invalid {
+            path: path.to_owned(),
+            field: field.to_owned(),
+            problem: problem.to_owned(),
+        };
+        if self.image_size[0] == 0 || self.image_size[1] == 0 {
+            return Err(bad("image_size", "width and height must be positive"));
+        }
+        if let Some(p) = self.pixel_size_um
+            && !(p.is_finite() && p > 0.0)
+        {
+            return Err(bad("pixel_size_um", "must be a positive number"));
+        }
+        for (side, cam) in [("left", &self.left), ("right", &self.right)] {
+            for (name, value) in [("fx_px", cam.fx_px), ("fy_px", cam.fy_px)] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(bad(&format!("{side}.{name}"), "must be a positive number"));
+                }
+            }
+            for (name, value) in [("cx_px", cam.cx_px), ("cy_px", cam.cy_px)] {
+                if !value.is_finite() {
+                    return Err(bad(&format!("{side}.{name}"), "must be a finite number"));
+                }
+            }
+            if cam.distortion.iter().any(|k| !k.is_finite()) {
+                return Err(bad(&format!("{side}.distortion"), "must be finite numbers"));
+            }
+        }
+        let r = self.right_from_left.rotation_matrix();
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(bad("right_from_left.rotation", "must be finite numbers"));
+        }
+        if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() < 0.0 {
+            return Err(bad(
+                "right_from_left.rotation",
+                "is not a rotation matrix (R^T R must be I and det R = 1)",
+            ));
+        }
+        let t = self.right_from_left.translation();
+        if t.iter().any(|v| !v.is_finite()) || t.norm() < 1e-6 {
+            return Err(bad(
+                "right_from_left.translation_mm",
+                "must be finite and non-zero (it is the baseline)",
+            ));
+        }
+        let n = self.reference_plane.normal_vector();
+        if n.iter().any(|v| !v.is_finite()) || (n.norm() - 1.0).abs() > 1e-6 {
+            return Err(bad("reference_plane.normal", "must be a unit vector"));
+        }
+        if n.z <= 0.0 {
+            return Err(bad(
+                "reference_plane.normal",
+                "must point away from the cameras (positive z)",
+            ));
+        }
+        let d = self.reference_plane.distance_mm;
+        if !(d.is_finite() && d > 0.0) {
+            return Err(bad(
+                "reference_plane.distance_mm",
+                "must be a positive number",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_rig_is_ideal_and_valid() {
+        let rig = StereoRig::paper_env_a();
+        assert!(rig.is_ideal());
+        rig.validate(std::path::Path::new("x")).unwrap();
+        assert!((rig.left.fx_px - 4637.681).abs() < 1e-2);
+    }
+
+    #[test]
+    fn projection_matches_pinhole_without_distortion() {
+        let rig = StereoRig::paper_env_a();
+        let p = Point3::new(10.0, -5.0, 700.0);
+        let uv = rig.left.project(&p).unwrap();
+        assert!((uv.x - (647.5 + rig.left.fx_px * 10.0 / 700.0)).abs() < 1e-9);
+        assert!((uv.y - (481.5 - rig.left.fy_px * 5.0 / 700.0)).abs() < 1e-9);
+        let pr = rig.right_from_left.apply(&p);
+        let uvr = rig.right.project(&pr).unwrap();
+        let disparity = uv.x - uvr.x;
+        assert!((disparity - rig.left.fx_px * 51.0 / 700.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut rig = StereoRig::paper_env_a();
+        rig.right.fy_px = f64::NAN;
+        let err = rig.validate(std::path::Path::new("rig.json")).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "rig.json: field `right.fy_px`: must be a positive number"
+        );
+        let mut rig = StereoRig::paper_env_a();
+        rig.right_from_left.rotation[0][1] = 0.5;
+        let err = rig.validate(std::path::Path::new("rig.json")).unwrap_err();
+        assert!(err.to_string().contains("right_from_left.rotation"));
+    }
+}

@@ -1,0 +1,173 @@
+//! Image sources. For now: stereo pairs from files, loaded as 8-bit grayscale with every
+//! conversion reported, and every failure naming the file.
+
+use image::{DynamicImage, GrayImage};
+use std::path::{Path, PathBuf};
+
+/// Errors of loading an image.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageLoadError {
+    /// The file could not be opened or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The file is not an image we can decode.
+    #[error("{path}: cannot decode image: {message}")]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's message.
+        message: String,
+    },
+    /// The two images of a pair differ in size.
+    #[error(
+        "{left} is {left_width}x{left_height} but {right} is {right_width}x{right_height}: a stereo pair must have one size"
+    )]
+    SizeMismatch {
+        /// Left file.
+        left: PathBuf,
+        /// Left width.
+        left_width: u32,
+        /// Left height.
+        left_height: u32,
+        /// Right file.
+        right: PathBuf,
+        /// Right width.
+        right_width: u32,
+        /// Right height.
+        right_height: u32,
+    },
+}
+
+/// A loaded grayscale image and what had to be done to make it one.
+#[derive(Debug, Clone)]
+pub struct LoadedImage {
+    /// The 8-bit grayscale pixels.
+    pub image: GrayImage,
+    /// Human-readable notes on conversions (colour to gray, 16 to 8 bit), empty if none.
+    pub conversions: Vec<String>,
+}
+
+/// Loads an image file as 8-bit grayscale. Colour images are converted to luma, 16-bit and
+/// float images scaled to 8 bits; each conversion is reported in `conversions`.
+///
+/// # Errors
+/// [`ImageLoadError`] naming the file.
+pub fn load_gray(path: &Path) -> Result<LoadedImage, ImageLoadError> {
+    let bytes = std::fs::read(path).map_err(|source| ImageLoadError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let decoded = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|source| ImageLoadError::Io {
+            path: path.to_owned(),
+            source,
+        })?
+        .decode()
+        .map_err(|e| ImageLoadError::Decode {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+    let mut conversions = Vec::new();
+    let name = path.display();
+    let image = match decoded {
+        DynamicImage::ImageLuma8(g) => g,
+        DynamicImage::ImageLuma16(g) => {
+            conversions.push(format!("{name}: 16-bit image scaled to 8 bits"));
+            DynamicImage::ImageLuma16(g).to_luma8()
+        }
+        DynamicImage::ImageLumaA8(_) | DynamicImage::ImageLumaA16(_) => {
+            conversions.push(format!("{name}: alpha channel dropped"));
+            decoded.to_luma8()
+        }
+        other => {
+            let color = other.color();
+            let deep = color.bytes_per_pixel() / color.channel_count().max(1) > 1;
+            conversions.push(format!(
+                "{name}: {}colour image converted to grayscale",
+                if deep { "16-bit or float " } else { "" }
+            ));
+            other.to_luma8()
+        }
+    };
+    Ok(LoadedImage { image, conversions })
+}
+
+/// Loads a stereo pair and checks that both images have one size.
+///
+/// # Errors
+/// [`ImageLoadError`] naming the file at fault.
+pub fn load_pair(left: &Path, right: &Path) -> Result<(LoadedImage, LoadedImage), ImageLoadError> {
+    let l = load_gray(left)?;
+    let r = load_gray(right)?;
+    if l.image.dimensions() != r.image.dimensions() {
+        return Err(ImageLoadError::SizeMismatch {
+            left: left.to_owned(),
+            left_width: l.image.width(),
+            left_height: l.image.height(),
+            right: right.to_owned(),
+            right_width: r.image.width(),
+            right_height: r.image.height(),
+        });
+    }
+    Ok((l, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loads_and_reports_conversions() {
+        let dir = crate::fsutil::test_dir("camera");
+        let gray = dir.join("g.png");
+        GrayImage::from_pixel(8, 6, image::Luma([7]))
+            .save(&gray)
+            .unwrap();
+        let loaded = load_gray(&gray).unwrap();
+        assert!(loaded.conversions.is_empty());
+        assert_eq!(loaded.image.dimensions(), (8, 6));
+
+        let rgb = dir.join("c.png");
+        image::RgbImage::from_pixel(8, 6, image::Rgb([200, 10, 10]))
+            .save(&rgb)
+            .unwrap();
+        let loaded = load_gray(&rgb).unwrap();
+        assert!(
+            loaded.conversions[0].contains("colour image converted"),
+            "{:?}",
+            loaded.conversions
+        );
+
+        let deep = dir.join("d.png");
+        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_pixel(8, 6, image::Luma([65535]))
+            .save(&deep)
+            .unwrap();
+        let loaded = load_gray(&deep).unwrap();
+        assert_eq!(loaded.image.get_pixel(0, 0).0[0], 255);
+        assert!(loaded.conversions[0].contains("16-bit"));
+
+        let small = dir.join("s.png");
+        GrayImage::new(4, 4).save(&small).unwrap();
+        let msg = load_pair(&gray, &small).unwrap_err().to_string();
+        assert!(
+            msg.contains("8x6") && msg.contains("4x4") && msg.contains("s.png"),
+            "{msg}"
+        );
+
+        let junk = dir.join("junk.png");
+        std::fs::write(&junk, b"not an image").unwrap();
+        let msg = load_gray(&junk).unwrap_err().to_string();
+        assert!(
+            msg.contains("junk.png") && msg.contains("cannot decode"),
+            "{msg}"
+        );
+        let msg = load_gray(&dir.join("missing.png")).unwrap_err().to_string();
+        assert!(msg.contains("missing.png"), "{msg}");
+    }
+}

@@ -1,0 +1,18 @@
+//! coilpick: recognition, stereo localisation and picking of coil springs from a pile,
+//! after "Detection, Localization and Picking Up of Coil Springs from a Pile".
+//!
+//! The library is headless: it never imports a GUI toolkit. See `docs/architecture.md` for what
+//! each module owns.
+
+pub mod calib;
+pub mod camera;
+pub mod cv;
+pub mod fsutil;
+pub mod overlay;
+pub mod params;
+pub mod sim;
+pub mod vision;
+
+pub use calib::StereoRig;
+pub use params::Params;
+pub use vision::{Detections, Pipeline};

@@ -1,0 +1,346 @@
+//! The `coilpick` command line: detection, calibration import, drawn scenes and the demo.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use coilpick::calib::{self, StereoRig};
+use coilpick::params::Params;
+use coilpick::sim::sketch;
+use coilpick::vision::{Detections, Pipeline, PipelineOutput};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Stereo-vision recognition and picking of coil springs (see README.md).
+#[derive(Parser)]
+#[command(name = "coilpick", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Detect springs in a stereo pair and print the detection JSON on stdout.
+    Detect(DetectArgs),
+    /// Calibration files: import from OpenCV, show.
+    #[command(subcommand)]
+    Calib(CalibCommand),
+    /// Draw a schematic scene of springs at known poses (for tests; not the physical renderer).
+    Sketch(SketchArgs),
+    /// Run detection on the bundled sample pair and print the springs found.
+    Demo,
+}
+
+#[derive(Args)]
+struct RigArgs {
+    /// Calibration file (JSON); default: the paper's Environment A.
+    #[arg(long)]
+    calib: Option<PathBuf>,
+    /// Preset file (JSON); default: the paper's spring.
+    #[arg(long)]
+    preset: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct DetectArgs {
+    /// Left image.
+    #[arg(long)]
+    left: PathBuf,
+    /// Right image.
+    #[arg(long)]
+    right: PathBuf,
+    #[command(flatten)]
+    rig: RigArgs,
+    /// Also write both images side by side with the results drawn.
+    #[arg(long, value_name = "OUT.png")]
+    overlay: Option<PathBuf>,
+    /// Print the JSON on one line.
+    #[arg(long)]
+    compact: bool,
+}
+
+#[derive(Subcommand)]
+enum CalibCommand {
+    /// Import OpenCV's stereo_calib output (intrinsics.yml with M1 D1 M2 D2, extrinsics.yml
+    /// with R T) into a coilpick calibration file.
+    Import(ImportArgs),
+    /// Check a calibration file and print its rectified geometry.
+    Show {
+        /// The calibration file.
+        file: PathBuf,
+    },
+}
+
+#[derive(Args)]
+struct ImportArgs {
+    /// intrinsics.yml written by OpenCV.
+    #[arg(long)]
+    intrinsics: PathBuf,
+    /// extrinsics.yml written by OpenCV.
+    #[arg(long)]
+    extrinsics: PathBuf,
+    /// Image size as WIDTHxHEIGHT (OpenCV's files do not store it).
+    #[arg(long, value_parser = parse_size)]
+    image_size: [u32; 2],
+    /// Millimetres per unit of T (the square size stereo_calib was given; its default is 1).
+    #[arg(long, default_value_t = 1.0)]
+    mm_per_unit: f64,
+    /// Distance from the left camera to the bin floor, mm.
+    #[arg(long)]
+    floor_mm: f64,
+    /// Name of the rig.
+    #[arg(long, default_value = "imported")]
+    name: String,
+    /// Output calibration file.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct SketchArgs {
+    /// Number of springs.
+    #[arg(long, default_value_t = 45)]
+    springs: usize,
+    /// Random seed of the pile and the noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder for left.png, right.png and truth.json.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    rig: RigArgs,
+}
+
+fn parse_size(text: &str) -> Result<[u32; 2], String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{text}` is not WIDTHxHEIGHT"))?;
+    let w = w
+        .trim()
+        .parse::<u32>()
+        .map_err(|e| format!("width `{w}`: {e}"))?;
+    let h = h
+        .trim()
+        .parse::<u32>()
+        .map_err(|e| format!("height `{h}`: {e}"))?;
+    if w == 0 || h == 0 {
+        return Err("width and height must be positive".to_owned());
+    }
+    Ok([w, h])
+}
+
+fn load_rig_and_params(args: &RigArgs) -> Result<(StereoRig, Params)> {
+    let rig = match &args.calib {
+        Some(path) => calib::load_rig(path)?,
+        None => StereoRig::paper_env_a(),
+    };
+    let params = match &args.preset {
+        Some(path) => Params::load(path)?,
+        None => Params::paper(),
+    };
+    Ok((rig, params))
+}
+
+fn write_stdout(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.write_all(b"\n")?;
+    out.flush()?;
+    Ok(())
+}
+
+fn run_detection(left: &Path, right: &Path, rig_args: &RigArgs) -> Result<PipelineOutput> {
+    let (rig, params) = load_rig_and_params(rig_args)?;
+    let (l, r) = coilpick::camera::load_pair(left, right)?;
+    for note in l.conversions.iter().chain(&r.conversions) {
+        eprintln!("coilpick: note: {note}");
+    }
+    let pipeline = Pipeline::new(&rig, params)?;
+    let output = pipeline
+        .run_full(&l.image, &r.image)
+        .with_context(|| format!("{} / {}", left.display(), right.display()))?;
+    Ok(output)
+}
+
+fn write_overlay(output: &PipelineOutput, path: &Path) -> Result<()> {
+    let image = coilpick::overlay::render(output)?;
+    image
+        .save(path)
+        .with_context(|| format!("{}: cannot write overlay", path.display()))?;
+    Ok(())
+}
+
+fn detect(args: &DetectArgs) -> Result<()> {
+    let output = run_detection(&args.left, &args.right, &args.rig)?;
+    if let Some(path) = &args.overlay {
+        write_overlay(&output, path)?;
+    }
+    let json = if args.compact {
+        serde_json::to_string(&output.detections)?
+    } else {
+        serde_json::to_string_pretty(&output.detections)?
+    };
+    write_stdout(&json)
+}
+
+fn table(detections: &Detections) -> String {
+    let mut s = format!(
+        "{:>3}  {:<8} {:<10} {:>8} {:>8} {:>8} {:>8} {:>6} {:>6} {:>5}\n",
+        "id", "kind", "method", "x_mm", "y_mm", "z_mm", "h_mm", "theta", "phi", "conf"
+    );
+    for sp in &detections.springs {
+        s.push_str(&format!(
+            "{:>3}  {:<8} {:<10} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>6.1} {:>6.1} {:>5.2}\n",
+            sp.id,
+            match sp.kind {
+                coilpick::vision::SpringKind::Side => "side",
+                coilpick::vision::SpringKind::EndFace => "end_face",
+            },
+            sp.method,
+            sp.center_mm[0],
+            sp.center_mm[1],
+            sp.center_mm[2],
+            sp.height_mm,
+            sp.theta_deg,
+            sp.phi_deg,
+            sp.confidence
+        ));
+    }
+    let t = &detections.timings_ms;
+    s.push_str(&format!(
+        "{} springs in {:.1} ms (rectify {:.1}, highlights {:.1}, grouping {:.1}, stereo {:.1}, pose {:.1})",
+        detections.springs.len(),
+        t.total,
+        t.rectify,
+        t.highlights,
+        t.grouping,
+        t.stereo,
+        t.pose
+    ));
+    s
+}
+
+fn sample_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/sample")
+}
+
+fn demo() -> Result<()> {
+    let dir = sample_dir();
+    let (left, right) = (dir.join("left.png"), dir.join("right.png"));
+    if !left.is_file() || !right.is_file() {
+        bail!("the bundled sample pair is missing from {}", dir.display());
+    }
+    let rig_args = RigArgs {
+        calib: None,
+        preset: None,
+    };
+    let output = run_detection(&left, &right, &rig_args)?;
+    write_stdout(&format!(
+        "coilpick demo: detect on the bundled drawn sample pair\n  {}\n  {}\n",
+        left.display(),
+        right.display()
+    ))?;
+    write_stdout(&table(&output.detections))?;
+    let overlay = std::env::temp_dir().join("coilpick-demo-overlay.png");
+    write_overlay(&output, &overlay)?;
+    write_stdout(&format!("overlay written to {}", overlay.display()))
+}
+
+fn sketch_scene(args: &SketchArgs) -> Result<()> {
+    let (rig, params) = load_rig_and_params(&args.rig)?;
+    let springs = sketch::random_pile(&rig, &params.spring, args.springs, args.seed);
+    let style = sketch::SketchStyle {
+        seed: args.seed,
+        span_mm: params.pose.lying_span_mm,
+        ..sketch::SketchStyle::default()
+    };
+    let (l, r) = sketch::draw_pair(&rig, &params.spring, &springs, &style)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
+    for (name, image) in [("left.png", &l), ("right.png", &r)] {
+        let path = args.out.join(name);
+        image
+            .save(&path)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    let truth: Vec<serde_json::Value> = springs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let h = rig.reference_plane.height_mm(&s.center_mm);
+            serde_json::json!({
+                "id": i,
+                "center_mm": [s.center_mm.x, s.center_mm.y, s.center_mm.z],
+                "axis": [s.axis.x, s.axis.y, s.axis.z],
+                "height_mm": h,
+                "theta_deg": s.theta_deg(),
+            })
+        })
+        .collect();
+    let doc = serde_json::json!({ "kind": "sketch", "seed": args.seed, "rig": rig.name, "springs": truth });
+    let path = args.out.join("truth.json");
+    coilpick::fsutil::write_atomically(&path, serde_json::to_string_pretty(&doc)?.as_bytes())
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    write_stdout(&format!(
+        "wrote {} springs to {}",
+        springs.len(),
+        args.out.display()
+    ))
+}
+
+fn calib_command(cmd: &CalibCommand) -> Result<()> {
+    match cmd {
+        CalibCommand::Import(a) => {
+            let options = calib::ImportOptions {
+                name: a.name.clone(),
+                image_size: a.image_size,
+                mm_per_unit: a.mm_per_unit,
+                floor_distance_mm: a.floor_mm,
+            };
+            let rig = calib::import_opencv_yaml(&a.intrinsics, &a.extrinsics, &options)?;
+            calib::save_rig(&rig, &a.out)?;
+            write_stdout(&format!(
+                "wrote {} (ideal rig: {})",
+                a.out.display(),
+                rig.is_ideal()
+            ))
+        }
+        CalibCommand::Show { file } => {
+            let rig = calib::load_rig(file)?;
+            let rect = calib::RectifiedRig::new(&rig)?;
+            write_stdout(&format!(
+                "{}: {}x{}, rectified focal {:.2} px, baseline {:.3} mm, floor at {:.1} mm, {}",
+                file.display(),
+                rig.image_size[0],
+                rig.image_size[1],
+                rect.focal_px,
+                rect.baseline_mm,
+                rig.reference_plane.distance_mm,
+                if rect.is_identity() {
+                    "ideal (no rectification)"
+                } else {
+                    "rectified with OpenCV"
+                }
+            ))
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Some(Command::Detect(args)) => detect(args),
+        Some(Command::Calib(cmd)) => calib_command(cmd),
+        Some(Command::Sketch(args)) => sketch_scene(args),
+        Some(Command::Demo) | None => demo(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: the chain of causes joined.
+            let chain: Vec<String> = e.chain().map(ToString::to_string).collect();
+            eprintln!("coilpick: error: {}", chain.join(": "));
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,388 @@
+//! Presets: the spring's dimensions and every tunable parameter of every stage, as one serde
+//! struct that flows unchanged from a file (or a slider) into the pipeline.
+
+use crate::vision::binarize::BinarizeConfig;
+use crate::vision::ellipse::EllipseConfig;
+use crate::vision::grasp::GraspConfig;
+use crate::vision::grouping::GroupingConfig;
+use crate::vision::highlights::HighlightConfig;
+use crate::vision::pose::PoseConfig;
+use crate::vision::stereo::StereoConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A bad value in one field of a configuration struct.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("field `{field}`: {problem}")]
+pub struct FieldError {
+    /// Dotted path of the field, e.g. `grouping.max_spacing_px`.
+    pub field: String,
+    /// What is wrong with the value.
+    pub problem: String,
+}
+
+impl FieldError {
+    /// Prefixes the field path with the name of the enclosing struct.
+    #[must_use]
+    pub fn within(self, section: &str) -> Self {
+        Self {
+            field: format!("{section}.{}", self.field),
+            problem: self.problem,
+        }
+    }
+}
+
+/// Small validation helpers used by every `Config::validate`.
+pub struct Check;
+
+impl Check {
+    /// `value` must be finite and strictly positive.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `field`.
+    pub fn positive(field: &str, value: f64) -> Result<(), FieldError> {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(FieldError {
+                field: field.to_owned(),
+                problem: format!("must be a positive number, got {value}"),
+            })
+        }
+    }
+
+    /// `value` must be finite and zero or positive.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `field`.
+    pub fn non_negative(field: &str, value: f64) -> Result<(), FieldError> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(())
+        } else {
+            Err(FieldError {
+                field: field.to_owned(),
+                problem: format!("must be zero or a positive number, got {value}"),
+            })
+        }
+    }
+
+    /// `value` must be finite.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `field`.
+    pub fn finite(field: &str, value: f64) -> Result<(), FieldError> {
+        if value.is_finite() {
+            Ok(())
+        } else {
+            Err(FieldError {
+                field: field.to_owned(),
+                problem: format!("must be a finite number, got {value}"),
+            })
+        }
+    }
+
+    /// `value` must lie in `[min, max]`.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `field`.
+    pub fn range(field: &str, value: f64, min: f64, max: f64) -> Result<(), FieldError> {
+        if value.is_finite() && (min..=max).contains(&value) {
+            Ok(())
+        } else {
+            Err(FieldError {
+                field: field.to_owned(),
+                problem: format!("must lie between {min} and {max}, got {value}"),
+            })
+        }
+    }
+
+    /// `low` must not exceed `high`.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `high_field`.
+    pub fn ordered(
+        low_field: &str,
+        low: f64,
+        high_field: &str,
+        high: f64,
+    ) -> Result<(), FieldError> {
+        if low <= high {
+            Ok(())
+        } else {
+            Err(FieldError {
+                field: high_field.to_owned(),
+                problem: format!("must not be smaller than `{low_field}` ({low}), got {high}"),
+            })
+        }
+    }
+}
+
+/// How the ends of the spring are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndType {
+    /// Closed end turns, ground flat (the paper's spring).
+    ClosedGround,
+    /// Closed end turns, not ground.
+    Closed,
+    /// Open ends.
+    Open,
+}
+
+/// Dimensions of the spring type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpringSpec {
+    /// Outer diameter of the coil, in millimetres.
+    pub outer_diameter_mm: f64,
+    /// Diameter of the wire, in millimetres.
+    pub wire_diameter_mm: f64,
+    /// Free (unloaded) length, in millimetres.
+    pub free_length_mm: f64,
+    /// Pitch of the active turns, in millimetres.
+    pub pitch_mm: f64,
+    /// End shape.
+    pub end_type: EndType,
+}
+
+impl SpringSpec {
+    /// The paper's spring (Table II), with a 2.0 mm wire.
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            outer_diameter_mm: 18.0,
+            wire_diameter_mm: 2.0,
+            free_length_mm: 34.0,
+            pitch_mm: 5.0,
+            end_type: EndType::ClosedGround,
+        }
+    }
+
+    /// Radius of the helix that the wire centre follows, in millimetres.
+    #[must_use]
+    pub fn coil_radius_mm(&self) -> f64 {
+        0.5 * (self.outer_diameter_mm - self.wire_diameter_mm)
+    }
+
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// The first field with a bad value.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        Check::positive("outer_diameter_mm", self.outer_diameter_mm)?;
+        Check::positive("wire_diameter_mm", self.wire_diameter_mm)?;
+        Check::positive("free_length_mm", self.free_length_mm)?;
+        Check::positive("pitch_mm", self.pitch_mm)?;
+        if self.wire_diameter_mm * 2.0 >= self.outer_diameter_mm {
+            return Err(FieldError {
+                field: "wire_diameter_mm".to_owned(),
+                problem: "must be less than half of outer_diameter_mm".to_owned(),
+            });
+        }
+        if self.pitch_mm < self.wire_diameter_mm {
+            return Err(FieldError {
+                field: "pitch_mm".to_owned(),
+                problem: "must not be smaller than wire_diameter_mm".to_owned(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A preset: one spring type with every tunable parameter of every stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// Short name of the preset.
+    pub name: String,
+    /// Free text: what the preset is for.
+    #[serde(default)]
+    pub description: String,
+    /// The spring's dimensions.
+    pub spring: SpringSpec,
+    /// Binarization (stage 2).
+    #[serde(default)]
+    pub binarize: BinarizeConfig,
+    /// Highlight extraction and classification (stage 3).
+    #[serde(default)]
+    pub highlights: HighlightConfig,
+    /// Grouping of side highlights (stage 4).
+    #[serde(default)]
+    pub grouping: GroupingConfig,
+    /// Ellipse fit of end faces (stage 5).
+    #[serde(default)]
+    pub ellipse: EllipseConfig,
+    /// Stereo correspondence (stage 6).
+    #[serde(default)]
+    pub stereo: StereoConfig,
+    /// Pose estimation with the parallax correction (stage 7).
+    #[serde(default)]
+    pub pose: PoseConfig,
+    /// Grasp point and pick order (stage 8).
+    #[serde(default)]
+    pub grasp: GraspConfig,
+}
+
+/// Errors of loading or saving a preset.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamsError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The file is not valid preset JSON.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A field holds a value the pipeline cannot use.
+    #[error("{path}: {error}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field and the problem.
+        error: FieldError,
+    },
+}
+
+impl Params {
+    /// The paper's spring with every stage at its default (`presets/paper-spring.json`).
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            name: "paper-spring".to_owned(),
+            description: "The spring of the paper (Table II) in Environment A; parallax \
+                          correction a, b, c of Sec. V-A"
+                .to_owned(),
+            spring: SpringSpec::paper(),
+            binarize: BinarizeConfig::default(),
+            highlights: HighlightConfig::default(),
+            grouping: GroupingConfig::default(),
+            ellipse: EllipseConfig::default(),
+            stereo: StereoConfig::default(),
+            pose: PoseConfig::default(),
+            grasp: GraspConfig::default(),
+        }
+    }
+
+    /// Checks every value of every stage.
+    ///
+    /// # Errors
+    /// The first bad field, with its dotted path.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        self.spring.validate().map_err(|e| e.within("spring"))?;
+        self.binarize.validate().map_err(|e| e.within("binarize"))?;
+        self.highlights
+            .validate()
+            .map_err(|e| e.within("highlights"))?;
+        self.grouping.validate().map_err(|e| e.within("grouping"))?;
+        self.ellipse.validate().map_err(|e| e.within("ellipse"))?;
+        self.stereo.validate().map_err(|e| e.within("stereo"))?;
+        self.pose.validate().map_err(|e| e.within("pose"))?;
+        self.grasp.validate().map_err(|e| e.within("grasp"))?;
+        Ok(())
+    }
+
+    /// Loads and validates a preset file.
+    ///
+    /// # Errors
+    /// [`ParamsError`] naming the file and, for bad values, the field.
+    pub fn load(path: &Path) -> Result<Self, ParamsError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let params: Self = serde_json::from_str(&text).map_err(|e| ParamsError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        params.validate().map_err(|error| ParamsError::Invalid {
+            path: path.to_owned(),
+            error,
+        })?;
+        Ok(params)
+    }
+
+    /// Saves the preset as pretty JSON, atomically (temporary file, then rename).
+    ///
+    /// # Errors
+    /// [`ParamsError`] when the values are invalid or the file cannot be written.
+    pub fn save(&self, path: &Path) -> Result<(), ParamsError> {
+        self.validate().map_err(|error| ParamsError::Invalid {
+            path: path.to_owned(),
+            error,
+        })?;
+        let text = serde_json::to_string_pretty(self).map_err(|e| ParamsError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        crate::fsutil::write_atomically(path, format!("{text}\n").as_bytes()).map_err(|source| {
+            ParamsError::Io {
+                path: path.to_owned(),
+                source,
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_preset_is_valid_and_round_trips() {
+        let params = Params::paper();
+        params.validate().unwrap();
+        assert!((params.pose.parallax_a_px_per_deg - 1.63e-2).abs() < 1e-12);
+        assert!((params.pose.parallax_b + 1.67e-2).abs() < 1e-12);
+        assert!((params.pose.parallax_c_px - 5.0).abs() < 1e-12);
+        let dir = crate::fsutil::test_dir("params");
+        let path = dir.join("p.json");
+        params.save(&path).unwrap();
+        assert_eq!(Params::load(&path).unwrap(), params);
+    }
+
+    #[test]
+    fn bad_values_name_file_and_field() {
+        let dir = crate::fsutil::test_dir("params-bad");
+        let path = dir.join("p.json");
+        let mut value = serde_json::to_value(Params::paper()).unwrap();
+        value["grouping"]["max_spacing_px"] = serde_json::json!(-3.0);
+        std::fs::write(&path, value.to_string()).unwrap();
+        let msg = Params::load(&path).unwrap_err().to_string();
+        assert!(
+            msg.contains("p.json") && msg.contains("grouping.max_spacing_px"),
+            "{msg}"
+        );
+
+        let mut value = serde_json::to_value(Params::paper()).unwrap();
+        value["stereo"]["typo_field"] = serde_json::json!(1);
+        std::fs::write(&path, value.to_string()).unwrap();
+        let msg = Params::load(&path).unwrap_err().to_string();
+        assert!(msg.contains("unknown field `typo_field`"), "{msg}");
+
+        std::fs::write(
+            &path,
+            "{\"name\": \"x\", \"spring\": {\"outer_diameter_mm\": NaN}}",
+        )
+        .unwrap();
+        let msg = Params::load(&path).unwrap_err().to_string();
+        assert!(msg.contains("p.json") && msg.contains("line 1"), "{msg}");
+
+        // A partial preset takes the defaults for what it leaves out.
+        let partial = "{\"name\": \"x\", \"spring\": {\"outer_diameter_mm\": 18, \"wire_diameter_mm\": 2, \
+                       \"free_length_mm\": 34, \"pitch_mm\": 5, \"end_type\": \"closed_ground\"}, \
+                       \"binarize\": {\"threshold\": 150}}";
+        std::fs::write(&path, partial).unwrap();
+        let params = Params::load(&path).unwrap();
+        assert_eq!(params.binarize.threshold, 150);
+        assert_eq!(params.grouping, GroupingConfig::default());
+    }
+}

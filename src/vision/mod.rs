@@ -1,0 +1,263 @@
+//! The recognition and pose-estimation method of the paper as a headless pipeline:
+//! rectify -> binarize -> highlights -> grouping / ellipses -> stereo -> pose -> grasp.
+//!
+//! Every stage is a module with a documented `Config` (collected in [`crate::params::Params`])
+//! and a function from the previous stage's domain structs to its own.
+
+pub mod binarize;
+pub mod ellipse;
+pub mod grasp;
+pub mod grouping;
+pub mod highlights;
+pub mod output;
+pub mod pose;
+pub mod stereo;
+
+pub use output::{Detections, ImageRef, Spring, SpringKind, Timings};
+
+use crate::calib::{CalibError, RectifiedRig, StereoRig};
+use crate::params::Params;
+use ellipse::EndFace;
+use grouping::HighlightGroup;
+use highlights::Highlights;
+use image::GrayImage;
+use std::time::Instant;
+use stereo::{EndFaceMatch, GroupMatch, View};
+
+/// Errors of running the pipeline.
+#[derive(Debug, thiserror::Error)]
+pub enum VisionError {
+    /// An OpenCV call failed.
+    #[error("{context}: {source}")]
+    OpenCv {
+        /// What was being done.
+        context: &'static str,
+        /// OpenCV's error.
+        source: opencv::Error,
+    },
+    /// Rectification or the rig failed.
+    #[error(transparent)]
+    Calib(#[from] CalibError),
+    /// The parameters are invalid.
+    #[error("invalid parameters: {0}")]
+    Params(#[from] crate::params::FieldError),
+    /// Left and right images differ in size.
+    #[error(
+        "left image is {left_width}x{left_height} but right image is {right_width}x{right_height}"
+    )]
+    SizeMismatch {
+        /// Width of the left image.
+        left_width: u32,
+        /// Height of the left image.
+        left_height: u32,
+        /// Width of the right image.
+        right_width: u32,
+        /// Height of the right image.
+        right_height: u32,
+    },
+}
+
+impl VisionError {
+    /// Maps an OpenCV error into [`VisionError::OpenCv`] with a context.
+    pub fn opencv(context: &'static str) -> impl FnOnce(opencv::Error) -> Self {
+        move |source| Self::OpenCv { context, source }
+    }
+}
+
+/// Everything one image of the pair produced, for overlays and the workbench.
+#[derive(Debug)]
+pub struct SideResult {
+    /// The rectified source image.
+    pub image: GrayImage,
+    /// The binary image.
+    pub binary: GrayImage,
+    /// The threshold that made it.
+    pub threshold: u8,
+    /// All highlights.
+    pub highlights: Highlights,
+    /// Adopted highlight groups.
+    pub groups: Vec<HighlightGroup>,
+    /// Fitted end faces.
+    pub end_faces: Vec<EndFace>,
+}
+
+impl SideResult {
+    fn view(&self) -> View<'_> {
+        View {
+            image: &self.image,
+            highlights: &self.highlights.items,
+            groups: &self.groups,
+            end_faces: &self.end_faces,
+        }
+    }
+}
+
+/// The full result of one run: both sides, the correspondences and the detections.
+#[derive(Debug)]
+pub struct PipelineOutput {
+    /// Left image results.
+    pub left: SideResult,
+    /// Right image results.
+    pub right: SideResult,
+    /// Group correspondences.
+    pub group_matches: Vec<GroupMatch>,
+    /// End-face correspondences.
+    pub end_face_matches: Vec<EndFaceMatch>,
+    /// The springs found, in pick order, with timings.
+    pub detections: Detections,
+}
+
+/// The pipeline for one rig and one preset. Build once, run on many pairs.
+#[derive(Debug)]
+pub struct Pipeline {
+    rig: RectifiedRig,
+    params: Params,
+}
+
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+impl Pipeline {
+    /// Prepares rectification for `rig` and checks `params`.
+    ///
+    /// # Errors
+    /// [`VisionError::Params`] for invalid parameters, [`VisionError::Calib`] when the rig
+    /// cannot be rectified.
+    pub fn new(rig: &StereoRig, params: Params) -> Result<Self, VisionError> {
+        params.validate()?;
+        Ok(Self {
+            rig: RectifiedRig::new(rig)?,
+            params,
+        })
+    }
+
+    /// The parameters in use.
+    #[must_use]
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The rectified rig geometry in use.
+    #[must_use]
+    pub fn rig(&self) -> &RectifiedRig {
+        &self.rig
+    }
+
+    /// Runs the whole pipeline and returns the detections only.
+    ///
+    /// # Errors
+    /// See [`Pipeline::run_full`].
+    pub fn run(&self, left: &GrayImage, right: &GrayImage) -> Result<Detections, VisionError> {
+        Ok(self.run_full(left, right)?.detections)
+    }
+
+    fn one_side(&self, image: GrayImage) -> Result<(SideResult, f64), VisionError> {
+        let t = Instant::now();
+        let (binary, threshold) = binarize::binarize(&image, &self.params.binarize)?;
+        let highlights = highlights::extract(&binary, &self.params.highlights)?;
+        Ok((
+            SideResult {
+                image,
+                binary,
+                threshold,
+                highlights,
+                groups: Vec::new(),
+                end_faces: Vec::new(),
+            },
+            ms_since(t),
+        ))
+    }
+
+    fn group_side(&self, side: &mut SideResult) -> Result<(), VisionError> {
+        side.groups = grouping::group(&side.highlights, &self.params.grouping);
+        side.end_faces = ellipse::fit_end_faces(&side.highlights, &self.params.ellipse)?;
+        Ok(())
+    }
+
+    /// Runs every stage and keeps every intermediate result. The two images are processed in
+    /// parallel up to the stereo stage.
+    ///
+    /// # Errors
+    /// [`VisionError::SizeMismatch`] when the images differ in size,
+    /// [`VisionError::Calib`] when they do not fit the rig, [`VisionError::OpenCv`] when an
+    /// OpenCV call fails.
+    pub fn run_full(
+        &self,
+        left: &GrayImage,
+        right: &GrayImage,
+    ) -> Result<PipelineOutput, VisionError> {
+        let start = Instant::now();
+        if left.dimensions() != right.dimensions() {
+            return Err(VisionError::SizeMismatch {
+                left_width: left.width(),
+                left_height: left.height(),
+                right_width: right.width(),
+                right_height: right.height(),
+            });
+        }
+        let t = Instant::now();
+        let (l, r) = self.rig.rectify_pair(left, right)?;
+        let (l, r) = (l.into_owned(), r.into_owned());
+        let rectify_ms = ms_since(t);
+
+        let t = Instant::now();
+        let (lres, rres) = rayon::join(|| self.one_side(l), || self.one_side(r));
+        let (mut lside, _) = lres?;
+        let (mut rside, _) = rres?;
+        let highlights_ms = ms_since(t);
+
+        let t = Instant::now();
+        let (lg, rg) = rayon::join(
+            || self.group_side(&mut lside),
+            || self.group_side(&mut rside),
+        );
+        lg?;
+        rg?;
+        let grouping_ms = ms_since(t);
+
+        let t = Instant::now();
+        let expected = self.rig.disparity_px(self.params.stereo.median_depth_mm);
+        let group_matches =
+            stereo::match_groups(lside.view(), rside.view(), expected, &self.params.stereo)?;
+        let end_face_matches = stereo::match_end_faces(
+            &lside.end_faces,
+            &rside.end_faces,
+            expected,
+            &self.params.stereo,
+        );
+        let stereo_ms = ms_since(t);
+
+        let t = Instant::now();
+        let springs = output::springs(
+            &self.rig,
+            &self.params,
+            (&lside, &rside),
+            &group_matches,
+            &end_face_matches,
+        );
+        let pose_ms = ms_since(t);
+
+        let detections = Detections {
+            image_size: [left.width(), left.height()],
+            timings_ms: Timings {
+                rectify: rectify_ms,
+                highlights: highlights_ms,
+                grouping: grouping_ms,
+                stereo: stereo_ms,
+                pose: pose_ms,
+                total: ms_since(start),
+            },
+            thresholds: [lside.threshold, rside.threshold],
+            counts: output::Counts::of(&lside, &rside, group_matches.len(), end_face_matches.len()),
+            springs,
+        };
+        Ok(PipelineOutput {
+            left: lside,
+            right: rside,
+            group_matches,
+            end_face_matches,
+            detections,
+        })
+    }
+}

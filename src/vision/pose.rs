@@ -1,0 +1,375 @@
+//! Stage 7: position and orientation of each corresponding spring (paper Sec. IV), with the
+//! parallax correction of equation (8) and, beyond the paper, the 3D axis from triangulating
+//! the corresponding highlights of a group.
+
+use super::ellipse::EndFace;
+use super::grouping::HighlightGroup;
+use super::highlights::Highlight;
+use super::stereo::GroupMatch;
+use crate::calib::RectifiedRig;
+use crate::params::{Check, FieldError, SpringSpec};
+use nalgebra::{Point2, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Settings of pose estimation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoseConfig {
+    /// `a` of equation (8), px per degree of `phi`.
+    pub parallax_a_px_per_deg: f64,
+    /// `b` of equation (8), dimensionless.
+    pub parallax_b: f64,
+    /// `c` of equation (8), px.
+    pub parallax_c_px: f64,
+    /// Apply equation (8) to side-highlight groups.
+    pub apply_parallax_correction: bool,
+    /// `d_real` of equation (10): length of the highlight group of this spring lying flat
+    /// (first to last highlight), mm.
+    pub lying_span_mm: f64,
+    /// Uncertainty of a group's measured length in mm, used to weigh the `acos` estimate of
+    /// theta against the stereo estimate.
+    pub span_sigma_mm: f64,
+    /// Uncertainty of one triangulated highlight's height in mm, for the same weighing.
+    pub point_sigma_mm: f64,
+    /// Use the triangulated 3D axis (needs at least 3 corresponding highlights).
+    pub use_stereo_axis: bool,
+}
+
+impl Default for PoseConfig {
+    fn default() -> Self {
+        Self {
+            parallax_a_px_per_deg: 1.63e-2,
+            parallax_b: -1.67e-2,
+            parallax_c_px: 5.0,
+            apply_parallax_correction: true,
+            lying_span_mm: 30.0,
+            span_sigma_mm: 0.6,
+            point_sigma_mm: 0.4,
+            use_stereo_axis: true,
+        }
+    }
+}
+
+impl PoseConfig {
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// The first field with a bad value.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        Check::finite("parallax_a_px_per_deg", self.parallax_a_px_per_deg)?;
+        Check::range("parallax_b", self.parallax_b, -0.9, 10.0)?;
+        Check::finite("parallax_c_px", self.parallax_c_px)?;
+        Check::positive("lying_span_mm", self.lying_span_mm)?;
+        Check::positive("span_sigma_mm", self.span_sigma_mm)?;
+        Check::positive("point_sigma_mm", self.point_sigma_mm)?;
+        Ok(())
+    }
+
+    /// Equation (8): the corrected parallax `d_p + (a phi + b d_p + c)`.
+    #[must_use]
+    pub fn corrected_disparity_px(&self, disparity_px: f64, phi_deg: f64) -> f64 {
+        if !self.apply_parallax_correction {
+            return disparity_px;
+        }
+        disparity_px
+            + self.parallax_a_px_per_deg * phi_deg
+            + self.parallax_b * disparity_px
+            + self.parallax_c_px
+    }
+}
+
+/// The estimated pose of one spring, in the left rectified camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pose {
+    /// Axis midpoint, mm.
+    pub center: Point3<f64>,
+    /// Unit axis, toward the end nearer the cameras.
+    pub axis: Vector3<f64>,
+    /// Height of the centre above the reference plane, mm.
+    pub height_mm: f64,
+    /// Angle between axis and floor, degrees in [0, 90].
+    pub theta_deg: f64,
+    /// Angle between the axis' projection on the floor and the camera x axis, degrees in
+    /// (-90, 90].
+    pub phi_deg: f64,
+    /// Measured parallax of the corresponding point, px.
+    pub disparity_px: f64,
+    /// Parallax after equation (8), px.
+    pub corrected_disparity_px: f64,
+    /// Depth `L` of the corresponding point (the highlight surface), equation (6), mm.
+    pub surface_depth_mm: f64,
+    /// Theta from equation (10), degrees.
+    pub theta_acos_deg: Option<f64>,
+    /// Theta from the triangulated axis, degrees.
+    pub theta_stereo_deg: Option<f64>,
+    /// Whether the stereo data told which end of the axis is higher.
+    pub axis_sign_known: bool,
+}
+
+/// A horizontal unit vector in the reference plane for an image direction `angle_rad`, and the
+/// plane's own x axis (camera x projected on the plane).
+fn plane_direction(rig: &RectifiedRig, angle_rad: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let n = rig.reference_plane.normal_vector();
+    let x_axis = (Vector3::x() - n * n.x).normalize();
+    let (s, c) = angle_rad.sin_cos();
+    let d = Vector3::new(c, s, 0.0);
+    let h = (d - n * n.dot(&d)).normalize();
+    (h, x_axis)
+}
+
+/// Signed angle of `h` from the plane's x axis about the plane normal, folded to (-90, 90].
+fn phi_of(h: &Vector3<f64>, x_axis: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+    let y_axis = n.cross(x_axis);
+    let phi = h.dot(&y_axis).atan2(h.dot(x_axis)).to_degrees();
+    let mut folded = phi.rem_euclid(180.0);
+    if folded > 90.0 {
+        folded -= 180.0;
+    }
+    folded
+}
+
+/// Fits a 3D line to points; returns (centroid, unit direction, sum of squared positions).
+fn fit_line(points: &[Point3<f64>]) -> Option<(Point3<f64>, Vector3<f64>, f64)> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let c = points
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.coords)
+        / n;
+    let mut cov = nalgebra::Matrix3::zeros();
+    for p in points {
+        let d = p.coords - c;
+        cov += d * d.transpose();
+    }
+    let eig = nalgebra::SymmetricEigen::new(cov);
+    let (i, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .fold(
+            (0, f64::MIN),
+            |best, (i, &v)| {
+                if v > best.1 { (i, v) } else { best }
+            },
+        );
+    let dir = eig.eigenvectors.column(i).into_owned();
+    let spread: f64 = points
+        .iter()
+        .map(|p| (p.coords - c).dot(&dir).powi(2))
+        .sum();
+    Some((Point3::from(c), dir, spread))
+}
+
+/// Estimates the pose of a spring seen as a pair of corresponding side-highlight groups.
+#[must_use]
+#[allow(clippy::too_many_arguments)]
+pub fn side_pose(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    config: &PoseConfig,
+    left_group: &HighlightGroup,
+    left_highlights: &[Highlight],
+    right_highlights: &[Highlight],
+    found: &GroupMatch,
+) -> Option<Pose> {
+    let n = rig.reference_plane.normal_vector();
+    let (h_image, x_axis) = plane_direction(rig, left_group.direction_rad);
+    let phi_deg = phi_of(&h_image, &x_axis, &n);
+    let disparity_px = found.disparity_px();
+    let corrected = config.corrected_disparity_px(disparity_px, phi_deg);
+    let depth = rig.depth_mm(corrected)?;
+    let surface = rig.back_project(Point2::from(found.left_point_px), depth);
+
+    // Equation (10)-(11): theta from the group's length. For a correspondence by highlights,
+    // the length of the corresponding part.
+    let length_px = if found.pairs.len() >= 2 {
+        let first = left_highlights[found.pairs[0].0].centroid_px;
+        let last = left_highlights[found.pairs[found.pairs.len() - 1].0].centroid_px;
+        let span_all = left_group.length_px;
+        let span_pairs = (last[0] - first[0]).hypot(last[1] - first[1]);
+        if found.pairs.len() == left_group.members.len() {
+            span_all
+        } else {
+            span_pairs.max(span_all)
+        }
+    } else {
+        left_group.length_px
+    };
+    let d_plane = depth * length_px / rig.focal_px;
+    let ratio = (d_plane / config.lying_span_mm).min(1.0);
+    let theta_acos = ratio.acos();
+    let sigma_acos = (config.span_sigma_mm / config.lying_span_mm) / theta_acos.sin().max(0.05);
+
+    // Triangulate every corresponding highlight and fit the 3D axis.
+    let points: Vec<Point3<f64>> = found
+        .pairs
+        .iter()
+        .filter_map(|&(l, r)| {
+            let (pl, pr) = (
+                left_highlights[l].centroid_px,
+                right_highlights[r].centroid_px,
+            );
+            let d = config.corrected_disparity_px(pl[0] - pr[0], phi_deg);
+            let z = rig.depth_mm(d)?;
+            Some(rig.back_project(Point2::new(pl[0], 0.5 * (pl[1] + pr[1])), z))
+        })
+        .collect();
+    let mut theta_stereo = None;
+    let mut sign = 1.0;
+    let mut axis_sign_known = false;
+    let mut theta = theta_acos;
+    if config.use_stereo_axis && points.len() >= 3 {
+        if let Some((_, dir, spread)) = fit_line(&points) {
+            let along_h = dir.dot(&h_image);
+            let up = -dir.dot(&n);
+            let t = up.abs().atan2(along_h.abs());
+            let sigma_stereo = config.point_sigma_mm / spread.sqrt().max(1e-6);
+            let (wa, ws) = (1.0 / sigma_acos.powi(2), 1.0 / sigma_stereo.powi(2));
+            theta = (theta_acos * wa + t * ws) / (wa + ws);
+            theta_stereo = Some(t.to_degrees());
+            // The higher end lies along +h when height grows with h.
+            if up.abs() > 2.0 * sigma_stereo {
+                sign = if up * along_h >= 0.0 { 1.0 } else { -1.0 };
+                axis_sign_known = true;
+            }
+        }
+    }
+    let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2);
+    let axis = (h_image * (sign * theta.cos()) - n * theta.sin()).normalize();
+    let center = axis_center(&surface, &axis, spring);
+    Some(Pose {
+        height_mm: rig.reference_plane.height_mm(&center),
+        center,
+        axis,
+        theta_deg: theta.to_degrees(),
+        phi_deg,
+        disparity_px,
+        corrected_disparity_px: corrected,
+        surface_depth_mm: depth,
+        theta_acos_deg: Some(theta_acos.to_degrees()),
+        theta_stereo_deg: theta_stereo,
+        axis_sign_known,
+    })
+}
+
+/// The axis point under a side highlight: the highlight lies on top of the wire, where the
+/// surface faces the camera, `R_coil |v_perp| + r_wire` from the axis along the view ray's
+/// component perpendicular to the axis.
+#[must_use]
+pub fn axis_center(surface: &Point3<f64>, axis: &Vector3<f64>, spring: &SpringSpec) -> Point3<f64> {
+    let view = surface.coords.normalize();
+    let perp = view - axis * axis.dot(&view);
+    let len = perp.norm();
+    if len < 1e-9 {
+        return *surface;
+    }
+    let offset = spring.coil_radius_mm() * len + 0.5 * spring.wire_diameter_mm;
+    surface + perp / len * offset
+}
+
+/// The highlight point that [`axis_center`] maps back to the axis: the inverse, for drawn
+/// scenes and tests.
+#[must_use]
+pub fn surface_point(
+    center: &Point3<f64>,
+    axis: &Vector3<f64>,
+    spring: &SpringSpec,
+) -> Point3<f64> {
+    // Fixed-point iteration: the view ray depends on the surface point itself.
+    let mut p = *center;
+    for _ in 0..8 {
+        let view = p.coords.normalize();
+        let perp = view - axis * axis.dot(&view);
+        let len = perp.norm();
+        if len < 1e-9 {
+            return p;
+        }
+        let offset = spring.coil_radius_mm() * len + 0.5 * spring.wire_diameter_mm;
+        p = center - perp / len * offset;
+    }
+    p
+}
+
+/// Estimates the pose of an upright or steep spring from a corresponding pair of end faces:
+/// the face's tilt from the ellipse's axis ratio, its centre from the ellipse centres.
+#[must_use]
+pub fn end_face_pose(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    left: &EndFace,
+    right: &EndFace,
+) -> Option<Pose> {
+    let n = rig.reference_plane.normal_vector();
+    let disparity_px = left.center_px[0] - right.center_px[0];
+    let depth = rig.depth_mm(disparity_px)?;
+    let top = rig.back_project(
+        Point2::new(
+            left.center_px[0],
+            0.5 * (left.center_px[1] + right.center_px[1]),
+        ),
+        depth,
+    );
+    let ratio = (left.semi_minor_px / left.semi_major_px).clamp(0.0, 1.0);
+    let theta = ratio.asin();
+    let minor_axis = left.major_axis_rad + std::f64::consts::FRAC_PI_2;
+    let (h, x_axis) = plane_direction(rig, minor_axis);
+    let phi_deg = phi_of(&h, &x_axis, &n);
+    let axis = (h * theta.cos() - n * theta.sin()).normalize();
+    let center = top - axis * (0.5 * spring.free_length_mm);
+    Some(Pose {
+        height_mm: rig.reference_plane.height_mm(&center),
+        center,
+        axis,
+        theta_deg: theta.to_degrees(),
+        phi_deg,
+        disparity_px,
+        corrected_disparity_px: disparity_px,
+        surface_depth_mm: depth,
+        theta_acos_deg: None,
+        theta_stereo_deg: None,
+        axis_sign_known: false,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::StereoRig;
+
+    #[test]
+    fn equation_8_is_applied_as_written() {
+        let c = PoseConfig::default();
+        let d = c.corrected_disparity_px(300.0, 30.0);
+        assert!((d - (300.0 + 1.63e-2 * 30.0 - 1.67e-2 * 300.0 + 5.0)).abs() < 1e-12);
+        let off = PoseConfig {
+            apply_parallax_correction: false,
+            ..PoseConfig::default()
+        };
+        assert_eq!(off.corrected_disparity_px(300.0, 30.0), 300.0);
+    }
+
+    #[test]
+    fn surface_point_inverts_axis_center() {
+        let spring = SpringSpec::paper();
+        let center = Point3::new(40.0, -20.0, 760.0);
+        let axis = Vector3::new(0.8, 0.1, -0.4).normalize();
+        let s = surface_point(&center, &axis, &spring);
+        assert!((axis_center(&s, &axis, &spring) - center).norm() < 1e-6);
+        // A lying spring under the camera: the highlight is one outer radius above the axis.
+        let flat = Vector3::x();
+        let s = surface_point(&Point3::new(0.0, 0.0, 760.0), &flat, &spring);
+        assert!((s.z - (760.0 - 9.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn phi_follows_image_direction_on_a_parallel_rig() {
+        let rig = RectifiedRig::new(&StereoRig::paper_env_a()).unwrap();
+        let n = rig.reference_plane.normal_vector();
+        for deg in [-80.0_f64, -30.0, 0.0, 45.0, 89.0] {
+            let (h, x) = plane_direction(&rig, deg.to_radians());
+            assert!((phi_of(&h, &x, &n) - deg).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,460 @@
+//! Stage 6: stereo correspondence between the recognitions of the left and right images
+//! (paper Sec. III): groups (III-A), highlights within groups (III-B), template matching on
+//! the source images for near-horizontal groups (III-C), and end faces.
+
+use super::VisionError;
+use super::ellipse::{EndFace, wrap_half_turn};
+use super::grouping::HighlightGroup;
+use super::highlights::Highlight;
+use crate::params::{Check, FieldError};
+use image::GrayImage;
+use opencv::core::{Mat, Point, Rect};
+use opencv::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Settings of the stereo correspondence stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StereoConfig {
+    /// `L_m` of equation (5): the median of the possible depths of springs, mm.
+    pub median_depth_mm: f64,
+    /// Condition 1-1: largest ratio of the mean highlight areas of two groups.
+    pub max_mean_area_ratio: f64,
+    /// Condition 1-2: largest `g_dis` of equation (4), px.
+    pub max_group_distance_px: f64,
+    /// Condition 1-3: largest difference of group directions, degrees.
+    pub max_direction_diff_deg: f64,
+    /// Condition 2-1: largest difference of the numbers of highlights for a whole-group match.
+    pub max_count_diff: usize,
+    /// Condition 2-2: largest difference of the group centroids' rows, px.
+    pub max_row_diff_px: f64,
+    /// Condition 3-1: largest distance between corresponding highlights (after the expected
+    /// disparity is taken off), px.
+    pub max_highlight_distance_px: f64,
+    /// Condition 3-2: largest difference of the rows of corresponding highlights, px.
+    pub max_highlight_row_diff_px: f64,
+    /// Groups whose direction is within this angle of horizontal are matched by image
+    /// matching on the source images (III-C), degrees.
+    pub horizontal_max_deg: f64,
+    /// Margin around the left group's bounding box taken as the template, px.
+    pub template_margin_px: u32,
+    /// Horizontal search range beyond the expected position in the right image, px.
+    pub search_margin_px: u32,
+    /// Largest difference of x after the matched shift for highlights to correspond, px.
+    pub max_template_x_diff_px: f64,
+    /// Smallest normalised correlation for a template match to count.
+    pub min_template_score: f64,
+    /// Fewest corresponding highlights for a correspondence by highlights or template.
+    pub min_pairs: usize,
+    /// End faces: largest ratio of the areas.
+    pub max_end_face_area_ratio: f64,
+    /// End faces: largest difference of the ellipse centres' rows, px.
+    pub max_end_face_row_diff_px: f64,
+    /// End faces: largest distance of the ellipse centres after the expected disparity, px.
+    pub max_end_face_distance_px: f64,
+}
+
+impl Default for StereoConfig {
+    fn default() -> Self {
+        Self {
+            median_depth_mm: 745.0,
+            max_mean_area_ratio: 2.0,
+            max_group_distance_px: 40.0,
+            max_direction_diff_deg: 12.0,
+            max_count_diff: 0,
+            max_row_diff_px: 2.5,
+            max_highlight_distance_px: 40.0,
+            max_highlight_row_diff_px: 2.5,
+            horizontal_max_deg: 25.0,
+            template_margin_px: 10,
+            search_margin_px: 45,
+            max_template_x_diff_px: 4.0,
+            min_template_score: 0.5,
+            min_pairs: 2,
+            max_end_face_area_ratio: 1.6,
+            max_end_face_row_diff_px: 4.0,
+            max_end_face_distance_px: 40.0,
+        }
+    }
+}
+
+impl StereoConfig {
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// The first field with a bad value.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        Check::positive("median_depth_mm", self.median_depth_mm)?;
+        Check::range("max_mean_area_ratio", self.max_mean_area_ratio, 1.0, 1e6)?;
+        Check::positive("max_group_distance_px", self.max_group_distance_px)?;
+        Check::range(
+            "max_direction_diff_deg",
+            self.max_direction_diff_deg,
+            0.0,
+            90.0,
+        )?;
+        Check::non_negative("max_row_diff_px", self.max_row_diff_px)?;
+        Check::positive("max_highlight_distance_px", self.max_highlight_distance_px)?;
+        Check::non_negative("max_highlight_row_diff_px", self.max_highlight_row_diff_px)?;
+        Check::range("horizontal_max_deg", self.horizontal_max_deg, 0.0, 90.0)?;
+        Check::positive("max_template_x_diff_px", self.max_template_x_diff_px)?;
+        Check::range("min_template_score", self.min_template_score, -1.0, 1.0)?;
+        if self.min_pairs < 1 {
+            return Err(FieldError {
+                field: "min_pairs".to_owned(),
+                problem: "must be at least 1".to_owned(),
+            });
+        }
+        Check::range(
+            "max_end_face_area_ratio",
+            self.max_end_face_area_ratio,
+            1.0,
+            1e6,
+        )?;
+        Check::non_negative("max_end_face_row_diff_px", self.max_end_face_row_diff_px)?;
+        Check::positive("max_end_face_distance_px", self.max_end_face_distance_px)?;
+        Ok(())
+    }
+}
+
+/// How a group correspondence was established.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MatchMethod {
+    /// III-A: whole groups, one-to-one highlights (conditions 2-1 and 2-2 hold).
+    Group,
+    /// III-B: highlight by highlight within the groups (conditions 3-1 and 3-2).
+    Highlights,
+    /// III-C: template matching on the source images, for near-horizontal groups.
+    Template,
+}
+
+/// A corresponding pair of highlight groups.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupMatch {
+    /// Group id in the left image.
+    pub left_group: usize,
+    /// Group id in the right image.
+    pub right_group: usize,
+    /// How the correspondence was found.
+    pub method: MatchMethod,
+    /// Corresponding highlights `(left id, right id)`, in order along the left group.
+    pub pairs: Vec<(usize, usize)>,
+    /// Corresponding point in the left image: centroid of the corresponding highlights, px.
+    pub left_point_px: [f64; 2],
+    /// Corresponding point in the right image, px.
+    pub right_point_px: [f64; 2],
+    /// `g_dis` of equation (4), px.
+    pub group_distance_px: f64,
+    /// Normalised correlation of the template match (III-C only).
+    pub template_score: Option<f64>,
+}
+
+impl GroupMatch {
+    /// Parallax `d_p` of the corresponding point, px.
+    #[must_use]
+    pub fn disparity_px(&self) -> f64 {
+        self.left_point_px[0] - self.right_point_px[0]
+    }
+}
+
+/// A corresponding pair of end faces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EndFaceMatch {
+    /// End-face id in the left image.
+    pub left: usize,
+    /// End-face id in the right image.
+    pub right: usize,
+}
+
+/// What one image contributes to the correspondence search.
+#[derive(Debug, Clone, Copy)]
+pub struct View<'a> {
+    /// The rectified source image (for template matching).
+    pub image: &'a GrayImage,
+    /// Its highlights.
+    pub highlights: &'a [Highlight],
+    /// Its highlight groups.
+    pub groups: &'a [HighlightGroup],
+    /// Its end faces.
+    pub end_faces: &'a [EndFace],
+}
+
+/// Finds group correspondences. `expected_disparity_px` is `f T / (L_m P_s)` of equation (5).
+///
+/// # Errors
+/// [`VisionError::OpenCv`] when template matching fails in OpenCV.
+pub fn match_groups(
+    left: View<'_>,
+    right: View<'_>,
+    expected_disparity_px: f64,
+    config: &StereoConfig,
+) -> Result<Vec<GroupMatch>, VisionError> {
+    let max_dir = config.max_direction_diff_deg.to_radians();
+    // Conditions 1-1 to 1-3 for every pair, then the smallest g_dis first, one-to-one.
+    let mut candidates: Vec<(f64, usize, usize)> = Vec::new();
+    for lg in left.groups {
+        let x_tlg = lg.centroid_px[0] - expected_disparity_px;
+        for rg in right.groups {
+            let (a, b) = (lg.mean_area_px, rg.mean_area_px);
+            if a.max(b) > config.max_mean_area_ratio * a.min(b) {
+                continue;
+            }
+            let g_dis = (x_tlg - rg.centroid_px[0]).abs();
+            if g_dis > config.max_group_distance_px {
+                continue;
+            }
+            if wrap_half_turn(lg.direction_rad - rg.direction_rad).abs() > max_dir {
+                continue;
+            }
+            candidates.push((g_dis, lg.id, rg.id));
+        }
+    }
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut left_taken = vec![false; left.groups.len()];
+    let mut right_taken = vec![false; right.groups.len()];
+    let mut matches = Vec::new();
+    for (g_dis, l, r) in candidates {
+        if left_taken[l] || right_taken[r] {
+            continue;
+        }
+        let (lg, rg) = (&left.groups[l], &right.groups[r]);
+        let Some(found) = match_pair(left, right, lg, rg, g_dis, expected_disparity_px, config)?
+        else {
+            continue;
+        };
+        left_taken[l] = true;
+        right_taken[r] = true;
+        matches.push(found);
+    }
+    matches.sort_by_key(|m| m.left_group);
+    Ok(matches)
+}
+
+fn mean_point(highlights: &[Highlight], ids: impl Iterator<Item = usize>) -> [f64; 2] {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for id in ids {
+        sx += highlights[id].centroid_px[0];
+        sy += highlights[id].centroid_px[1];
+        n += 1.0;
+    }
+    if n > 0.0 {
+        [sx / n, sy / n]
+    } else {
+        [0.0, 0.0]
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn match_pair(
+    left: View<'_>,
+    right: View<'_>,
+    lg: &HighlightGroup,
+    rg: &HighlightGroup,
+    g_dis: f64,
+    expected_disparity_px: f64,
+    config: &StereoConfig,
+) -> Result<Option<GroupMatch>, VisionError> {
+    let count_ok = lg.members.len().abs_diff(rg.members.len()) <= config.max_count_diff;
+    let row_ok = (lg.centroid_px[1] - rg.centroid_px[1]).abs() <= config.max_row_diff_px;
+    // Order the right members along the left group's direction.
+    let mut right_members = rg.members.clone();
+    let (ld, rd) = (lg.direction(), rg.direction());
+    if ld[0] * rd[0] + ld[1] * rd[1] < 0.0 {
+        right_members.reverse();
+    }
+    let base = |method, pairs: Vec<(usize, usize)>, template_score| GroupMatch {
+        left_group: lg.id,
+        right_group: rg.id,
+        method,
+        left_point_px: mean_point(left.highlights, pairs.iter().map(|p| p.0)),
+        right_point_px: mean_point(right.highlights, pairs.iter().map(|p| p.1)),
+        pairs,
+        group_distance_px: g_dis,
+        template_score,
+    };
+    if count_ok && row_ok && lg.members.len() == right_members.len() {
+        let pairs = lg
+            .members
+            .iter()
+            .copied()
+            .zip(right_members.iter().copied())
+            .collect();
+        let mut m = base(MatchMethod::Group, pairs, None);
+        m.left_point_px = lg.centroid_px;
+        m.right_point_px = rg.centroid_px;
+        return Ok(Some(m));
+    }
+    let horizontal = lg.direction_rad.abs() <= config.horizontal_max_deg.to_radians();
+    let (method, shift, score) = if horizontal {
+        let Some((shift, score)) =
+            template_shift(left, right, lg, rg, expected_disparity_px, config)?
+        else {
+            return Ok(None);
+        };
+        (MatchMethod::Template, shift, Some(score))
+    } else {
+        (MatchMethod::Highlights, expected_disparity_px, None)
+    };
+    let max_dist = if horizontal {
+        config.max_template_x_diff_px
+    } else {
+        config.max_highlight_distance_px
+    };
+    // All admissible highlight pairs, closest first, one-to-one.
+    let mut options: Vec<(f64, usize, usize)> = Vec::new();
+    for &l in &lg.members {
+        let pl = left.highlights[l].centroid_px;
+        for &r in &right_members {
+            let pr = right.highlights[r].centroid_px;
+            let dy = (pl[1] - pr[1]).abs();
+            if dy > config.max_highlight_row_diff_px {
+                continue;
+            }
+            let dx = pl[0] - shift - pr[0];
+            let dist = if horizontal { dx.abs() } else { dx.hypot(dy) };
+            if dist <= max_dist {
+                options.push((dist, l, r));
+            }
+        }
+    }
+    options.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    for (_, l, r) in options {
+        if pairs.iter().any(|p| p.0 == l || p.1 == r) {
+            continue;
+        }
+        pairs.push((l, r));
+    }
+    if pairs.len() < config.min_pairs {
+        return Ok(None);
+    }
+    let order = |id: usize| {
+        lg.members
+            .iter()
+            .position(|&m| m == id)
+            .unwrap_or(usize::MAX)
+    };
+    pairs.sort_by_key(|p| order(p.0));
+    Ok(Some(base(method, pairs, score)))
+}
+
+fn bounding_box(highlights: &[Highlight], members: &[usize]) -> [i32; 4] {
+    let mut b = [i32::MAX, i32::MAX, i32::MIN, i32::MIN];
+    for &m in members {
+        let [x, y, w, h] = highlights[m].bbox_px;
+        b = [b[0].min(x), b[1].min(y), b[2].max(x + w), b[3].max(y + h)];
+    }
+    b
+}
+
+/// III-C: matches a window around the left group against a wider window around the expected
+/// place in the right image; returns the disparity of the best match (sub-pixel) and its score.
+fn template_shift(
+    left: View<'_>,
+    right: View<'_>,
+    lg: &HighlightGroup,
+    rg: &HighlightGroup,
+    expected_disparity_px: f64,
+    config: &StereoConfig,
+) -> Result<Option<(f64, f64)>, VisionError> {
+    let (w, h) = (left.image.width() as i32, left.image.height() as i32);
+    let margin = config.template_margin_px as i32;
+    let b = bounding_box(left.highlights, &lg.members);
+    let tx0 = (b[0] - margin).max(0);
+    let ty0 = (b[1] - margin).max(0);
+    let tx1 = (b[2] + margin).min(w);
+    let ty1 = (b[3] + margin).min(h);
+    let rb = bounding_box(right.highlights, &rg.members);
+    let expected_x = f64::from(tx0) - expected_disparity_px;
+    let search = config.search_margin_px as i32;
+    let row_slack = config.max_highlight_row_diff_px.ceil() as i32 + 1;
+    let sx0 = ((expected_x as i32 - search).min(rb[0] - margin)).max(0);
+    let sx1 = (((expected_x as i32) + (tx1 - tx0) + search).max(rb[2] + margin)).min(w);
+    let sy0 = (ty0 - row_slack).max(0);
+    let sy1 = (ty1 + row_slack).min(h);
+    if tx1 - tx0 < 3 || ty1 - ty0 < 3 || sx1 - sx0 < tx1 - tx0 || sy1 - sy0 < ty1 - ty0 {
+        return Ok(None);
+    }
+    let err = VisionError::opencv("template matching");
+    let left_mat =
+        crate::cv::gray_as_mat(left.image).map_err(VisionError::opencv("template matching"))?;
+    let right_mat =
+        crate::cv::gray_as_mat(right.image).map_err(VisionError::opencv("template matching"))?;
+    let template = Mat::roi(&left_mat, Rect::new(tx0, ty0, tx1 - tx0, ty1 - ty0))
+        .map_err(VisionError::opencv("template matching"))?;
+    let area = Mat::roi(&right_mat, Rect::new(sx0, sy0, sx1 - sx0, sy1 - sy0))
+        .map_err(VisionError::opencv("template matching"))?;
+    let mut scores = Mat::default();
+    opencv::imgproc::match_template_def(
+        &area,
+        &template,
+        &mut scores,
+        opencv::imgproc::TM_CCOEFF_NORMED,
+    )
+    .map_err(VisionError::opencv("template matching"))?;
+    let mut best = f64::MIN;
+    let mut at = Point::default();
+    opencv::core::min_max_loc(
+        &scores,
+        None,
+        Some(&mut best),
+        None,
+        Some(&mut at),
+        &opencv::core::no_array(),
+    )
+    .map_err(err)?;
+    if !best.is_finite() || best < config.min_template_score {
+        return Ok(None);
+    }
+    // Parabola through the scores left and right of the peak.
+    let mut offset = 0.0;
+    if at.x > 0 && at.x + 1 < scores.cols() {
+        let s = |dx: i32| scores.at_2d::<f32>(at.y, at.x + dx).map(|v| f64::from(*v));
+        if let (Ok(a), Ok(b), Ok(c)) = (s(-1), s(0), s(1)) {
+            let denom = a - 2.0 * b + c;
+            if denom < 0.0 {
+                offset = (0.5 * (a - c) / denom).clamp(-0.5, 0.5);
+            }
+        }
+    }
+    let matched_x = f64::from(sx0 + at.x) + offset;
+    Ok(Some((f64::from(tx0) - matched_x, best)))
+}
+
+/// Matches end faces: similar area, same row, centres close after the expected disparity.
+#[must_use]
+pub fn match_end_faces(
+    left: &[EndFace],
+    right: &[EndFace],
+    expected_disparity_px: f64,
+    config: &StereoConfig,
+) -> Vec<EndFaceMatch> {
+    let mut options: Vec<(f64, usize, usize)> = Vec::new();
+    for l in left {
+        for r in right {
+            if l.area_px.max(r.area_px) > config.max_end_face_area_ratio * l.area_px.min(r.area_px)
+            {
+                continue;
+            }
+            let dy = (l.center_px[1] - r.center_px[1]).abs();
+            if dy > config.max_end_face_row_diff_px {
+                continue;
+            }
+            let dist = (l.center_px[0] - expected_disparity_px - r.center_px[0]).hypot(dy);
+            if dist <= config.max_end_face_distance_px {
+                options.push((dist, l.id, r.id));
+            }
+        }
+    }
+    options.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut matches: Vec<EndFaceMatch> = Vec::new();
+    for (_, l, r) in options {
+        if matches.iter().any(|m| m.left == l || m.right == r) {
+            continue;
+        }
+        matches.push(EndFaceMatch { left: l, right: r });
+    }
+    matches.sort_by_key(|m| m.left);
+    matches
+}
