@@ -29,6 +29,15 @@ enum Command {
     Sketch(SketchArgs),
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
+    /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
+    Defaults {
+        /// Output calibration file.
+        #[arg(long, default_value = "calib/paper-env-a.json")]
+        calib: PathBuf,
+        /// Output preset file.
+        #[arg(long, default_value = "presets/paper-spring.json")]
+        preset: PathBuf,
+    },
 }
 
 #[derive(Args)]
@@ -251,7 +260,6 @@ fn sketch_scene(args: &SketchArgs) -> Result<()> {
     let springs = sketch::random_pile(&rig, &params.spring, args.springs, args.seed);
     let style = sketch::SketchStyle {
         seed: args.seed,
-        span_mm: params.pose.lying_span_mm,
         ..sketch::SketchStyle::default()
     };
     let (l, r) = sketch::draw_pair(&rig, &params.spring, &springs, &style)?;
@@ -286,6 +294,12 @@ fn sketch_scene(args: &SketchArgs) -> Result<()> {
         springs.len(),
         args.out.display()
     ))
+}
+
+fn write_defaults(calib_path: &Path, preset_path: &Path) -> Result<()> {
+    calib::save_rig(&StereoRig::paper_env_a(), calib_path)?;
+    Params::paper().save(preset_path)?;
+    write_stdout(&format!("wrote {} and {}", calib_path.display(), preset_path.display()))
 }
 
 fn calib_command(cmd: &CalibCommand) -> Result<()> {
@@ -326,6 +340,22 @@ fn calib_command(cmd: &CalibCommand) -> Result<()> {
     }
 }
 
+/// The chain of causes on one line, leaving out causes that an outer message already quotes.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string().replace('\n', " ");
+        if text.contains(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -333,13 +363,19 @@ fn main() -> ExitCode {
         Some(Command::Calib(cmd)) => calib_command(cmd),
         Some(Command::Sketch(args)) => sketch_scene(args),
         Some(Command::Demo) | None => demo(),
+        Some(Command::Defaults { calib, preset }) => write_defaults(calib, preset),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the chain of causes joined.
-            let chain: Vec<String> = e.chain().map(ToString::to_string).collect();
-            eprintln!("coilpick: error: {}", chain.join(": "));
+            // A closed stdout (`coilpick demo | head`) is not an error of ours.
+            if e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) {
+                return ExitCode::SUCCESS;
+            }
+            eprintln!("coilpick: error: {}", one_line(&e));
             ExitCode::from(2)
         }
     }

@@ -319,7 +319,7 @@ impl Params {
             path: path.to_owned(),
             error,
         })?;
-        let text = serde_json::to_string_pretty(self).map_err(|e| ParamsError::Parse {
+        let text = crate::fsutil::pretty_json(self).map_err(|e| ParamsError::Parse {
             path: path.to_owned(),
             message: e.to_string(),
         })?;

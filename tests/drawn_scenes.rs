@@ -1,4 +1,5 @@
 //! The whole pipeline on drawn scenes (schematic springs at known poses): the geometry of
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 //! equations (6)-(11) and of the stereo correspondence, with known answers.
 
 use coilpick::calib::StereoRig;

@@ -27,7 +27,7 @@ pub fn load_rig(path: &Path) -> Result<StereoRig, CalibError> {
 /// [`CalibError::Io`] when the file cannot be written.
 pub fn save_rig(rig: &StereoRig, path: &Path) -> Result<(), CalibError> {
     rig.validate(path)?;
-    let text = serde_json::to_string_pretty(rig).map_err(|e| CalibError::Parse {
+    let text = crate::fsutil::pretty_json(rig).map_err(|e| CalibError::Parse {
         path: path.to_owned(),
         message: e.to_string(),
     })?;

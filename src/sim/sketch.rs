@@ -11,7 +11,6 @@ use crate::vision::pose::surface_point;
 use image::GrayImage;
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
 use opencv::core::{Mat, Point, Scalar, Vector};
-use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
 
 /// A spring to draw, in the left camera frame.
@@ -65,7 +64,7 @@ pub struct SketchStyle {
     pub streak_length_share: f64,
     /// Width of a side highlight, mm.
     pub streak_width_mm: f64,
-    /// Length of the highlight group of a lying spring, mm (the preset's `lying_span_mm`).
+    /// Length along the axis over which side highlights are drawn (one per pitch), mm.
     pub span_mm: f64,
     /// Springs steeper than this show an end-face ring instead of side highlights, degrees.
     pub upright_min_deg: f64,

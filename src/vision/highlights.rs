@@ -404,7 +404,7 @@ pub fn extract(binary: &GrayImage, config: &HighlightConfig) -> Result<Highlight
 fn fill_holes(mask: &mut [u8], width: usize, height: usize) {
     const OUTSIDE: u8 = 2;
     let mut stack = Vec::new();
-    let mut visit = |mask: &mut [u8], i: usize, stack: &mut Vec<usize>| {
+    let visit = |mask: &mut [u8], i: usize, stack: &mut Vec<usize>| {
         if mask[i] == 0 {
             mask[i] = OUTSIDE;
             stack.push(i);

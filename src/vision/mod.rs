@@ -82,7 +82,9 @@ pub struct SideResult {
 }
 
 impl SideResult {
-    fn view(&self) -> View<'_> {
+    /// What this image contributes to the correspondence search.
+    #[must_use]
+    pub fn view(&self) -> View<'_> {
         View {
             image: &self.image,
             highlights: &self.highlights.items,

@@ -23,11 +23,8 @@ pub struct PoseConfig {
     pub parallax_c_px: f64,
     /// Apply equation (8) to side-highlight groups.
     pub apply_parallax_correction: bool,
-    /// `d_real` of equation (10): length of the highlight group of this spring lying flat
-    /// (first to last highlight), mm.
-    pub lying_span_mm: f64,
-    /// Uncertainty of a group's measured length in mm, used to weigh the `acos` estimate of
-    /// theta against the stereo estimate.
+    /// Uncertainty of a group's measured length (`d_plane` of equation (11)) in mm, used to
+    /// weigh the `acos` estimate of theta against the stereo estimate.
     pub span_sigma_mm: f64,
     /// Uncertainty of one triangulated highlight's height in mm, for the same weighing.
     pub point_sigma_mm: f64,
@@ -42,7 +39,6 @@ impl Default for PoseConfig {
             parallax_b: -1.67e-2,
             parallax_c_px: 5.0,
             apply_parallax_correction: true,
-            lying_span_mm: 30.0,
             span_sigma_mm: 0.6,
             point_sigma_mm: 0.4,
             use_stereo_axis: true,
@@ -59,7 +55,6 @@ impl PoseConfig {
         Check::finite("parallax_a_px_per_deg", self.parallax_a_px_per_deg)?;
         Check::range("parallax_b", self.parallax_b, -0.9, 10.0)?;
         Check::finite("parallax_c_px", self.parallax_c_px)?;
-        Check::positive("lying_span_mm", self.lying_span_mm)?;
         Check::positive("span_sigma_mm", self.span_sigma_mm)?;
         Check::positive("point_sigma_mm", self.point_sigma_mm)?;
         Ok(())
@@ -182,25 +177,19 @@ pub fn side_pose(
     let depth = rig.depth_mm(corrected)?;
     let surface = rig.back_project(Point2::from(found.left_point_px), depth);
 
-    // Equation (10)-(11): theta from the group's length. For a correspondence by highlights,
-    // the length of the corresponding part.
-    let length_px = if found.pairs.len() >= 2 {
-        let first = left_highlights[found.pairs[0].0].centroid_px;
-        let last = left_highlights[found.pairs[found.pairs.len() - 1].0].centroid_px;
-        let span_all = left_group.length_px;
-        let span_pairs = (last[0] - first[0]).hypot(last[1] - first[1]);
-        if found.pairs.len() == left_group.members.len() {
-            span_all
-        } else {
-            span_pairs.max(span_all)
-        }
+    // Equations (10)-(11): theta = acos(d_plane / d_real). `d_real`, the true length of the
+    // part of the spring the group spans, is the number of pitches it spans times the pitch,
+    // so a group that lost its end highlights to occlusion still gives the right angle.
+    let intervals = if left_group.spacing_px > 0.0 {
+        (left_group.length_px / left_group.spacing_px).round().max(1.0)
     } else {
-        left_group.length_px
+        1.0
     };
-    let d_plane = depth * length_px / rig.focal_px;
-    let ratio = (d_plane / config.lying_span_mm).min(1.0);
+    let d_real = intervals * spring.pitch_mm;
+    let d_plane = depth * left_group.length_px / rig.focal_px;
+    let ratio = (d_plane / d_real).min(1.0);
     let theta_acos = ratio.acos();
-    let sigma_acos = (config.span_sigma_mm / config.lying_span_mm) / theta_acos.sin().max(0.05);
+    let sigma_acos = (config.span_sigma_mm / d_real) / theta_acos.sin().max(0.05);
 
     // Triangulate every corresponding highlight and fit the 3D axis.
     let points: Vec<Point3<f64>> = found
@@ -220,8 +209,8 @@ pub fn side_pose(
     let mut sign = 1.0;
     let mut axis_sign_known = false;
     let mut theta = theta_acos;
-    if config.use_stereo_axis && points.len() >= 3 {
-        if let Some((_, dir, spread)) = fit_line(&points) {
+    if config.use_stereo_axis && points.len() >= 3
+        && let Some((_, dir, spread)) = fit_line(&points) {
             let along_h = dir.dot(&h_image);
             let up = -dir.dot(&n);
             let t = up.abs().atan2(along_h.abs());
@@ -235,7 +224,6 @@ pub fn side_pose(
                 axis_sign_known = true;
             }
         }
-    }
     let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2);
     let axis = (h_image * (sign * theta.cos()) - n * theta.sin()).normalize();
     let center = axis_center(&surface, &axis, spring);

@@ -1,0 +1,20 @@
+//! The committed calibration and preset files are the built-in defaults, and load cleanly.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use coilpick::calib::{self, StereoRig};
+use coilpick::params::Params;
+use std::path::Path;
+
+#[test]
+fn committed_paper_calibration_is_the_builtin_one() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/paper-env-a.json");
+    let rig = calib::load_rig(&path).unwrap();
+    assert_eq!(rig, StereoRig::paper_env_a());
+    assert!(rig.is_ideal());
+}
+
+#[test]
+fn committed_paper_preset_is_the_builtin_one() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring.json");
+    assert_eq!(Params::load(&path).unwrap(), Params::paper());
+}
