@@ -3,6 +3,7 @@
 //!
 //! Run with `make bench` (or `cargo bench --bench pipeline`); figures go to
 //! `docs/performance.md`.
+#![allow(clippy::expect_used)]
 
 use coilpick::calib::{RectifiedRig, StereoRig};
 use coilpick::params::Params;
@@ -28,11 +29,24 @@ fn pair(springs: usize, seed: u64) -> (GrayImage, GrayImage) {
 fn floor_one(image: &GrayImage, threshold: u8) -> i32 {
     let src = coilpick::cv::gray_as_mat(image).expect("wrap");
     let mut binary = Mat::default();
-    opencv::imgproc::threshold(&src, &mut binary, f64::from(threshold), 255.0, opencv::imgproc::THRESH_BINARY)
-        .expect("threshold");
+    opencv::imgproc::threshold(
+        &src,
+        &mut binary,
+        f64::from(threshold),
+        255.0,
+        opencv::imgproc::THRESH_BINARY,
+    )
+    .expect("threshold");
     let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
-    opencv::imgproc::connected_components_with_stats(&binary, &mut labels, &mut stats, &mut centroids, 8, opencv::core::CV_32S)
-        .expect("components")
+    opencv::imgproc::connected_components_with_stats(
+        &binary,
+        &mut labels,
+        &mut stats,
+        &mut centroids,
+        8,
+        opencv::core::CV_32S,
+    )
+    .expect("components")
 }
 
 fn benches(c: &mut Criterion) {
@@ -54,21 +68,40 @@ fn benches(c: &mut Criterion) {
     g.finish();
 
     let mut g = c.benchmark_group("stages_40_springs");
-    g.bench_function("binarize (left)", |b| b.iter(|| binarize::binarize(black_box(&left), &params.binarize).expect("binarize")));
+    g.bench_function("binarize (left)", |b| {
+        b.iter(|| binarize::binarize(black_box(&left), &params.binarize).expect("binarize"));
+    });
     let (binary, _) = binarize::binarize(&left, &params.binarize).expect("binarize");
-    g.bench_function("highlights (left)", |b| b.iter(|| highlights::extract(black_box(&binary), &params.highlights).expect("extract")));
+    g.bench_function("highlights (left)", |b| {
+        b.iter(|| highlights::extract(black_box(&binary), &params.highlights).expect("extract"));
+    });
     let out = pipeline.run_full(&left, &right).expect("run");
-    g.bench_function("grouping (left)", |b| b.iter(|| grouping::group(black_box(&out.left.highlights), &params.grouping)));
+    g.bench_function("grouping (left)", |b| {
+        b.iter(|| grouping::group(black_box(&out.left.highlights), &params.grouping));
+    });
     g.bench_function("ellipse (left)", |b| {
-        b.iter(|| ellipse::fit_end_faces(black_box(&out.left.highlights), &params.ellipse).expect("fit"));
+        b.iter(|| {
+            ellipse::fit_end_faces(black_box(&out.left.highlights), &params.ellipse).expect("fit")
+        });
     });
     let rect = RectifiedRig::new(&rig).expect("rig");
     let expected = rect.disparity_px(params.stereo.median_depth_mm);
     g.bench_function("stereo", |b| {
-        b.iter(|| stereo::match_groups(out.left.view(), out.right.view(), expected, &params.stereo).expect("stereo"));
+        b.iter(|| {
+            stereo::match_groups(out.left.view(), out.right.view(), expected, &params.stereo)
+                .expect("stereo")
+        });
     });
     g.bench_function("pose+grasp", |b| {
-        b.iter(|| output::springs(&rect, &params, (&out.left, &out.right), &out.group_matches, &out.end_face_matches));
+        b.iter(|| {
+            output::springs(
+                &rect,
+                &params,
+                (&out.left, &out.right),
+                &out.group_matches,
+                &out.end_face_matches,
+            )
+        });
     });
     g.finish();
 

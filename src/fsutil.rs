@@ -67,14 +67,15 @@ pub fn pretty_json<T: serde::Serialize>(value: &T) -> serde_json::Result<String>
             in_string = true;
         }
         if c == b'['
-            && let Some(end) = flat_array_end(bytes, i) {
-                let inner: Vec<&str> = text[i + 1..end].split(',').map(str::trim).collect();
-                out.push('[');
-                out.push_str(&inner.join(", "));
-                out.push(']');
-                i = end + 1;
-                continue;
-            }
+            && let Some(end) = flat_array_end(bytes, i)
+        {
+            let inner: Vec<&str> = text[i + 1..end].split(',').map(str::trim).collect();
+            out.push('[');
+            out.push_str(&inner.join(", "));
+            out.push(']');
+            i = end + 1;
+            continue;
+        }
         // Copy multi-byte UTF-8 sequences whole.
         let width = utf8_width(c);
         out.push_str(&text[i..i + width]);

@@ -299,7 +299,11 @@ fn sketch_scene(args: &SketchArgs) -> Result<()> {
 fn write_defaults(calib_path: &Path, preset_path: &Path) -> Result<()> {
     calib::save_rig(&StereoRig::paper_env_a(), calib_path)?;
     Params::paper().save(preset_path)?;
-    write_stdout(&format!("wrote {} and {}", calib_path.display(), preset_path.display()))
+    write_stdout(&format!(
+        "wrote {} and {}",
+        calib_path.display(),
+        preset_path.display()
+    ))
 }
 
 fn calib_command(cmd: &CalibCommand) -> Result<()> {

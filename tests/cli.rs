@@ -5,11 +5,18 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn coilpick(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_coilpick")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn sample(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/sample").join(name).display().to_string()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/sample")
+        .join(name)
+        .display()
+        .to_string()
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -48,7 +55,14 @@ fn detect_prints_the_json_contract_and_an_overlay() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["image_size"], serde_json::json!([1296, 964]));
-    for key in ["rectify", "highlights", "grouping", "stereo", "pose", "total"] {
+    for key in [
+        "rectify",
+        "highlights",
+        "grouping",
+        "stereo",
+        "pose",
+        "total",
+    ] {
         assert!(v["timings_ms"][key].is_f64(), "timings_ms.{key}");
     }
     let springs = v["springs"].as_array().unwrap();
@@ -57,7 +71,12 @@ fn detect_prints_the_json_contract_and_an_overlay() {
     for (i, s) in springs.iter().enumerate() {
         assert_eq!(s["id"], i);
         assert!(matches!(s["kind"].as_str(), Some("side" | "end_face")));
-        let axis: Vec<f64> = s["axis"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let axis: Vec<f64> = s["axis"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
         assert!((axis.iter().map(|a| a * a).sum::<f64>() - 1.0).abs() < 1e-9);
         assert!(axis[2] <= 1e-12, "axis must point toward the cameras");
         let theta = s["theta_deg"].as_f64().unwrap();
@@ -82,34 +101,79 @@ fn detect_prints_the_json_contract_and_an_overlay() {
 fn bad_inputs_give_one_line_errors_and_exit_2() {
     let dir = scratch("bad");
     let missing = dir.join("nope.png");
-    let o = coilpick(&["detect", "--left", missing.to_str().unwrap(), "--right", &sample("right.png")]);
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        missing.to_str().unwrap(),
+        "--right",
+        &sample("right.png"),
+    ]);
     assert_one_line_error(&o, "nope.png");
 
     let small = dir.join("small.png");
     image::GrayImage::new(640, 480).save(&small).unwrap();
-    let o = coilpick(&["detect", "--left", &sample("left.png"), "--right", small.to_str().unwrap()]);
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        &sample("left.png"),
+        "--right",
+        small.to_str().unwrap(),
+    ]);
     assert_one_line_error(&o, "640x480");
 
     // A pair of the right kind but not the calibration's size.
-    let o = coilpick(&["detect", "--left", small.to_str().unwrap(), "--right", small.to_str().unwrap()]);
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        small.to_str().unwrap(),
+        "--right",
+        small.to_str().unwrap(),
+    ]);
     assert_one_line_error(&o, "calibration is for 1296x964");
 
     let corrupt = dir.join("corrupt.png");
     std::fs::write(&corrupt, b"\x89PNG\r\n\x1a\nbroken").unwrap();
-    let o = coilpick(&["detect", "--left", corrupt.to_str().unwrap(), "--right", &sample("right.png")]);
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        corrupt.to_str().unwrap(),
+        "--right",
+        &sample("right.png"),
+    ]);
     assert_one_line_error(&o, "corrupt.png");
 
     let calib = dir.join("calib.json");
     std::fs::write(&calib, "{ \"name\": \"x\", ").unwrap();
-    let o = coilpick(&["detect", "--left", &sample("left.png"), "--right", &sample("right.png"), "--calib", calib.to_str().unwrap()]);
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        &sample("left.png"),
+        "--right",
+        &sample("right.png"),
+        "--calib",
+        calib.to_str().unwrap(),
+    ]);
     assert_one_line_error(&o, "calib.json");
 
     let preset = dir.join("preset.json");
-    let mut value: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring.json")).unwrap()).unwrap();
+    let mut value: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
     value["highlights"]["connectivity"] = serde_json::json!(6);
     std::fs::write(&preset, value.to_string()).unwrap();
-    let o = coilpick(&["detect", "--left", &sample("left.png"), "--right", &sample("right.png"), "--preset", preset.to_str().unwrap()]);
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        &sample("left.png"),
+        "--right",
+        &sample("right.png"),
+        "--preset",
+        preset.to_str().unwrap(),
+    ]);
     assert_one_line_error(&o, "highlights.connectivity");
 }
 
@@ -117,12 +181,24 @@ fn bad_inputs_give_one_line_errors_and_exit_2() {
 fn empty_scene_and_colour_images() {
     let dir = scratch("empty");
     let dark = dir.join("dark.png");
-    image::RgbImage::from_pixel(1296, 964, image::Rgb([20, 30, 25])).save(&dark).unwrap();
-    let o = coilpick(&["detect", "--left", dark.to_str().unwrap(), "--right", dark.to_str().unwrap()]);
+    image::RgbImage::from_pixel(1296, 964, image::Rgb([20, 30, 25]))
+        .save(&dark)
+        .unwrap();
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        dark.to_str().unwrap(),
+        "--right",
+        dark.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["springs"], serde_json::json!([]));
-    assert!(stderr(&o).contains("colour image converted to grayscale"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("colour image converted to grayscale"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -181,7 +181,9 @@ pub fn side_pose(
     // part of the spring the group spans, is the number of pitches it spans times the pitch,
     // so a group that lost its end highlights to occlusion still gives the right angle.
     let intervals = if left_group.spacing_px > 0.0 {
-        (left_group.length_px / left_group.spacing_px).round().max(1.0)
+        (left_group.length_px / left_group.spacing_px)
+            .round()
+            .max(1.0)
     } else {
         1.0
     };
@@ -209,21 +211,23 @@ pub fn side_pose(
     let mut sign = 1.0;
     let mut axis_sign_known = false;
     let mut theta = theta_acos;
-    if config.use_stereo_axis && points.len() >= 3
-        && let Some((_, dir, spread)) = fit_line(&points) {
-            let along_h = dir.dot(&h_image);
-            let up = -dir.dot(&n);
-            let t = up.abs().atan2(along_h.abs());
-            let sigma_stereo = config.point_sigma_mm / spread.sqrt().max(1e-6);
-            let (wa, ws) = (1.0 / sigma_acos.powi(2), 1.0 / sigma_stereo.powi(2));
-            theta = (theta_acos * wa + t * ws) / (wa + ws);
-            theta_stereo = Some(t.to_degrees());
-            // The higher end lies along +h when height grows with h.
-            if up.abs() > 2.0 * sigma_stereo {
-                sign = if up * along_h >= 0.0 { 1.0 } else { -1.0 };
-                axis_sign_known = true;
-            }
+    if config.use_stereo_axis
+        && points.len() >= 3
+        && let Some((_, dir, spread)) = fit_line(&points)
+    {
+        let along_h = dir.dot(&h_image);
+        let up = -dir.dot(&n);
+        let t = up.abs().atan2(along_h.abs());
+        let sigma_stereo = config.point_sigma_mm / spread.sqrt().max(1e-6);
+        let (wa, ws) = (1.0 / sigma_acos.powi(2), 1.0 / sigma_stereo.powi(2));
+        theta = (theta_acos * wa + t * ws) / (wa + ws);
+        theta_stereo = Some(t.to_degrees());
+        // The higher end lies along +h when height grows with h.
+        if up.abs() > 2.0 * sigma_stereo {
+            sign = if up * along_h >= 0.0 { 1.0 } else { -1.0 };
+            axis_sign_known = true;
         }
+    }
     let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2);
     let axis = (h_image * (sign * theta.cos()) - n * theta.sin()).normalize();
     let center = axis_center(&surface, &axis, spring);

@@ -34,7 +34,7 @@ pub struct StereoConfig {
     /// Condition 3-2: largest difference of the rows of corresponding highlights, px.
     pub max_highlight_row_diff_px: f64,
     /// Groups whose direction is within this angle of horizontal are matched by image
-    /// matching on the source images (III-C), degrees.
+    /// matching on the source images (III-C), degrees; 0 turns III-C off.
     pub horizontal_max_deg: f64,
     /// Margin around the left group's bounding box taken as the template, px.
     pub template_margin_px: u32,
@@ -285,7 +285,7 @@ fn match_pair(
         m.right_point_px = rg.centroid_px;
         return Ok(Some(m));
     }
-    let horizontal = lg.direction_rad.abs() <= config.horizontal_max_deg.to_radians();
+    let horizontal = lg.direction_rad.abs() < config.horizontal_max_deg.to_radians();
     let (method, shift, score) = if horizontal {
         let Some((shift, score)) =
             template_shift(left, right, lg, rg, expected_disparity_px, config)?
@@ -457,4 +457,180 @@ pub fn match_end_faces(
     }
     matches.sort_by_key(|m| m.left);
     matches
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::grouping::{GroupingConfig, group};
+    use crate::vision::highlights::{HighlightConfig, Highlights, extract};
+
+    /// Rows of vertical bars: (first centre x, y, half width, angle of the row in degrees).
+    fn scene(rows: &[(f64, f64, f64, f64)]) -> GrayImage {
+        GrayImage::from_fn(1296, 964, |x, y| {
+            let (x, y) = (f64::from(x), f64::from(y));
+            let lit = rows.iter().any(|&(x0, y0, half_width, angle)| {
+                let (s, c) = angle.to_radians().sin_cos();
+                (0..6).any(|i| {
+                    let (cx, cy) = (x0 + 25.0 * c * f64::from(i), y0 + 25.0 * s * f64::from(i));
+                    // Bars across the row direction.
+                    let (dx, dy) = (x - cx, y - cy);
+                    let along = dx * c + dy * s;
+                    let across = -dx * s + dy * c;
+                    along.abs() <= half_width && across.abs() <= 8.0
+                })
+            });
+            image::Luma([if lit { 255 } else { 20 }])
+        })
+    }
+
+    fn view<'a>(image: &'a GrayImage, h: &'a Highlights, groups: &'a [HighlightGroup]) -> View<'a> {
+        View {
+            image,
+            highlights: &h.items,
+            groups,
+            end_faces: &[],
+        }
+    }
+
+    fn analyse(image: &GrayImage) -> (Highlights, Vec<HighlightGroup>) {
+        let (binary, _) = crate::vision::binarize::binarize(
+            image,
+            &crate::vision::binarize::BinarizeConfig::default(),
+        )
+        .unwrap();
+        let hs = extract(&binary, &HighlightConfig::default()).unwrap();
+        let groups = group(&hs, &GroupingConfig::default());
+        (hs, groups)
+    }
+
+    #[test]
+    fn correspondence_picks_the_right_partner_among_distractors() {
+        let expected = 317.0;
+        let (x0, y0) = (700.0, 300.0);
+        let left = scene(&[(x0, y0, 1.0, 60.0)]);
+        let right = scene(&[
+            (x0 - expected - 5.0, y0, 1.0, 60.0), // the true partner: g_dis 5
+            (x0 - expected - 35.0, y0 + 300.0, 1.0, 60.0), // same look, g_dis 35: farther
+            (x0 - expected, y0 + 150.0, 4.0, 60.0), // g_dis 0 but 4x the area (1-1)
+            (x0 - expected + 2.0, y0 - 200.0, 1.0, 90.0), // g_dis 2 but another direction (1-3)
+        ]);
+        let (lh, lg) = analyse(&left);
+        let (rh, rg) = analyse(&right);
+        assert_eq!(lg.len(), 1);
+        assert_eq!(rg.len(), 4, "{rg:?}");
+        let matches = match_groups(
+            view(&left, &lh, &lg),
+            view(&right, &rh, &rg),
+            expected,
+            &StereoConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(matches.len(), 1);
+        let m = &matches[0];
+        let partner = &rg[m.right_group];
+        assert!(
+            (partner.centroid_px[1] - lg[0].centroid_px[1]).abs() < 0.5,
+            "picked {partner:?}"
+        );
+        assert_eq!(m.method, MatchMethod::Group);
+        assert!((m.disparity_px() - (expected + 5.0)).abs() < 1e-6);
+        assert_eq!(m.pairs.len(), 6);
+    }
+
+    #[test]
+    fn unequal_groups_match_highlight_by_highlight() {
+        // The right group lost its first highlight (occlusion): condition 2-1 fails, 3-1/3-2 pair
+        // the remaining five at the right disparity.
+        let expected = 317.0;
+        let left = scene(&[(700.0, 300.0, 1.0, 60.0)]);
+        let (s, c) = 60f64.to_radians().sin_cos();
+        let right = scene(&[(700.0 - 320.0 + 25.0 * c, 300.0 + 25.0 * s, 1.0, 60.0)]);
+        let (lh, lg) = analyse(&left);
+        let (rh, mut rg) = analyse(&right);
+        // Drop the last right highlight as well so the right group has 5 (the scene draws 6).
+        let last = rg[0].members[rg[0].members.len() - 1];
+        rg[0] = HighlightGroup::from_members(
+            0,
+            &rg[0]
+                .members
+                .iter()
+                .copied()
+                .filter(|&m| m != last)
+                .collect::<Vec<_>>(),
+            &rh.items,
+        );
+        let matches = match_groups(
+            view(&left, &lh, &lg),
+            view(&right, &rh, &rg),
+            expected,
+            &StereoConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(matches.len(), 1);
+        let m = &matches[0];
+        assert_eq!(m.method, MatchMethod::Highlights);
+        assert_eq!(m.pairs.len(), 5);
+        for &(l, r) in &m.pairs {
+            let d = lh.items[l].centroid_px[0] - rh.items[r].centroid_px[0];
+            assert!((d - 320.0).abs() < 1e-6, "pair disparity {d}");
+        }
+        assert!((m.disparity_px() - 320.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn horizontal_groups_are_matched_by_template() {
+        // A horizontal row: rows do not tell neighbours apart, so a one-pitch error is possible
+        // by highlights alone; the template match on the source image finds the true shift.
+        let expected = 317.0;
+        let true_d = 317.0 + 14.0; // more than half a spacing (25 px / 2) from the expectation
+        let left = scene(&[(700.0, 300.0, 1.0, 0.0)]);
+        let right = scene(&[(700.0 - true_d, 300.0, 1.0, 0.0)]);
+        let (lh, lg) = analyse(&left);
+        let (rh, mut rg) = analyse(&right);
+        // The right group misses its first highlight (not recognised): 2-1 fails.
+        let first = rg[0].members[0];
+        rg[0] = HighlightGroup::from_members(
+            0,
+            &rg[0]
+                .members
+                .iter()
+                .copied()
+                .filter(|&m| m != first)
+                .collect::<Vec<_>>(),
+            &rh.items,
+        );
+        let config = StereoConfig::default();
+        let matches = match_groups(
+            view(&left, &lh, &lg),
+            view(&right, &rh, &rg),
+            expected,
+            &config,
+        )
+        .unwrap();
+        assert_eq!(matches.len(), 1);
+        let m = &matches[0];
+        assert_eq!(m.method, MatchMethod::Template);
+        assert!(m.template_score.unwrap() > 0.9);
+        for &(l, r) in &m.pairs {
+            let d = lh.items[l].centroid_px[0] - rh.items[r].centroid_px[0];
+            assert!((d - true_d).abs() < 1e-6, "pair disparity {d}");
+        }
+        // Highlight-by-highlight matching would pair them one pitch off.
+        let off = StereoConfig {
+            horizontal_max_deg: 0.0,
+            ..config
+        };
+        let by_highlights = match_groups(
+            view(&left, &lh, &lg),
+            view(&right, &rh, &rg),
+            expected,
+            &off,
+        )
+        .unwrap();
+        let wrong = by_highlights[0].pairs.iter().any(|&(l, r)| {
+            (lh.items[l].centroid_px[0] - rh.items[r].centroid_px[0] - true_d).abs() > 1.0
+        });
+        assert!(wrong, "the ambiguity this test relies on did not show");
+    }
 }
