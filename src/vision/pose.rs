@@ -157,6 +157,32 @@ fn fit_line(points: &[Point3<f64>]) -> Option<(Point3<f64>, Vector3<f64>, f64)> 
     Some((Point3::from(c), dir, spread))
 }
 
+/// Fits a 3D line to the triangulated highlights, dropping the worst point while it lies
+/// farther than `max(4 sigma, 1 mm)` from the line (a highlight paired with the wrong partner is
+/// off by millimetres in depth). `None` when fewer than 3 points remain.
+fn robust_line(
+    mut points: Vec<Point3<f64>>,
+    sigma_mm: f64,
+) -> Option<(Point3<f64>, Vector3<f64>, f64)> {
+    let limit = (4.0 * sigma_mm).max(1.0);
+    while points.len() >= 3 {
+        let (c, dir, spread) = fit_line(&points)?;
+        let (worst, worst_mm) = points
+            .iter()
+            .map(|p| {
+                let d = p - c;
+                (d - dir * d.dot(&dir)).norm()
+            })
+            .enumerate()
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        if worst_mm <= limit {
+            return Some((c, dir, spread));
+        }
+        points.remove(worst);
+    }
+    None
+}
+
 /// Estimates the pose of a spring seen as a pair of corresponding side-highlight groups.
 #[must_use]
 #[allow(clippy::too_many_arguments)]
@@ -212,8 +238,7 @@ pub fn side_pose(
     let mut axis_sign_known = false;
     let mut theta = theta_acos;
     if config.use_stereo_axis
-        && points.len() >= 3
-        && let Some((_, dir, spread)) = fit_line(&points)
+        && let Some((_, dir, spread)) = robust_line(points, config.point_sigma_mm)
     {
         let along_h = dir.dot(&h_image);
         let up = -dir.dot(&n);
@@ -363,5 +388,28 @@ mod tests {
             let (h, x) = plane_direction(&rig, deg.to_radians());
             assert!((phi_of(&h, &x, &n) - deg).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn robust_line_drops_a_mispaired_point() {
+        let mut points: Vec<Point3<f64>> = (0..6)
+            .map(|i| Point3::new(5.0 * f64::from(i), 0.0, 700.0 - 0.5 * f64::from(i)))
+            .collect();
+        points[1].z -= 12.0;
+        let (_, dir, _) = robust_line(points.clone(), 0.4).unwrap();
+        let expected = Vector3::new(5.0, 0.0, -0.5).normalize();
+        assert!(dir.dot(&expected).abs() > 0.9999, "{dir:?}");
+        let (_, plain, _) = fit_line(&points).unwrap();
+        assert!(
+            plain.dot(&expected).abs() < 0.999,
+            "the outlier should matter to a plain fit"
+        );
+        // Three points that disagree give no line at all.
+        let three = vec![
+            Point3::new(0.0, 0.0, 700.0),
+            Point3::new(5.0, 0.0, 690.0),
+            Point3::new(10.0, 0.0, 700.0),
+        ];
+        assert!(robust_line(three, 0.4).is_none());
     }
 }

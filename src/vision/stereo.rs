@@ -46,6 +46,12 @@ pub struct StereoConfig {
     pub min_template_score: f64,
     /// Fewest corresponding highlights for a correspondence by highlights or template.
     pub min_pairs: usize,
+    /// Largest ratio of the areas of two corresponding highlights; a highlight that a nearer
+    /// spring cuts differently in the two views is dropped.
+    pub max_pair_area_ratio: f64,
+    /// Largest distance of a pair's disparity from the line that the group's disparities
+    /// follow along the group, px; outliers are dropped.
+    pub max_pair_disparity_residual_px: f64,
     /// End faces: largest ratio of the areas.
     pub max_end_face_area_ratio: f64,
     /// End faces: largest difference of the ellipse centres' rows, px.
@@ -71,6 +77,8 @@ impl Default for StereoConfig {
             max_template_x_diff_px: 4.0,
             min_template_score: 0.5,
             min_pairs: 2,
+            max_pair_area_ratio: 1.6,
+            max_pair_disparity_residual_px: 1.0,
             max_end_face_area_ratio: 1.6,
             max_end_face_row_diff_px: 4.0,
             max_end_face_distance_px: 40.0,
@@ -273,17 +281,36 @@ fn match_pair(
         group_distance_px: g_dis,
         template_score,
     };
+    let consistent = |pairs: Vec<(usize, usize)>| {
+        consistent_pairs(pairs, left.highlights, right.highlights, ld, config)
+    };
     if count_ok && row_ok && lg.members.len() == right_members.len() {
-        let pairs = lg
+        let pairs: Vec<(usize, usize)> = lg
             .members
             .iter()
             .copied()
             .zip(right_members.iter().copied())
             .collect();
-        let mut m = base(MatchMethod::Group, pairs, None);
-        m.left_point_px = lg.centroid_px;
-        m.right_point_px = rg.centroid_px;
-        return Ok(Some(m));
+        // One-to-one in order, and every pair on one row (condition 3-2): a whole-group match.
+        // Otherwise the groups hold different turns at their ends: fall through to III-B/III-C.
+        let rows_agree = pairs.iter().all(|&(l, r)| {
+            (left.highlights[l].centroid_px[1] - right.highlights[r].centroid_px[1]).abs()
+                <= config.max_highlight_row_diff_px
+        });
+        if rows_agree {
+            let all = pairs.len();
+            let pairs = consistent(pairs);
+            if pairs.len() < config.min_pairs {
+                return Ok(None);
+            }
+            let whole = pairs.len() == all;
+            let mut m = base(MatchMethod::Group, pairs, None);
+            if whole {
+                m.left_point_px = lg.centroid_px;
+                m.right_point_px = rg.centroid_px;
+            }
+            return Ok(Some(m));
+        }
     }
     let horizontal = lg.direction_rad.abs() < config.horizontal_max_deg.to_radians();
     let (method, shift, score) = if horizontal {
@@ -326,6 +353,7 @@ fn match_pair(
         }
         pairs.push((l, r));
     }
+    let mut pairs = consistent(pairs);
     if pairs.len() < config.min_pairs {
         return Ok(None);
     }
@@ -337,6 +365,53 @@ fn match_pair(
     };
     pairs.sort_by_key(|p| order(p.0));
     Ok(Some(base(method, pairs, score)))
+}
+
+/// Keeps the pairs whose highlights agree in area and whose disparities lie on one line along
+/// the group. A highlight that the edge of a nearer spring cuts is cut differently in the two
+/// views (the edge has another disparity than the highlight), which moves its centroid.
+fn consistent_pairs(
+    pairs: Vec<(usize, usize)>,
+    left: &[Highlight],
+    right: &[Highlight],
+    direction: [f64; 2],
+    config: &StereoConfig,
+) -> Vec<(usize, usize)> {
+    let mut kept: Vec<(usize, usize)> = pairs
+        .into_iter()
+        .filter(|&(l, r)| {
+            let (a, b) = (left[l].area_px, right[r].area_px);
+            a.max(b) <= config.max_pair_area_ratio * a.min(b)
+        })
+        .collect();
+    while kept.len() >= 3 {
+        let samples: Vec<(f64, f64)> = kept
+            .iter()
+            .map(|&(l, r)| {
+                let (pl, pr) = (left[l].centroid_px, right[r].centroid_px);
+                (pl[0] * direction[0] + pl[1] * direction[1], pl[0] - pr[0])
+            })
+            .collect();
+        let n = samples.len() as f64;
+        let mean_t = samples.iter().map(|s| s.0).sum::<f64>() / n;
+        let mean_d = samples.iter().map(|s| s.1).sum::<f64>() / n;
+        let stt: f64 = samples.iter().map(|s| (s.0 - mean_t).powi(2)).sum();
+        let std: f64 = samples
+            .iter()
+            .map(|s| (s.0 - mean_t) * (s.1 - mean_d))
+            .sum();
+        let slope = if stt > 1e-9 { std / stt } else { 0.0 };
+        let (worst, residual) = samples
+            .iter()
+            .map(|s| (s.1 - (mean_d + slope * (s.0 - mean_t))).abs())
+            .enumerate()
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        if residual <= config.max_pair_disparity_residual_px {
+            break;
+        }
+        kept.remove(worst);
+    }
+    kept
 }
 
 fn bounding_box(highlights: &[Highlight], members: &[usize]) -> [i32; 4] {
@@ -632,5 +707,42 @@ mod tests {
             (lh.items[l].centroid_px[0] - rh.items[r].centroid_px[0] - true_d).abs() > 1.0
         });
         assert!(wrong, "the ambiguity this test relies on did not show");
+    }
+
+    fn highlight(id: usize, centroid_px: [f64; 2], area_px: f64) -> Highlight {
+        Highlight {
+            id,
+            label: i32::try_from(id).unwrap() + 1,
+            class: crate::vision::highlights::HighlightClass::Side,
+            area_px,
+            lit_area_px: area_px,
+            centroid_px,
+            long_axis_rad: 0.0,
+            curvature: 0.0,
+            major_len_px: 10.0,
+            minor_len_px: 3.0,
+            bbox_px: [0, 0, 1, 1],
+            moments: crate::vision::highlights::CentralMoments::default(),
+            boundary_px: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn pairs_cut_differently_or_off_the_disparity_line_are_dropped() {
+        // Six pairs along x; disparity grows linearly (an inclined spring) except pair 2,
+        // whose right highlight is displaced by 3 px, and pair 4, cut to half its area.
+        let left: Vec<Highlight> = (0..6)
+            .map(|i| highlight(i, [500.0 + 25.0 * i as f64, 300.0], 60.0))
+            .collect();
+        let right: Vec<Highlight> = (0..6)
+            .map(|i| {
+                let d = 310.0 + 0.2 * i as f64 + if i == 2 { 3.0 } else { 0.0 };
+                let area = if i == 4 { 30.0 } else { 60.0 };
+                highlight(i, [500.0 + 25.0 * i as f64 - d, 300.0], area)
+            })
+            .collect();
+        let pairs: Vec<(usize, usize)> = (0..6).map(|i| (i, i)).collect();
+        let kept = consistent_pairs(pairs, &left, &right, [1.0, 0.0], &StereoConfig::default());
+        assert_eq!(kept, vec![(0, 0), (1, 1), (3, 3), (5, 5)]);
     }
 }
