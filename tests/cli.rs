@@ -209,3 +209,103 @@ fn demo_prints_a_table() {
     assert!(text.contains("springs in"), "{text}");
     assert!(text.contains("theta"), "{text}");
 }
+
+#[test]
+fn calib_import_writes_a_rig_that_detect_accepts() {
+    let dir = scratch("import");
+    let intrinsics = dir.join("intrinsics.yml");
+    let extrinsics = dir.join("extrinsics.yml");
+    let matrix = |name: &str, rows: u32, cols: u32, data: &str| {
+        format!(
+            "{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d\n   data: [ {data} ]\n"
+        )
+    };
+    std::fs::write(
+        &intrinsics,
+        format!(
+            "%YAML:1.0\n---\n{}{}{}{}",
+            matrix("M1", 3, 3, "4600., 0., 650., 0., 4600., 480., 0., 0., 1."),
+            matrix("D1", 1, 5, "-0.05, 0.01, 0., 0., 0."),
+            matrix("M2", 3, 3, "4610., 0., 640., 0., 4610., 484., 0., 0., 1."),
+            matrix("D2", 1, 5, "-0.04, 0.01, 0., 0., 0.")
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        &extrinsics,
+        format!(
+            "%YAML:1.0\n---\n{}{}",
+            matrix(
+                "R",
+                3,
+                3,
+                "0.99998, 0., 0.006, 0., 1., 0., -0.006, 0., 0.99998"
+            ),
+            matrix("T", 3, 1, "-1.7, 0.01, 0.02")
+        ),
+    )
+    .unwrap();
+    let out = dir.join("lab.json");
+    let o = coilpick(&[
+        "calib",
+        "import",
+        "--intrinsics",
+        intrinsics.to_str().unwrap(),
+        "--extrinsics",
+        extrinsics.to_str().unwrap(),
+        "--image-size",
+        "1296x964",
+        "--mm-per-unit",
+        "30",
+        "--floor-mm",
+        "782",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = coilpick(&["calib", "show", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("rectified with OpenCV") && text.contains("baseline 51.0"),
+        "{text}"
+    );
+    // Detection runs through rectification with the imported rig.
+    let o = coilpick(&[
+        "detect",
+        "--left",
+        &sample("left.png"),
+        "--right",
+        &sample("right.png"),
+        "--calib",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // A rotation that is not one is refused, naming the file and the key.
+    std::fs::write(
+        &extrinsics,
+        format!(
+            "%YAML:1.0\n---\n{}{}",
+            matrix("R", 3, 3, "1., 0.5, 0., 0., 1., 0., 0., 0., 1."),
+            matrix("T", 3, 1, "-1.7, 0., 0.")
+        ),
+    )
+    .unwrap();
+    let o = coilpick(&[
+        "calib",
+        "import",
+        "--intrinsics",
+        intrinsics.to_str().unwrap(),
+        "--extrinsics",
+        extrinsics.to_str().unwrap(),
+        "--image-size",
+        "1296x964",
+        "--floor-mm",
+        "782",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, "right_from_left.rotation");
+    assert!(stderr(&o).contains("extrinsics.yml"));
+}

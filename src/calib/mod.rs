@@ -136,13 +136,25 @@ pub struct RightFromLeft {
 }
 
 impl RightFromLeft {
-    /// The rotation as a matrix.
+    /// The rotation as stored in the file.
     #[must_use]
-    pub fn rotation_matrix(&self) -> Matrix3<f64> {
+    pub fn stored_rotation(&self) -> Matrix3<f64> {
         let r = &self.rotation;
         Matrix3::new(
             r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
         )
+    }
+
+    /// The exact rotation nearest to the stored one (`U V^T` of its SVD), so that values
+    /// rounded in a file do not make the model non-rigid.
+    #[must_use]
+    pub fn rotation_matrix(&self) -> Matrix3<f64> {
+        let stored = self.stored_rotation();
+        let svd = stored.svd(true, true);
+        match (svd.u, svd.v_t) {
+            (Some(u), Some(v_t)) if (u * v_t).determinant() > 0.0 => u * v_t,
+            _ => stored,
+        }
     }
 
     /// The translation as a vector, in millimetres.
@@ -318,14 +330,20 @@ impl StereoRig {
                 return Err(bad(&format!("{side}.distortion"), "must be finite numbers"));
             }
         }
-        let r = self.right_from_left.rotation_matrix();
+        let r = self.right_from_left.stored_rotation();
         if r.iter().any(|v| !v.is_finite()) {
             return Err(bad("right_from_left.rotation", "must be finite numbers"));
         }
-        if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-6 || r.determinant() < 0.0 {
+        // Files written by OpenCV carry about six significant digits; accept what rounding
+        // explains, and use the nearest exact rotation (`RightFromLeft::rotation_matrix`).
+        let deviation = (r.transpose() * r - Matrix3::identity()).abs().max();
+        if deviation > 1e-4 || r.determinant() < 0.0 {
             return Err(bad(
                 "right_from_left.rotation",
-                "is not a rotation matrix (R^T R must be I and det R = 1)",
+                &format!(
+                    "is not a rotation matrix (R^T R must be I within 1e-4, det R = 1; \
+                     R^T R is off by {deviation:.2e})"
+                ),
             ));
         }
         let t = self.right_from_left.translation();

@@ -91,12 +91,24 @@ impl Default for SketchStyle {
 /// Projects into the left and right raw images.
 struct Cameras<'a> {
     rig: &'a StereoRig,
+    rotation: Matrix3<f64>,
+    translation: Vector3<f64>,
 }
 
-impl Cameras<'_> {
+impl<'a> Cameras<'a> {
+    fn new(rig: &'a StereoRig) -> Self {
+        Self {
+            rig,
+            rotation: rig.right_from_left.rotation_matrix(),
+            translation: rig.right_from_left.translation(),
+        }
+    }
+
     fn project(&self, p: &Point3<f64>, right: bool) -> Option<Point2<f64>> {
         if right {
-            self.rig.right.project(&self.rig.right_from_left.apply(p))
+            self.rig
+                .right
+                .project(&Point3::from(self.rotation * p.coords + self.translation))
         } else {
             self.rig.left.project(p)
         }
@@ -226,7 +238,7 @@ pub fn draw_pair(
     springs: &[SketchSpring],
     style: &SketchStyle,
 ) -> opencv::Result<(GrayImage, GrayImage)> {
-    let cams = Cameras { rig };
+    let cams = Cameras::new(rig);
     let mut order: Vec<&SketchSpring> = springs.iter().collect();
     order.sort_by(|a, b| b.center_mm.z.total_cmp(&a.center_mm.z));
     let [w, h] = rig.image_size;
