@@ -27,6 +27,8 @@ enum Command {
     Calib(CalibCommand),
     /// Draw a schematic scene of springs at known poses (for tests; not the physical renderer).
     Sketch(SketchArgs),
+    /// Render a scene of the simulated cell: left.png, right.png and truth.json.
+    Sim(SimArgs),
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
@@ -37,6 +39,9 @@ enum Command {
         /// Output preset file.
         #[arg(long, default_value = "presets/paper-spring.json")]
         preset: PathBuf,
+        /// Output cell file of the simulated cell.
+        #[arg(long, default_value = "cells/paper-cell.json")]
+        cell: PathBuf,
     },
 }
 
@@ -118,6 +123,36 @@ struct SketchArgs {
     out: PathBuf,
     #[command(flatten)]
     rig: RigArgs,
+}
+
+#[derive(Args)]
+struct SimArgs {
+    /// Number of springs in the pile.
+    #[arg(long, default_value_t = 45)]
+    springs: usize,
+    /// Random seed of the pile, the spin of the springs and the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// One isolated spring instead of a pile.
+    #[arg(long)]
+    single: bool,
+    /// Inclination of the single spring from the floor, degrees.
+    #[arg(long, default_value_t = 0.0)]
+    theta: f64,
+    /// Direction of the single spring from the camera x axis, degrees.
+    #[arg(long, default_value_t = 0.0)]
+    phi: f64,
+    /// Position of the single spring on the floor, camera x and y, mm (default: box centre).
+    #[arg(long, num_args = 2, value_names = ["X", "Y"])]
+    at_mm: Option<Vec<f64>>,
+    #[command(flatten)]
+    rig: RigArgs,
+    /// Cell file (JSON); default: the paper's cell.
+    #[arg(long)]
+    cell: Option<PathBuf>,
 }
 
 fn parse_size(text: &str) -> Result<[u32; 2], String> {
@@ -296,13 +331,78 @@ fn sketch_scene(args: &SketchArgs) -> Result<()> {
     ))
 }
 
-fn write_defaults(calib_path: &Path, preset_path: &Path) -> Result<()> {
+fn simulate(args: &SimArgs) -> Result<()> {
+    use coilpick::sim::{Cell, scene};
+    let (rig, params) = load_rig_and_params(&args.rig)?;
+    let cell = match &args.cell {
+        Some(path) => Cell::load(path)?,
+        None => Cell::paper(),
+    };
+    let start = std::time::Instant::now();
+    let rendered = if args.single {
+        let at = args
+            .at_mm
+            .as_deref()
+            .map_or(cell.part_box.center_mm, |v| [v[0], v[1]]);
+        let (pose, blocks) = scene::single(
+            &rig,
+            &cell,
+            &params.spring,
+            at,
+            args.theta,
+            args.phi,
+            scene::random_spin(args.seed),
+        );
+        scene::render_scene(
+            &rig,
+            &cell,
+            &params.spring,
+            &[pose],
+            &blocks,
+            "single",
+            args.seed,
+        )?
+    } else {
+        bail!("piles need the physics of the simulated cell, which is not built yet; use --single");
+    };
+    let render_s = start.elapsed().as_secs_f64();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
+    for (name, image) in [("left.png", &rendered.left), ("right.png", &rendered.right)] {
+        let path = args.out.join(name);
+        let mut bytes = Vec::new();
+        image
+            .write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
+            .with_context(|| format!("{}: cannot encode", path.display()))?;
+        coilpick::fsutil::write_atomically(&path, &bytes)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    let path = args.out.join("truth.json");
+    coilpick::fsutil::write_atomically(
+        &path,
+        coilpick::fsutil::pretty_json(&rendered.truth)?.as_bytes(),
+    )
+    .with_context(|| format!("{}: cannot write", path.display()))?;
+    write_stdout(&format!(
+        "wrote {} ({} springs) in {:.2} s",
+        args.out.display(),
+        rendered.truth.springs.len(),
+        render_s
+    ))
+}
+
+fn write_defaults(calib_path: &Path, preset_path: &Path, cell_path: &Path) -> Result<()> {
     calib::save_rig(&StereoRig::paper_env_a(), calib_path)?;
     Params::paper().save(preset_path)?;
+    coilpick::sim::Cell::paper().save(cell_path)?;
     write_stdout(&format!(
-        "wrote {} and {}",
+        "wrote {}, {} and {}",
         calib_path.display(),
-        preset_path.display()
+        preset_path.display(),
+        cell_path.display()
     ))
 }
 
@@ -366,8 +466,13 @@ fn main() -> ExitCode {
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Calib(cmd)) => calib_command(cmd),
         Some(Command::Sketch(args)) => sketch_scene(args),
+        Some(Command::Sim(args)) => simulate(args),
         Some(Command::Demo) | None => demo(),
-        Some(Command::Defaults { calib, preset }) => write_defaults(calib, preset),
+        Some(Command::Defaults {
+            calib,
+            preset,
+            cell,
+        }) => write_defaults(calib, preset, cell),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

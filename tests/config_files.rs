@@ -18,3 +18,12 @@ fn committed_paper_preset_is_the_builtin_one() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring.json");
     assert_eq!(Params::load(&path).unwrap(), Params::paper());
 }
+
+#[test]
+fn committed_paper_cell_is_the_builtin_one() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/paper-cell.json");
+    assert_eq!(
+        coilpick::sim::Cell::load(&path).unwrap(),
+        coilpick::sim::Cell::paper()
+    );
+}

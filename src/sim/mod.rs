@@ -1,4 +1,12 @@
-//! Simulation. For now only [`sketch`]: schematic drawings of springs at known poses, for tests
-//! and benchmarks of the vision pipeline before the physically based renderer exists.
+//! The simulated cell: spring geometry, the part box and light of a cell file, piles settled
+//! with rigid-body physics, a ray-traced stereo renderer and ground truth. Also [`sketch`],
+//! schematic drawings for quick tests.
 
+pub mod bvh;
+pub mod cell;
+pub mod render;
+pub mod scene;
 pub mod sketch;
+pub mod spring;
+
+pub use cell::Cell;

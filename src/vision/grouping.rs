@@ -24,6 +24,11 @@ pub struct GroupingConfig {
     pub max_axis_diff_deg: f64,
     /// Largest difference of `h_cm` between a member and the reference.
     pub max_curvature_diff: f64,
+    /// Largest difference of `h_laxis` between neighbouring members, degrees. Keeps the turns'
+    /// tops apart from the inner wire seen through the gaps (half a pitch away, other angle).
+    pub max_step_axis_diff_deg: f64,
+    /// Largest ratio of the areas of neighbouring members.
+    pub max_step_area_ratio: f64,
     /// Smallest distance between neighbouring highlights of a group, px.
     pub min_spacing_px: f64,
     /// Largest distance between neighbouring highlights of a group, px (the pitch seen at the
@@ -50,9 +55,11 @@ pub struct GroupingConfig {
 impl Default for GroupingConfig {
     fn default() -> Self {
         Self {
-            max_area_ratio: 3.0,
-            max_axis_diff_deg: 25.0,
+            max_area_ratio: 2.0,
+            max_axis_diff_deg: 10.0,
             max_curvature_diff: 0.6,
+            max_step_axis_diff_deg: 6.0,
+            max_step_area_ratio: 1.5,
             min_spacing_px: 5.0,
             max_spacing_px: 45.0,
             max_first_step_angle_deg: 35.0,
@@ -75,6 +82,13 @@ impl GroupingConfig {
         Check::range("max_area_ratio", self.max_area_ratio, 1.0, 1e6)?;
         Check::range("max_axis_diff_deg", self.max_axis_diff_deg, 0.0, 90.0)?;
         Check::non_negative("max_curvature_diff", self.max_curvature_diff)?;
+        Check::range(
+            "max_step_axis_diff_deg",
+            self.max_step_axis_diff_deg,
+            0.0,
+            90.0,
+        )?;
+        Check::range("max_step_area_ratio", self.max_step_area_ratio, 1.0, 1e6)?;
         Check::positive("min_spacing_px", self.min_spacing_px)?;
         Check::positive("max_spacing_px", self.max_spacing_px)?;
         Check::ordered(
@@ -144,6 +158,27 @@ pub struct HighlightGroup {
 }
 
 impl HighlightGroup {
+    /// Number of missing turns bridged inside the group.
+    #[must_use]
+    pub fn gaps(&self) -> usize {
+        if self.spacing_px <= 0.0 {
+            return 0;
+        }
+        self.positions_px
+            .windows(2)
+            .map(|w| ((w[1] - w[0]) / self.spacing_px).round().max(1.0) as usize - 1)
+            .sum()
+    }
+
+    /// Ranking of candidate groups: highlights found, less the turns missing between them.
+    #[must_use]
+    pub fn score(&self) -> (usize, usize) {
+        (
+            self.members.len().saturating_sub(self.gaps()),
+            self.members.len(),
+        )
+    }
+
     /// Unit vector of the group's direction.
     #[must_use]
     pub fn direction(&self) -> [f64; 2] {
@@ -201,18 +236,18 @@ impl HighlightGroup {
     }
 }
 
-/// Median of the differences of consecutive sorted positions, divided down to the smallest step
-/// so that a gap of two spacings counts as two.
+/// The spacing of a sorted list of positions: the median step, refined as the median of the
+/// steps each divided by the number of spacings it spans (a missing turn makes a double step).
 fn median_step(positions: &[f64]) -> f64 {
     let mut steps: Vec<f64> = positions.windows(2).map(|w| w[1] - w[0]).collect();
     if steps.is_empty() {
         return 0.0;
     }
     steps.sort_by(f64::total_cmp);
-    let smallest = steps[0].max(1e-9);
+    let median = steps[steps.len() / 2].max(1e-9);
     let mut unit: Vec<f64> = steps
         .iter()
-        .map(|&s| s / (s / smallest).round().max(1.0))
+        .map(|&s| s / (s / median).round().max(1.0))
         .collect();
     unit.sort_by(f64::total_cmp);
     unit[unit.len() / 2]
@@ -272,6 +307,7 @@ struct Grower<'a> {
     grid: Grid,
     config: &'a GroupingConfig,
     max_axis_diff_rad: f64,
+    max_step_axis_diff_rad: f64,
 }
 
 fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
@@ -294,6 +330,14 @@ impl Grower<'_> {
             return false;
         }
         (reference.curvature - other.curvature).abs() <= self.config.max_curvature_diff
+    }
+
+    /// Neighbouring members must be alike more closely than members and the reference.
+    fn neighbours(&self, a: &Highlight, b: &Highlight) -> bool {
+        let (x, y) = (a.area_px, b.area_px);
+        x.max(y) <= self.config.max_step_area_ratio * x.min(y)
+            && wrap_half_turn(a.long_axis_rad - b.long_axis_rad).abs()
+                <= self.max_step_axis_diff_rad
     }
 
     /// Candidates for the first step from `reference`, as (id, unit direction, distance).
@@ -322,7 +366,7 @@ impl Grower<'_> {
                 if directional && (unit[0] * normal[0] + unit[1] * normal[1]).abs() < cos_limit {
                     return;
                 }
-                if self.similar(reference, other) {
+                if self.similar(reference, other) && self.neighbours(reference, other) {
                     out.push((id, unit, dist));
                 }
             });
@@ -366,7 +410,9 @@ impl Grower<'_> {
                     {
                         return;
                     }
-                    if !self.similar(reference, other) {
+                    if !self.similar(reference, other)
+                        || !self.neighbours(&self.highlights[end], other)
+                    {
                         return;
                     }
                     let error = steps * 100.0 + along_error + across;
@@ -401,7 +447,9 @@ impl Grower<'_> {
             // Reverse so that the reference is the growing end.
             let mut chain: Vec<usize> = forward.iter().rev().copied().collect();
             self.extend(reference, &mut chain, [-unit[0], -unit[1]], spacing);
-            if chain.len() > best.len() {
+            let better = HighlightGroup::from_members(0, &chain, self.highlights).score()
+                > HighlightGroup::from_members(0, &best, self.highlights).score();
+            if better {
                 best = chain;
             }
         }
@@ -425,6 +473,7 @@ pub fn group(highlights: &Highlights, config: &GroupingConfig) -> Vec<HighlightG
         grid: Grid::new(&side, config.max_spacing_px.max(1.0)),
         config,
         max_axis_diff_rad: config.max_axis_diff_deg.to_radians(),
+        max_step_axis_diff_rad: config.max_step_axis_diff_deg.to_radians(),
     };
     let mut candidates: Vec<HighlightGroup> = side
         .iter()
@@ -436,9 +485,8 @@ pub fn group(highlights: &Highlights, config: &GroupingConfig) -> Vec<HighlightG
         .collect();
     // Adopt by size (then straightness), rejecting groups that reuse adopted highlights.
     candidates.sort_by(|a, b| {
-        b.members
-            .len()
-            .cmp(&a.members.len())
+        b.score()
+            .cmp(&a.score())
             .then(a.line_rms_px.total_cmp(&b.line_rms_px))
             .then(a.members.iter().min().cmp(&b.members.iter().min()))
     });

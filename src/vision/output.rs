@@ -282,6 +282,9 @@ pub fn springs(
         b.0.total_cmp(&a.0)
             .then(a.1.left.centroid_px[0].total_cmp(&b.1.left.centroid_px[0]))
     });
+    if params.pose.suppress_see_through {
+        out = suppress_see_through(out, params.spring.outer_diameter_mm);
+    }
     out.into_iter()
         .enumerate()
         .map(|(i, (_, mut s))| {
@@ -289,4 +292,34 @@ pub fn springs(
             s
         })
         .collect()
+}
+
+/// Drops side springs that lie right under a higher, parallel side spring: through the gaps
+/// between the turns, the top of the wire at the bottom of a coil shows a second row of
+/// highlights half a pitch off, which reads as a spring one coil diameter lower. (A real spring
+/// directly under a parallel one is covered by it and is found once the upper one is picked.)
+fn suppress_see_through(sorted: Vec<(f64, Spring)>, outer_diameter_mm: f64) -> Vec<(f64, Spring)> {
+    let mut kept: Vec<(f64, Spring)> = Vec::with_capacity(sorted.len());
+    for (h, s) in sorted {
+        let hidden = s.kind == SpringKind::Side
+            && kept.iter().any(|(_, upper)| {
+                if upper.kind != SpringKind::Side || upper.height_mm <= s.height_mm {
+                    return false;
+                }
+                let a = nalgebra::Vector3::from(upper.axis);
+                let b = nalgebra::Vector3::from(s.axis);
+                if a.dot(&b).abs() < 15f64.to_radians().cos() {
+                    return false;
+                }
+                let d =
+                    nalgebra::Vector3::from(s.center_mm) - nalgebra::Vector3::from(upper.center_mm);
+                let along = d.dot(&a);
+                let off_axis = (d - a * along).norm();
+                off_axis < 1.2 * outer_diameter_mm && along.abs() < 0.5 * outer_diameter_mm + 10.0
+            });
+        if !hidden {
+            kept.push((h, s));
+        }
+    }
+    kept
 }

@@ -30,6 +30,9 @@ pub struct PoseConfig {
     pub point_sigma_mm: f64,
     /// Use the triangulated 3D axis (needs at least 3 corresponding highlights).
     pub use_stereo_axis: bool,
+    /// Drop a side spring found right under a higher parallel one: the inner wire seen through
+    /// the gaps of a coil.
+    pub suppress_see_through: bool,
 }
 
 impl Default for PoseConfig {
@@ -42,6 +45,7 @@ impl Default for PoseConfig {
             span_sigma_mm: 0.6,
             point_sigma_mm: 0.4,
             use_stereo_axis: true,
+            suppress_see_through: true,
         }
     }
 }

@@ -75,7 +75,7 @@ impl Default for StereoConfig {
             template_margin_px: 10,
             search_margin_px: 45,
             max_template_x_diff_px: 4.0,
-            min_template_score: 0.5,
+            min_template_score: 0.3,
             min_pairs: 2,
             max_pair_area_ratio: 1.6,
             max_pair_disparity_residual_px: 1.0,
@@ -443,7 +443,8 @@ fn template_shift(
     let rb = bounding_box(right.highlights, &rg.members);
     let expected_x = f64::from(tx0) - expected_disparity_px;
     let search = config.search_margin_px as i32;
-    let row_slack = config.max_highlight_row_diff_px.ceil() as i32 + 1;
+    // Rectified: corresponding rows are equal; allow one row either way.
+    let row_slack = 1;
     let sx0 = ((expected_x as i32 - search).min(rb[0] - margin)).max(0);
     let sx1 = (((expected_x as i32) + (tx1 - tx0) + search).max(rb[2] + margin)).min(w);
     let sy0 = (ty0 - row_slack).max(0);

@@ -1,0 +1,200 @@
+//! A bounding volume hierarchy over the wire segments (capsules) of a scene, for ray casts.
+
+use nalgebra::{Point3, Vector3};
+
+/// An axis-aligned box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    /// Lower corner.
+    pub min: Point3<f64>,
+    /// Upper corner.
+    pub max: Point3<f64>,
+}
+
+impl Aabb {
+    /// The empty box.
+    #[must_use]
+    pub fn empty() -> Self {
+        Self {
+            min: Point3::new(f64::MAX, f64::MAX, f64::MAX),
+            max: Point3::new(f64::MIN, f64::MIN, f64::MIN),
+        }
+    }
+
+    /// Grows the box to hold `other`.
+    pub fn merge(&mut self, other: &Self) {
+        self.min = self.min.inf(&other.min);
+        self.max = self.max.sup(&other.max);
+    }
+
+    /// Entry distance of a ray (origin, inverse direction) into the box, if it enters before
+    /// `t_max`.
+    #[inline]
+    #[must_use]
+    pub fn hit(&self, origin: &Point3<f64>, inv_dir: &Vector3<f64>, t_max: f64) -> Option<f64> {
+        let mut t0: f64 = 0.0;
+        let mut t1 = t_max;
+        for axis in 0..3 {
+            let a = (self.min[axis] - origin[axis]) * inv_dir[axis];
+            let b = (self.max[axis] - origin[axis]) * inv_dir[axis];
+            let (near, far) = if a < b { (a, b) } else { (b, a) };
+            t0 = t0.max(near);
+            t1 = t1.min(far);
+            if t0 > t1 {
+                return None;
+            }
+        }
+        Some(t0)
+    }
+
+    fn center(&self) -> Point3<f64> {
+        nalgebra::center(&self.min, &self.max)
+    }
+}
+
+/// One node: a box and either two children or a range of primitives.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    bounds: Aabb,
+    /// For a leaf, index of the first primitive in `order`; else index of the left child.
+    first: u32,
+    /// Number of primitives (0 for an inner node; its right child is `first + 1`... no, stored).
+    count: u32,
+    /// Right child of an inner node.
+    right: u32,
+}
+
+/// The hierarchy: primitives are referred to by index.
+#[derive(Debug, Clone, Default)]
+pub struct Bvh {
+    nodes: Vec<Node>,
+    order: Vec<u32>,
+}
+
+const LEAF_SIZE: usize = 4;
+
+impl Bvh {
+    /// Builds the hierarchy over primitives with the given bounds (median split on the widest
+    /// axis of the centroids).
+    #[must_use]
+    pub fn build(bounds: &[Aabb]) -> Self {
+        let mut order: Vec<u32> = (0..bounds.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * bounds.len() / LEAF_SIZE + 1);
+        if !bounds.is_empty() {
+            Self::build_range(bounds, &mut order, 0, bounds.len(), &mut nodes);
+        }
+        Self { nodes, order }
+    }
+
+    fn build_range(
+        bounds: &[Aabb],
+        order: &mut [u32],
+        start: usize,
+        end: usize,
+        nodes: &mut Vec<Node>,
+    ) -> u32 {
+        let mut b = Aabb::empty();
+        let mut centers = Aabb::empty();
+        for &i in &order[start..end] {
+            b.merge(&bounds[i as usize]);
+            let c = bounds[i as usize].center();
+            centers.merge(&Aabb { min: c, max: c });
+        }
+        let index = nodes.len() as u32;
+        nodes.push(Node {
+            bounds: b,
+            first: start as u32,
+            count: (end - start) as u32,
+            right: 0,
+        });
+        if end - start <= LEAF_SIZE {
+            return index;
+        }
+        let extent = centers.max - centers.min;
+        let axis = if extent.x >= extent.y && extent.x >= extent.z {
+            0
+        } else if extent.y >= extent.z {
+            1
+        } else {
+            2
+        };
+        let mid = (start + end) / 2;
+        order[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
+            bounds[a as usize].center()[axis].total_cmp(&bounds[b as usize].center()[axis])
+        });
+        let left = Self::build_range(bounds, order, start, mid, nodes);
+        let right = Self::build_range(bounds, order, mid, end, nodes);
+        nodes[index as usize] = Node {
+            bounds: b,
+            first: left,
+            count: 0,
+            right,
+        };
+        index
+    }
+
+    /// Visits the primitives whose boxes the ray enters before the current `t_max`, nearer
+    /// boxes first. `visit(primitive, t_max)` returns a new, smaller `t_max` when it found a
+    /// hit; returning `None` keeps the current one. With `any`, stops at the first hit.
+    pub fn traverse(
+        &self,
+        origin: &Point3<f64>,
+        dir: &Vector3<f64>,
+        mut t_max: f64,
+        any: bool,
+        mut visit: impl FnMut(usize, f64) -> Option<f64>,
+    ) -> f64 {
+        if self.nodes.is_empty() {
+            return t_max;
+        }
+        let inv = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
+        let mut stack: [u32; 64] = [0; 64];
+        let mut top = 0usize;
+        if self.nodes[0].bounds.hit(origin, &inv, t_max).is_none() {
+            return t_max;
+        }
+        stack[top] = 0;
+        top += 1;
+        while top > 0 {
+            top -= 1;
+            let node = &self.nodes[stack[top] as usize];
+            if node.bounds.hit(origin, &inv, t_max).is_none() {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.first as usize;
+                for &p in &self.order[first..first + node.count as usize] {
+                    if let Some(t) = visit(p as usize, t_max) {
+                        t_max = t_max.min(t);
+                        if any {
+                            return t_max;
+                        }
+                    }
+                }
+                continue;
+            }
+            let (l, r) = (node.first, node.right);
+            let tl = self.nodes[l as usize].bounds.hit(origin, &inv, t_max);
+            let tr = self.nodes[r as usize].bounds.hit(origin, &inv, t_max);
+            // Push the farther child first so the nearer one is visited first.
+            match (tl, tr) {
+                (Some(a), Some(b)) if top + 2 <= stack.len() => {
+                    let (near, far) = if a <= b { (l, r) } else { (r, l) };
+                    stack[top] = far;
+                    stack[top + 1] = near;
+                    top += 2;
+                }
+                (Some(_), _) if top < stack.len() => {
+                    stack[top] = l;
+                    top += 1;
+                }
+                (_, Some(_)) if top < stack.len() => {
+                    stack[top] = r;
+                    top += 1;
+                }
+                _ => {}
+            }
+        }
+        t_max
+    }
+}
