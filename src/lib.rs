@@ -7,6 +7,7 @@
 pub mod calib;
 pub mod camera;
 pub mod cv;
+pub mod eval;
 pub mod fsutil;
 pub mod overlay;
 pub mod params;

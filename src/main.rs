@@ -29,6 +29,8 @@ enum Command {
     Sketch(SketchArgs),
     /// Render a scene of the simulated cell: left.png, right.png and truth.json.
     Sim(SimArgs),
+    /// Judge detection on simulated scenes: recall, precision, position and angle errors.
+    Eval(EvalArgs),
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
@@ -140,17 +142,47 @@ struct SimArgs {
     #[arg(long)]
     single: bool,
     /// Inclination of the single spring from the floor, degrees.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     theta: f64,
     /// Direction of the single spring from the camera x axis, degrees.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     phi: f64,
     /// Position of the single spring on the floor, camera x and y, mm (default: box centre).
-    #[arg(long, num_args = 2, value_names = ["X", "Y"])]
+    #[arg(long, num_args = 2, value_names = ["X", "Y"], allow_hyphen_values = true)]
     at_mm: Option<Vec<f64>>,
     #[command(flatten)]
     rig: RigArgs,
     /// Cell file (JSON); default: the paper's cell.
+    #[arg(long)]
+    cell: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// Scene folders written by `coilpick sim` (left.png, right.png, truth.json).
+    dirs: Vec<PathBuf>,
+    /// Generate this many piles in memory instead of reading folders.
+    #[arg(long)]
+    generate: Option<usize>,
+    /// Generate this many isolated springs (the paper's Table III set-ups), cycling through
+    /// lying, inclined and upright.
+    #[arg(long)]
+    singles: Option<usize>,
+    /// Springs per generated pile.
+    #[arg(long, default_value_t = 45)]
+    springs: usize,
+    /// Seed of the first generated scene (the others follow).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Print one line per scene on stderr.
+    #[arg(long)]
+    verbose: bool,
+    #[command(flatten)]
+    rig: RigArgs,
+    /// Cell file for generated scenes; default: the paper's cell.
     #[arg(long)]
     cell: Option<PathBuf>,
 }
@@ -394,6 +426,122 @@ fn simulate(args: &SimArgs) -> Result<()> {
     ))
 }
 
+fn evaluate(args: &EvalArgs) -> Result<()> {
+    use coilpick::eval::{Summary, score};
+    use coilpick::sim::{Cell, scene};
+    use rand::{Rng, SeedableRng};
+    let (default_rig, params) = load_rig_and_params(&args.rig)?;
+    let cell = match &args.cell {
+        Some(path) => Cell::load(path)?,
+        None => Cell::paper(),
+    };
+    let mut scores = Vec::new();
+    let judge = |rig: &StereoRig,
+                 left: &image::GrayImage,
+                 right: &image::GrayImage,
+                 truth: &[scene::SpringTruth]|
+     -> Result<coilpick::eval::SceneScore> {
+        let pipeline = Pipeline::new(rig, params.clone())?;
+        let detections = pipeline.run(left, right)?;
+        let judged = score(&detections, truth, pipeline.rig().reference_plane.normal);
+        if args.verbose {
+            let found: Vec<String> = judged
+                .matches
+                .iter()
+                .map(|m| {
+                    format!(
+                        "#{} dH {:+.2} dxy {:.2} dtheta {:+.1}",
+                        m.truth, m.height_mm, m.horizontal_mm, m.theta_deg
+                    )
+                })
+                .collect();
+            let truths: Vec<String> = truth
+                .iter()
+                .map(|t| {
+                    format!(
+                        "#{} h {:.1} theta {:.1} phi {:.1} vis {:.2}",
+                        t.id, t.height_mm, t.theta_deg, t.phi_deg, t.visible_fraction
+                    )
+                })
+                .collect();
+            eprintln!(
+                "scene: {} truth [{}], {} detections, matched [{}]",
+                truth.len(),
+                truths.join("; "),
+                detections.springs.len(),
+                found.join("; ")
+            );
+        }
+        Ok(judged)
+    };
+    if let Some(count) = args.singles {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
+        let b = &cell.part_box;
+        for k in 0..count {
+            let theta = match k % 3 {
+                0 => 0.0,
+                1 => rng.random_range(10.0..80.0),
+                _ => 90.0,
+            };
+            let phi: f64 = rng.random_range(-90.0..90.0);
+            let margin = 0.5 * params.spring.free_length_mm + 10.0;
+            let x = b.center_mm[0]
+                + rng.random_range(-0.5..0.5) * (b.inner_size_mm[0] - 2.0 * margin).max(0.0);
+            let y = b.center_mm[1]
+                + rng.random_range(-0.5..0.5) * (b.inner_size_mm[1] - 2.0 * margin).max(0.0);
+            let seed = args.seed.wrapping_add(k as u64);
+            let (pose, blocks) = scene::single(
+                &default_rig,
+                &cell,
+                &params.spring,
+                [x, y],
+                theta,
+                phi,
+                scene::random_spin(seed),
+            );
+            let r = scene::render_scene(
+                &default_rig,
+                &cell,
+                &params.spring,
+                &[pose],
+                &blocks,
+                "single",
+                seed,
+            )?;
+            scores.push(judge(&default_rig, &r.left, &r.right, &r.truth.springs)?);
+        }
+    } else if args.generate.is_some() {
+        bail!(
+            "generated piles need the physics of the simulated cell, which is not built yet; use --singles or scene folders"
+        );
+    } else {
+        if args.dirs.is_empty() {
+            bail!("give scene folders, --singles K or --generate K");
+        }
+        for dir in &args.dirs {
+            let truth_path = dir.join("truth.json");
+            let text = std::fs::read_to_string(&truth_path)
+                .with_context(|| format!("{}", truth_path.display()))?;
+            let truth: scene::Truth = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a truth file", truth_path.display()))?;
+            let rig = if args.rig.calib.is_some() {
+                default_rig.clone()
+            } else {
+                truth.rig.clone()
+            };
+            let (l, r) =
+                coilpick::camera::load_pair(&dir.join("left.png"), &dir.join("right.png"))?;
+            scores.push(judge(&rig, &l.image, &r.image, &truth.springs)?);
+        }
+    }
+    let summary = Summary::of(&scores);
+    if args.json {
+        write_stdout(&serde_json::to_string_pretty(&summary)?)
+    } else {
+        write_stdout(summary.table().trim_end())
+    }
+}
+
 fn write_defaults(calib_path: &Path, preset_path: &Path, cell_path: &Path) -> Result<()> {
     calib::save_rig(&StereoRig::paper_env_a(), calib_path)?;
     Params::paper().save(preset_path)?;
@@ -467,6 +615,7 @@ fn main() -> ExitCode {
         Some(Command::Calib(cmd)) => calib_command(cmd),
         Some(Command::Sketch(args)) => sketch_scene(args),
         Some(Command::Sim(args)) => simulate(args),
+        Some(Command::Eval(args)) => evaluate(args),
         Some(Command::Demo) | None => demo(),
         Some(Command::Defaults {
             calib,

@@ -40,7 +40,8 @@ pub struct StereoConfig {
     pub template_margin_px: u32,
     /// Horizontal search range beyond the expected position in the right image, px.
     pub search_margin_px: u32,
-    /// Largest difference of x after the matched shift for highlights to correspond, px.
+    /// Largest difference of x after the matched shift for highlights to correspond, px (never
+    /// more than 0.45 of the groups' spacing).
     pub max_template_x_diff_px: f64,
     /// Smallest normalised correlation for a template match to count.
     pub min_template_score: f64,
@@ -68,13 +69,13 @@ impl Default for StereoConfig {
             max_group_distance_px: 40.0,
             max_direction_diff_deg: 12.0,
             max_count_diff: 0,
-            max_row_diff_px: 2.5,
+            max_row_diff_px: 4.0,
             max_highlight_distance_px: 40.0,
-            max_highlight_row_diff_px: 2.5,
+            max_highlight_row_diff_px: 4.0,
             horizontal_max_deg: 25.0,
             template_margin_px: 10,
             search_margin_px: 45,
-            max_template_x_diff_px: 4.0,
+            max_template_x_diff_px: 12.0,
             min_template_score: 0.3,
             min_pairs: 2,
             max_pair_area_ratio: 1.6,
@@ -324,7 +325,11 @@ fn match_pair(
         (MatchMethod::Highlights, expected_disparity_px, None)
     };
     let max_dist = if horizontal {
-        config.max_template_x_diff_px
+        // The matched shift resolves which turn is which; along an inclined spring the
+        // disparity still changes by pixels, so allow up to half a spacing.
+        config
+            .max_template_x_diff_px
+            .min(0.45 * lg.spacing_px.min(rg.spacing_px))
     } else {
         config.max_highlight_distance_px
     };

@@ -1,0 +1,238 @@
+//! Judging detections against the ground truth of simulated scenes: recall, precision and the
+//! errors of height, horizontal position, axis and theta (per paper category).
+
+use crate::sim::scene::SpringTruth;
+use crate::vision::Detections;
+use serde::{Deserialize, Serialize};
+
+/// Detections and truth are matched when their centres are this close, mm.
+pub const MATCH_RADIUS_MM: f64 = 8.0;
+/// Springs seen at least this much in both images count as pickable.
+pub const PICKABLE_VISIBLE_FRACTION: f64 = 0.7;
+
+/// The paper's Table III categories by true inclination.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Category {
+    /// theta ~ 0 (below 5 degrees).
+    Flat,
+    /// 0 < theta < 90.
+    Inclined,
+    /// theta ~ 90 (above 85 degrees).
+    Upright,
+}
+
+impl Category {
+    /// The category of a true inclination in degrees.
+    #[must_use]
+    pub fn of(theta_deg: f64) -> Self {
+        if theta_deg < 5.0 {
+            Self::Flat
+        } else if theta_deg > 85.0 {
+            Self::Upright
+        } else {
+            Self::Inclined
+        }
+    }
+}
+
+/// One matched pair's errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MatchError {
+    /// Truth id.
+    pub truth: usize,
+    /// Detection id.
+    pub detection: usize,
+    /// Category of the truth.
+    pub category: Category,
+    /// Estimated minus true height, mm.
+    pub height_mm: f64,
+    /// Horizontal distance of the centres (in the reference plane), mm.
+    pub horizontal_mm: f64,
+    /// Angle between the axes (sign-insensitive), degrees.
+    pub axis_deg: f64,
+    /// Estimated minus true theta, degrees.
+    pub theta_deg: f64,
+}
+
+/// The judgement of one scene.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SceneScore {
+    /// Springs in the truth.
+    pub truth_count: usize,
+    /// Pickable springs in the truth.
+    pub pickable_count: usize,
+    /// Detections.
+    pub detection_count: usize,
+    /// Matched pairs.
+    pub matches: Vec<MatchError>,
+    /// Pickable springs matched.
+    pub pickable_found: usize,
+}
+
+/// Matches detections to truth (nearest centres within [`MATCH_RADIUS_MM`], one-to-one,
+/// closest first) and measures the errors. `plane_normal` is the reference plane's unit
+/// normal in the detections' frame.
+#[must_use]
+pub fn score(detections: &Detections, truth: &[SpringTruth], plane_normal: [f64; 3]) -> SceneScore {
+    let n = nalgebra::Vector3::from(plane_normal);
+    let mut options: Vec<(f64, usize, usize)> = Vec::new();
+    for (ti, t) in truth.iter().enumerate() {
+        for (di, d) in detections.springs.iter().enumerate() {
+            let e = nalgebra::Vector3::from(d.center_mm) - nalgebra::Vector3::from(t.center_mm);
+            let dist = e.norm();
+            if dist <= MATCH_RADIUS_MM {
+                options.push((dist, ti, di));
+            }
+        }
+    }
+    options.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let (mut t_used, mut d_used) = (
+        vec![false; truth.len()],
+        vec![false; detections.springs.len()],
+    );
+    let mut matches = Vec::new();
+    for (_, ti, di) in options {
+        if t_used[ti] || d_used[di] {
+            continue;
+        }
+        t_used[ti] = true;
+        d_used[di] = true;
+        let (t, d) = (&truth[ti], &detections.springs[di]);
+        let e = nalgebra::Vector3::from(d.center_mm) - nalgebra::Vector3::from(t.center_mm);
+        let horizontal = (e - n * e.dot(&n)).norm();
+        let (a, b) = (
+            nalgebra::Vector3::from(d.axis),
+            nalgebra::Vector3::from(t.axis),
+        );
+        let axis_deg = a.dot(&b).abs().clamp(0.0, 1.0).acos().to_degrees();
+        matches.push(MatchError {
+            truth: ti,
+            detection: di,
+            category: Category::of(t.theta_deg),
+            height_mm: d.height_mm - t.height_mm,
+            horizontal_mm: horizontal,
+            axis_deg,
+            theta_deg: d.theta_deg - t.theta_deg,
+        });
+    }
+    let pickable = |t: &SpringTruth| t.visible_fraction >= PICKABLE_VISIBLE_FRACTION;
+    SceneScore {
+        truth_count: truth.len(),
+        pickable_count: truth.iter().filter(|t| pickable(t)).count(),
+        detection_count: detections.springs.len(),
+        pickable_found: matches.iter().filter(|m| pickable(&truth[m.truth])).count(),
+        matches,
+    }
+}
+
+/// Per-category figures.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CategorySummary {
+    /// Matched springs in the category.
+    pub count: usize,
+    /// Mean |delta height|, mm.
+    pub mean_abs_height_mm: f64,
+    /// Mean horizontal error, mm.
+    pub mean_horizontal_mm: f64,
+    /// Mean |delta theta|, degrees.
+    pub mean_abs_theta_deg: f64,
+}
+
+/// Figures over many scenes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenes judged.
+    pub scenes: usize,
+    /// Recall over pickable springs (visible fraction >= 0.7).
+    pub recall_pickable: f64,
+    /// Recall over all springs.
+    pub recall_all: f64,
+    /// Matched detections over all detections.
+    pub precision: f64,
+    /// Mean |delta height|, mm.
+    pub mean_abs_height_mm: f64,
+    /// Largest |delta height|, mm.
+    pub max_abs_height_mm: f64,
+    /// Mean horizontal error, mm.
+    pub mean_horizontal_mm: f64,
+    /// Mean angle between estimated and true axes, degrees.
+    pub mean_axis_deg: f64,
+    /// theta ~ 0.
+    pub flat: CategorySummary,
+    /// 0 < theta < 90.
+    pub inclined: CategorySummary,
+    /// theta ~ 90.
+    pub upright: CategorySummary,
+}
+
+fn ratio(a: usize, b: usize) -> f64 {
+    if b == 0 { 1.0 } else { a as f64 / b as f64 }
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
+impl Summary {
+    /// Aggregates scene scores.
+    #[must_use]
+    pub fn of(scores: &[SceneScore]) -> Self {
+        let all: Vec<&MatchError> = scores.iter().flat_map(|s| &s.matches).collect();
+        let category = |c: Category| {
+            let m: Vec<&&MatchError> = all.iter().filter(|m| m.category == c).collect();
+            CategorySummary {
+                count: m.len(),
+                mean_abs_height_mm: mean(m.iter().map(|m| m.height_mm.abs())),
+                mean_horizontal_mm: mean(m.iter().map(|m| m.horizontal_mm)),
+                mean_abs_theta_deg: mean(m.iter().map(|m| m.theta_deg.abs())),
+            }
+        };
+        Self {
+            scenes: scores.len(),
+            recall_pickable: ratio(
+                scores.iter().map(|s| s.pickable_found).sum(),
+                scores.iter().map(|s| s.pickable_count).sum(),
+            ),
+            recall_all: ratio(all.len(), scores.iter().map(|s| s.truth_count).sum()),
+            precision: ratio(all.len(), scores.iter().map(|s| s.detection_count).sum()),
+            mean_abs_height_mm: mean(all.iter().map(|m| m.height_mm.abs())),
+            max_abs_height_mm: all.iter().map(|m| m.height_mm.abs()).fold(0.0, f64::max),
+            mean_horizontal_mm: mean(all.iter().map(|m| m.horizontal_mm)),
+            mean_axis_deg: mean(all.iter().map(|m| m.axis_deg)),
+            flat: category(Category::Flat),
+            inclined: category(Category::Inclined),
+            upright: category(Category::Upright),
+        }
+    }
+
+    /// A plain-text table.
+    #[must_use]
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "scenes {}\nrecall (pickable)  {:6.1} %\nrecall (all)       {:6.1} %\nprecision          {:6.1} %\n\
+             mean |dH|          {:6.2} mm   (max {:.2} mm)\nmean horizontal    {:6.2} mm\nmean axis error    {:6.2} deg\n",
+            self.scenes,
+            100.0 * self.recall_pickable,
+            100.0 * self.recall_all,
+            100.0 * self.precision,
+            self.mean_abs_height_mm,
+            self.max_abs_height_mm,
+            self.mean_horizontal_mm,
+            self.mean_axis_deg,
+        );
+        s.push_str("category     n   |dH| mm  horiz mm  |dtheta| deg\n");
+        for (name, c) in [
+            ("theta~0", &self.flat),
+            ("0<theta<90", &self.inclined),
+            ("theta~90", &self.upright),
+        ] {
+            s.push_str(&format!(
+                "{name:<10} {:>4}   {:7.2}   {:7.2}   {:7.2}\n",
+                c.count, c.mean_abs_height_mm, c.mean_horizontal_mm, c.mean_abs_theta_deg
+            ));
+        }
+        s
+    }
+}
