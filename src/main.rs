@@ -370,8 +370,8 @@ fn simulate(args: &SimArgs) -> Result<()> {
         Some(path) => Cell::load(path)?,
         None => Cell::paper(),
     };
-    let start = std::time::Instant::now();
-    let rendered = if args.single {
+    let mut settle_note = String::new();
+    let (poses, blocks, kind) = if args.single {
         let at = args
             .at_mm
             .as_deref()
@@ -385,18 +385,40 @@ fn simulate(args: &SimArgs) -> Result<()> {
             args.phi,
             scene::random_spin(args.seed),
         );
-        scene::render_scene(
+        (vec![pose], blocks, "single")
+    } else {
+        let settings = coilpick::sim::physics::PourSettings::default();
+        let (poses, stats) = coilpick::sim::physics::pour(
             &rig,
             &cell,
             &params.spring,
-            &[pose],
-            &blocks,
-            "single",
+            args.springs,
             args.seed,
-        )?
-    } else {
-        bail!("piles need the physics of the simulated cell, which is not built yet; use --single");
+            &settings,
+        );
+        settle_note = format!(
+            ", pile settled in {:.2} s ({} steps, {:.2} s simulated{})",
+            stats.wall_s,
+            stats.steps,
+            stats.simulated_s,
+            if stats.settled {
+                ""
+            } else {
+                ", time limit reached"
+            }
+        );
+        (poses, Vec::new(), "pile")
     };
+    let start = std::time::Instant::now();
+    let rendered = scene::render_scene(
+        &rig,
+        &cell,
+        &params.spring,
+        &poses,
+        &blocks,
+        kind,
+        args.seed,
+    )?;
     let render_s = start.elapsed().as_secs_f64();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
@@ -419,7 +441,7 @@ fn simulate(args: &SimArgs) -> Result<()> {
     )
     .with_context(|| format!("{}: cannot write", path.display()))?;
     write_stdout(&format!(
-        "wrote {} ({} springs) in {:.2} s",
+        "wrote {} ({} springs), rendered with truth in {:.2} s{settle_note}",
         args.out.display(),
         rendered.truth.springs.len(),
         render_s

@@ -4,6 +4,7 @@
 
 pub mod bvh;
 pub mod cell;
+pub mod physics;
 pub mod render;
 pub mod scene;
 pub mod sketch;

@@ -1,0 +1,280 @@
+//! Piles with rigid-body physics (rapier3d): springs as compounds of capsules along their helix,
+//! so they can nest and lean like real ones, poured into the part box and settled.
+//! Deterministic for a given seed (rapier is deterministic on one machine and build).
+//!
+//! Physics runs in metres in the cell frame (z up from the box floor); poses are handed back
+//! in millimetres in the left camera frame.
+
+use super::cell::Cell;
+use super::render::{CellFrame, SpringPose};
+use super::spring::Centreline;
+use crate::calib::StereoRig;
+use crate::params::SpringSpec;
+use nalgebra::{Matrix3, Point3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rapier3d::prelude::*;
+
+/// How a pile was made, for reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SettleStats {
+    /// Physics steps taken.
+    pub steps: usize,
+    /// Simulated time, s.
+    pub simulated_s: f64,
+    /// Whether every spring came to rest before the time limit.
+    pub settled: bool,
+    /// Wall-clock time, s.
+    pub wall_s: f64,
+}
+
+/// Settings of the pouring and settling.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PourSettings {
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Give up after this much simulated time, s.
+    pub max_time_s: f64,
+    /// Capsules per turn of the physics model (coarser than the renderer's).
+    pub segments_per_turn: usize,
+    /// Friction coefficient steel on steel and on the box.
+    pub friction: f64,
+}
+
+impl Default for PourSettings {
+    fn default() -> Self {
+        Self {
+            dt_s: 1.0 / 240.0,
+            max_time_s: 4.0,
+            segments_per_turn: 8,
+            friction: 0.4,
+        }
+    }
+}
+
+const MM: f32 = 1e-3;
+
+fn v(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32 * MM, y as f32 * MM, z as f32 * MM)
+}
+
+/// Pours `count` springs into the part box of `cell` and lets them settle.
+#[must_use]
+pub fn pour(
+    rig: &StereoRig,
+    cell: &Cell,
+    spec: &SpringSpec,
+    count: usize,
+    seed: u64,
+    settings: &PourSettings,
+) -> (Vec<SpringPose>, SettleStats) {
+    let start = std::time::Instant::now();
+    let frame = CellFrame::new(rig, cell);
+    let mut world = PhysicsWorld {
+        gravity: Vector::new(0.0, 0.0, -9.81),
+        ..PhysicsWorld::default()
+    };
+    world.integration_parameters.dt = settings.dt_s as f32;
+    world.integration_parameters.length_unit = 0.01;
+
+    // The box: floor and walls, the walls taller than drawn so nothing is thrown out.
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let t = b.wall_thickness_mm;
+    let wall_h = b.wall_height_mm.max(250.0);
+    let fixed: [(Vector, [f64; 3]); 5] = [
+        (v(0.0, 0.0, -0.5 * t), [hx + t, hy + t, 0.5 * t]),
+        (
+            v(-hx - 0.5 * t, 0.0, 0.5 * wall_h),
+            [0.5 * t, hy + t, 0.5 * wall_h],
+        ),
+        (
+            v(hx + 0.5 * t, 0.0, 0.5 * wall_h),
+            [0.5 * t, hy + t, 0.5 * wall_h],
+        ),
+        (
+            v(0.0, -hy - 0.5 * t, 0.5 * wall_h),
+            [hx, 0.5 * t, 0.5 * wall_h],
+        ),
+        (
+            v(0.0, hy + 0.5 * t, 0.5 * wall_h),
+            [hx, 0.5 * t, 0.5 * wall_h],
+        ),
+    ];
+    for (at, half) in fixed {
+        let h = v(half[0], half[1], half[2]);
+        world.insert(
+            RigidBodyBuilder::fixed().translation(at),
+            ColliderBuilder::cuboid(h.x, h.y, h.z).friction(settings.friction as f32),
+        );
+    }
+
+    // One compound shape for every spring.
+    let line = Centreline::new(spec, settings.segments_per_turn);
+    let r = line.wire_radius_mm as f32 * MM;
+    let parts: Vec<(Pose, SharedShape)> = (0..line.segments())
+        .map(|i| {
+            let (a, c) = (line.points[i], line.points[i + 1]);
+            (
+                Pose::IDENTITY,
+                SharedShape::capsule(v(a.x, a.y, a.z), v(c.x, c.y, c.z), r),
+            )
+        })
+        .collect();
+    let shape = SharedShape::compound(parts);
+
+    // Spawn on a grid of cells above the box, one spring per cell, random orientations.
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let reach = 0.5 * spec.free_length_mm.hypot(spec.outer_diameter_mm) + 1.0;
+    let cell_size = 2.0 * reach;
+    let nx = ((2.0 * hx) / cell_size).floor().max(1.0) as usize;
+    let ny = ((2.0 * hy) / cell_size).floor().max(1.0) as usize;
+    let mut handles = Vec::with_capacity(count);
+    for k in 0..count {
+        let layer = k / (nx * ny);
+        let (ix, iy) = ((k % (nx * ny)) % nx, (k % (nx * ny)) / nx);
+        let jitter = 0.25 * cell_size;
+        let x = -hx + cell_size * (ix as f64 + 0.5) + rng.random_range(-jitter..jitter) * 0.5;
+        let y = -hy + cell_size * (iy as f64 + 0.5) + rng.random_range(-jitter..jitter) * 0.5;
+        let z = reach + 5.0 + layer as f64 * (cell_size + 2.0);
+        // Uniform random orientation.
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ));
+        let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32);
+        let body = RigidBodyBuilder::dynamic()
+            .pose(Pose::from_parts(v(x, y, z), rot))
+            .linear_damping(0.3)
+            .angular_damping(0.3)
+            .ccd_enabled(true);
+        let collider = ColliderBuilder::new(shape.clone())
+            .density(7850.0)
+            .friction(settings.friction as f32)
+            .restitution(0.05);
+        handles.push(world.insert(body, collider).0);
+    }
+
+    let max_steps = (settings.max_time_s / settings.dt_s).ceil() as usize;
+    let mut steps = 0;
+    let mut settled = false;
+    while steps < max_steps {
+        world.step();
+        steps += 1;
+        if steps % 24 == 0 && handles.iter().all(|h| world.bodies[*h].is_sleeping()) {
+            settled = true;
+            break;
+        }
+    }
+
+    let camera_from_cell: Matrix3<f64> = frame.cell_from_camera.transpose();
+    let poses = handles
+        .iter()
+        .map(|h| {
+            let p = world.bodies[*h].position();
+            let (tr, q) = (p.translation, p.rotation);
+            let center_cell = Point3::new(
+                f64::from(tr.x) / 1e-3,
+                f64::from(tr.y) / 1e-3,
+                f64::from(tr.z) / 1e-3,
+            );
+            let q_cell = UnitQuaternion::from_quaternion(Quaternion::new(
+                f64::from(q.w),
+                f64::from(q.x),
+                f64::from(q.y),
+                f64::from(q.z),
+            ));
+            let r_cam =
+                Rotation3::from_matrix_unchecked(camera_from_cell) * q_cell.to_rotation_matrix();
+            SpringPose {
+                center_mm: frame.to_camera(&center_cell),
+                rotation: UnitQuaternion::from_rotation_matrix(&r_cam),
+            }
+        })
+        .collect();
+    (
+        poses,
+        SettleStats {
+            steps,
+            simulated_s: steps as f64 * settings.dt_s,
+            settled,
+            wall_s: start.elapsed().as_secs_f64(),
+        },
+    )
+}
+
+/// The smallest distance between the wire surfaces of two different springs, mm (negative when
+/// they interpenetrate).
+#[must_use]
+pub fn min_clearance_mm(spec: &SpringSpec, poses: &[SpringPose]) -> f64 {
+    let line = Centreline::new(spec, 8);
+    let r = line.wire_radius_mm;
+    let world: Vec<Vec<Point3<f64>>> = poses
+        .iter()
+        .map(|p| {
+            let rot = p.rotation.to_rotation_matrix();
+            line.points
+                .iter()
+                .map(|q| p.center_mm + rot * q.coords)
+                .collect()
+        })
+        .collect();
+    let mut best = f64::MAX;
+    for i in 0..poses.len() {
+        for j in i + 1..poses.len() {
+            if (poses[i].center_mm - poses[j].center_mm).norm()
+                > spec.free_length_mm + spec.outer_diameter_mm
+            {
+                continue;
+            }
+            for a in world[i].windows(2) {
+                for b in world[j].windows(2) {
+                    best = best.min(segment_segment(&a[0], &a[1], &b[0], &b[1]) - 2.0 * r);
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Distance between two segments.
+fn segment_segment(p1: &Point3<f64>, q1: &Point3<f64>, p2: &Point3<f64>, q2: &Point3<f64>) -> f64 {
+    let d1: Vector3<f64> = q1 - p1;
+    let d2: Vector3<f64> = q2 - p2;
+    let r = p1 - p2;
+    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
+    let (s, t);
+    if a <= 1e-12 && e <= 1e-12 {
+        return r.norm();
+    }
+    if a <= 1e-12 {
+        s = 0.0;
+        t = (f / e).clamp(0.0, 1.0);
+    } else {
+        let c = d1.dot(&r);
+        if e <= 1e-12 {
+            t = 0.0;
+            s = (-c / a).clamp(0.0, 1.0);
+        } else {
+            let b = d1.dot(&d2);
+            let denom = a * e - b * b;
+            let mut s0 = if denom > 1e-12 {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t0 = (b * s0 + f) / e;
+            if t0 < 0.0 {
+                t0 = 0.0;
+                s0 = (-c / a).clamp(0.0, 1.0);
+            } else if t0 > 1.0 {
+                t0 = 1.0;
+                s0 = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            s = s0;
+            t = t0;
+        }
+    }
+    ((p1 + d1 * s) - (p2 + d2 * t)).norm()
+}
