@@ -441,10 +441,11 @@ fn simulate(args: &SimArgs) -> Result<()> {
     )
     .with_context(|| format!("{}: cannot write", path.display()))?;
     write_stdout(&format!(
-        "wrote {} ({} springs), rendered with truth in {:.2} s{settle_note}",
+        "wrote {} ({} springs): rendered in {:.2} s, truth in {:.2} s{settle_note}",
         args.out.display(),
         rendered.truth.springs.len(),
-        render_s
+        rendered.render_s,
+        rendered.truth_s
     ))
 }
 

@@ -71,7 +71,7 @@ pub struct Bvh {
     order: Vec<u32>,
 }
 
-const LEAF_SIZE: usize = 4;
+const LEAF_SIZE: usize = 2;
 
 impl Bvh {
     /// Builds the hierarchy over primitives with the given bounds (median split on the widest
@@ -110,18 +110,7 @@ impl Bvh {
         if end - start <= LEAF_SIZE {
             return index;
         }
-        let extent = centers.max - centers.min;
-        let axis = if extent.x >= extent.y && extent.x >= extent.z {
-            0
-        } else if extent.y >= extent.z {
-            1
-        } else {
-            2
-        };
-        let mid = (start + end) / 2;
-        order[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
-            bounds[a as usize].center()[axis].total_cmp(&bounds[b as usize].center()[axis])
-        });
+        let mid = Self::split(bounds, order, start, end, &centers).unwrap_or((start + end) / 2);
         let left = Self::build_range(bounds, order, start, mid, nodes);
         let right = Self::build_range(bounds, order, mid, end, nodes);
         nodes[index as usize] = Node {
@@ -131,6 +120,86 @@ impl Bvh {
             right,
         };
         index
+    }
+
+    /// Partitions `order[start..end]` by the binned surface-area heuristic; returns the split
+    /// index, or `None` to fall back to a median split.
+    fn split(
+        bounds: &[Aabb],
+        order: &mut [u32],
+        start: usize,
+        end: usize,
+        centers: &Aabb,
+    ) -> Option<usize> {
+        const BINS: usize = 12;
+        let extent = centers.max - centers.min;
+        let axis = if extent.x >= extent.y && extent.x >= extent.z {
+            0
+        } else if extent.y >= extent.z {
+            1
+        } else {
+            2
+        };
+        let (lo, span) = (centers.min[axis], extent[axis]);
+        if span <= 1e-12 {
+            order[start..end].sort_unstable_by(|&a, &b| {
+                bounds[a as usize].center()[axis].total_cmp(&bounds[b as usize].center()[axis])
+            });
+            return None;
+        }
+        let bin_of = |i: u32| -> usize {
+            let c = bounds[i as usize].center()[axis];
+            (((c - lo) / span) * BINS as f64)
+                .floor()
+                .clamp(0.0, (BINS - 1) as f64) as usize
+        };
+        let mut bin_box = [Aabb::empty(); BINS];
+        let mut bin_count = [0usize; BINS];
+        for &i in &order[start..end] {
+            let b = bin_of(i);
+            bin_box[b].merge(&bounds[i as usize]);
+            bin_count[b] += 1;
+        }
+        let area = |b: &Aabb| {
+            let d = b.max - b.min;
+            if d.x < 0.0 {
+                0.0
+            } else {
+                d.x * d.y + d.y * d.z + d.z * d.x
+            }
+        };
+        let mut best = (f64::MAX, 0usize);
+        for cut in 1..BINS {
+            let (mut lb, mut rb) = (Aabb::empty(), Aabb::empty());
+            let (mut ln, mut rn) = (0usize, 0usize);
+            for k in 0..cut {
+                lb.merge(&bin_box[k]);
+                ln += bin_count[k];
+            }
+            for k in cut..BINS {
+                rb.merge(&bin_box[k]);
+                rn += bin_count[k];
+            }
+            if ln == 0 || rn == 0 {
+                continue;
+            }
+            let cost = area(&lb) * ln as f64 + area(&rb) * rn as f64;
+            if cost < best.0 {
+                best = (cost, cut);
+            }
+        }
+        if best.0 == f64::MAX {
+            return None;
+        }
+        let slice = &mut order[start..end];
+        let mut left = 0;
+        for k in 0..slice.len() {
+            if bin_of(slice[k]) < best.1 {
+                slice.swap(left, k);
+                left += 1;
+            }
+        }
+        (left > 0 && left < slice.len()).then_some(start + left)
     }
 
     /// Visits the primitives whose boxes the ray enters before the current `t_max`, nearer
@@ -148,19 +217,20 @@ impl Bvh {
             return t_max;
         }
         let inv = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
-        let mut stack: [u32; 64] = [0; 64];
+        let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
         let mut top = 0usize;
-        if self.nodes[0].bounds.hit(origin, &inv, t_max).is_none() {
+        let Some(t_root) = self.nodes[0].bounds.hit(origin, &inv, t_max) else {
             return t_max;
-        }
-        stack[top] = 0;
+        };
+        stack[top] = (0, t_root);
         top += 1;
         while top > 0 {
             top -= 1;
-            let node = &self.nodes[stack[top] as usize];
-            if node.bounds.hit(origin, &inv, t_max).is_none() {
+            let (index, t_entry) = stack[top];
+            if t_entry > t_max {
                 continue;
             }
+            let node = &self.nodes[index as usize];
             if node.count > 0 {
                 let first = node.first as usize;
                 for &p in &self.order[first..first + node.count as usize] {
@@ -179,17 +249,21 @@ impl Bvh {
             // Push the farther child first so the nearer one is visited first.
             match (tl, tr) {
                 (Some(a), Some(b)) if top + 2 <= stack.len() => {
-                    let (near, far) = if a <= b { (l, r) } else { (r, l) };
+                    let (near, far) = if a <= b {
+                        ((l, a), (r, b))
+                    } else {
+                        ((r, b), (l, a))
+                    };
                     stack[top] = far;
                     stack[top + 1] = near;
                     top += 2;
                 }
-                (Some(_), _) if top < stack.len() => {
-                    stack[top] = l;
+                (Some(a), _) if top < stack.len() => {
+                    stack[top] = (l, a);
                     top += 1;
                 }
-                (_, Some(_)) if top < stack.len() => {
-                    stack[top] = r;
+                (_, Some(b)) if top < stack.len() => {
+                    stack[top] = (r, b);
                     top += 1;
                 }
                 _ => {}

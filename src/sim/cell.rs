@@ -171,9 +171,9 @@ impl Cell {
                 bloom_sigma_px: 3.0,
             },
             render: RenderSettings {
-                segments_per_turn: 24,
-                aa_samples: 4,
-                aa_threshold: 10.0,
+                segments_per_turn: 16,
+                aa_samples: 3,
+                aa_threshold: 16.0,
             },
         }
     }

@@ -125,6 +125,8 @@ impl CellFrame {
 pub struct Scene {
     segments: Vec<Segment>,
     bvh: Bvh,
+    /// Unit axis (local z) of each spring, camera frame.
+    axes: Vec<Vector3<f64>>,
     /// Spring poses, in the order of [`Surface::Wire`] indices.
     pub springs: Vec<SpringPose>,
     half_length_mm: f64,
@@ -267,6 +269,7 @@ impl Scene {
             }
         }
         let bvh = Bvh::build(&bounds);
+        let axes = poses.iter().map(|p| p.rotation * Vector3::z()).collect();
         let frame = CellFrame::new(rig, cell);
         let pb = &cell.part_box;
         let (hx, hy) = (0.5 * pb.inner_size_mm[0], 0.5 * pb.inner_size_mm[1]);
@@ -297,6 +300,7 @@ impl Scene {
         Self {
             segments,
             bvh,
+            axes,
             springs: poses.to_vec(),
             half_length_mm: line.half_length_mm,
             wire_radius_mm: r,
@@ -317,7 +321,7 @@ impl Scene {
     ) -> Option<(f64, Surface)> {
         let k = s.spring as usize;
         let pose = &self.springs[k];
-        let axis = pose.rotation * Vector3::z();
+        let axis = self.axes[k];
         let half = self.half_length_mm;
         let in_slab =
             |p: &Point3<f64>| !self.ground || (p - pose.center_mm).dot(&axis).abs() <= half + 1e-9;
@@ -384,7 +388,7 @@ impl Scene {
         let p = o + d * t;
         let s = &self.segments[i];
         let normal = match surface {
-            Surface::EndFace(k) => self.springs[k].rotation * Vector3::z() * f64::from(s.end),
+            Surface::EndFace(k) => self.axes[k] * f64::from(s.end),
             _ => {
                 let (_, u) = segment_distance(&p, &s.a, &s.b);
                 let q = s.a + (s.b - s.a) * u;

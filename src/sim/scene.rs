@@ -239,6 +239,10 @@ pub struct Rendered {
     pub right: GrayImage,
     /// Ground truth.
     pub truth: Truth,
+    /// Wall-clock time of building the scene and rendering both images, s.
+    pub render_s: f64,
+    /// Wall-clock time of the ground truth (visibility), s.
+    pub truth_s: f64,
 }
 
 /// Renders `poses` (and `blocks`) in the cell and computes the truth.
@@ -255,12 +259,18 @@ pub fn render_scene(
     seed: u64,
 ) -> Result<Rendered, crate::calib::CalibError> {
     let rect = RectifiedRig::new(rig)?;
+    let start = std::time::Instant::now();
     let scene = Scene::new(rig, cell, spec, poses, blocks);
     let (left, right) = render_pair(rig, cell, &scene, seed);
+    let render_s = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
     let springs = truth_of(rig, &rect, &scene, spec, 300, seed);
+    let truth_s = start.elapsed().as_secs_f64();
     Ok(Rendered {
         left,
         right,
+        render_s,
+        truth_s,
         truth: Truth {
             kind: kind.to_owned(),
             seed,
