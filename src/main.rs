@@ -409,7 +409,6 @@ fn simulate(args: &SimArgs) -> Result<()> {
         );
         (poses, Vec::new(), "pile")
     };
-    let start = std::time::Instant::now();
     let rendered = scene::render_scene(
         &rig,
         &cell,
@@ -419,7 +418,6 @@ fn simulate(args: &SimArgs) -> Result<()> {
         kind,
         args.seed,
     )?;
-    let render_s = start.elapsed().as_secs_f64();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
     for (name, image) in [("left.png", &rendered.left), ("right.png", &rendered.right)] {
