@@ -38,15 +38,19 @@ pub struct PourSettings {
     pub segments_per_turn: usize,
     /// Friction coefficient steel on steel and on the box.
     pub friction: f64,
+    /// Linear and angular damping, 1/s: the springs sink into the box at under half a metre
+    /// per second, about a wire radius per step.
+    pub damping: f64,
 }
 
 impl Default for PourSettings {
     fn default() -> Self {
         Self {
-            dt_s: 1.0 / 240.0,
+            dt_s: 1.0 / 480.0,
             max_time_s: 4.0,
             segments_per_turn: 8,
             friction: 0.4,
+            damping: 20.0,
         }
     }
 }
@@ -111,9 +115,12 @@ pub fn pour(
     // One compound shape for every spring.
     let line = Centreline::new(spec, settings.segments_per_turn);
     let r = line.wire_radius_mm as f32 * MM;
+    // Keep the capsules inside the end planes (the renderer clips the tube there).
+    let limit = line.half_length_mm - line.wire_radius_mm;
+    let clip = |p: Point3<f64>| Point3::new(p.x, p.y, p.z.clamp(-limit, limit));
     let parts: Vec<(Pose, SharedShape)> = (0..line.segments())
         .map(|i| {
-            let (a, c) = (line.points[i], line.points[i + 1]);
+            let (a, c) = (clip(line.points[i]), clip(line.points[i + 1]));
             (
                 Pose::IDENTITY,
                 SharedShape::capsule(v(a.x, a.y, a.z), v(c.x, c.y, c.z), r),
@@ -146,8 +153,8 @@ pub fn pour(
         let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32);
         let body = RigidBodyBuilder::dynamic()
             .pose(Pose::from_parts(v(x, y, z), rot))
-            .linear_damping(0.3)
-            .angular_damping(0.3)
+            .linear_damping(settings.damping as f32)
+            .angular_damping(settings.damping as f32)
             .ccd_enabled(true);
         let collider = ColliderBuilder::new(shape.clone())
             .density(7850.0)
@@ -162,7 +169,14 @@ pub fn pour(
     while steps < max_steps {
         world.step();
         steps += 1;
-        if steps % 24 == 0 && handles.iter().all(|h| world.bodies[*h].is_sleeping()) {
+        // At rest: every spring asleep, or slower than 2 mm/s and 0.05 rad/s.
+        if steps % 24 == 0
+            && handles.iter().all(|h| {
+                let body = &world.bodies[*h];
+                body.is_sleeping()
+                    || (body.linvel().length() < 2e-3 && body.angvel().length() < 0.05)
+            })
+        {
             settled = true;
             break;
         }

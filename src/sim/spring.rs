@@ -54,8 +54,10 @@ impl Centreline {
         let d = spec.wire_diameter_mm;
         let half = 0.5 * spec.free_length_mm;
         let ground = spec.end_type == EndType::ClosedGround;
-        // Ground ends lose about a quarter of the wire: the centreline ends 0.25 d inside.
-        let inset = if ground { 0.25 * d } else { 0.5 * d };
+        // Ground ends: the end turn is ground flat over about three quarters of a turn, down
+        // to a sliver at its tip, so its centreline starts a quarter wire beyond the end plane
+        // (the tube is clipped there). Unground ends rest on the wire.
+        let inset = if ground { -0.25 * d } else { 0.5 * d };
         let height = spec.free_length_mm - 2.0 * inset;
         let turns = if spec.end_type == EndType::Open {
             height / spec.pitch_mm

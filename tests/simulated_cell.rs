@@ -1,0 +1,246 @@
+//! The simulated cell checked for its physics and optics, not just for files appearing.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use coilpick::calib::{RectifiedRig, StereoRig};
+use coilpick::params::Params;
+use coilpick::sim::physics::{PourSettings, min_clearance_mm, pour};
+use coilpick::sim::render::CameraRays;
+use coilpick::sim::render::SpringPose;
+use coilpick::sim::{Cell, scene};
+use coilpick::vision::highlights::HighlightClass;
+use coilpick::vision::{Pipeline, binarize, ellipse, grouping, highlights};
+use nalgebra::Point3;
+use nalgebra::{UnitQuaternion, Vector3};
+use opencv::core::{Mat, Point3d, Vector};
+use opencv::prelude::*;
+
+fn distorted_rig() -> StereoRig {
+    let mut rig = StereoRig::paper_env_a();
+    let a: f64 = 0.006;
+    rig.right_from_left.rotation = [
+        [a.cos(), 0.0, a.sin()],
+        [0.0, 1.0, 0.0],
+        [-a.sin(), 0.0, a.cos()],
+    ];
+    rig.right_from_left.translation_mm = [-51.0, 0.6, 0.4];
+    rig.left.distortion = [-0.12, 0.08, 0.0004, -0.0003, 0.0];
+    rig.right.distortion = [-0.1, 0.05, -0.0002, 0.0001, 0.0];
+    rig
+}
+
+#[test]
+fn a_known_point_projects_where_the_rig_and_opencv_say_in_both_cameras() {
+    let rig = distorted_rig();
+    let p = Point3::new(42.0, -31.0, 760.0);
+    for right in [false, true] {
+        let cam = CameraRays::new(&rig, right);
+        let uv = cam.project(&p).unwrap();
+        // The ray through that pixel passes through the point (distortion undone exactly).
+        let dir = cam.direction(uv.x, uv.y);
+        let to_p = (p - cam.origin()).normalize();
+        assert!(
+            dir.dot(&to_p) > 1.0 - 1e-12,
+            "right = {right}: ray misses the point"
+        );
+        // OpenCV's projectPoints agrees with our camera model.
+        let (k, local) = if right {
+            (&rig.right, rig.right_from_left.apply(&p))
+        } else {
+            (&rig.left, p)
+        };
+        let object: Vector<Point3d> =
+            Vector::from_slice(&[Point3d::new(local.x, local.y, local.z)]);
+        let zero = Mat::from_slice(&[0.0f64, 0.0, 0.0])
+            .unwrap()
+            .try_clone()
+            .unwrap();
+        let m = Mat::from_slice_2d(&[
+            [k.fx_px, 0.0, k.cx_px],
+            [0.0, k.fy_px, k.cy_px],
+            [0.0, 0.0, 1.0],
+        ])
+        .unwrap();
+        let d = Mat::from_slice(&k.distortion).unwrap().try_clone().unwrap();
+        let mut image_points: Vector<opencv::core::Point2d> = Vector::new();
+        opencv::calib3d::project_points_def(&object, &zero, &zero, &m, &d, &mut image_points)
+            .unwrap();
+        let cv = image_points.get(0).unwrap();
+        assert!(
+            (cv.x - uv.x).abs() < 1e-6 && (cv.y - uv.y).abs() < 1e-6,
+            "ours {uv:?} vs OpenCV {cv:?}"
+        );
+    }
+}
+
+#[test]
+fn poured_springs_settle_in_the_box_deterministically() {
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let spec = Params::paper().spring;
+    let (poses, stats) = pour(&rig, &cell, &spec, 24, 7, &PourSettings::default());
+    assert!(stats.settled, "{stats:?}");
+    let b = &cell.part_box;
+    for p in &poses {
+        let height = rig.reference_plane.height_mm(&p.center_mm);
+        assert!(height > 0.0 && height < 80.0, "height {height}");
+        assert!((p.center_mm.x - b.center_mm[0]).abs() < 0.5 * b.inner_size_mm[0]);
+        assert!((p.center_mm.y - b.center_mm[1]).abs() < 0.5 * b.inner_size_mm[1]);
+    }
+    // Deterministic for a seed.
+    let (again, _) = pour(&rig, &cell, &spec, 24, 7, &PourSettings::default());
+    assert_eq!(poses, again);
+}
+
+fn side_groups(
+    image: &image::GrayImage,
+    params: &Params,
+) -> (highlights::Highlights, Vec<grouping::HighlightGroup>) {
+    let (binary, _) = binarize::binarize(image, &params.binarize).unwrap();
+    let hs = highlights::extract(&binary, &params.highlights).unwrap();
+    let groups = grouping::group(&hs, &params.grouping);
+    (hs, groups)
+}
+
+#[test]
+fn a_lying_spring_shows_one_highlight_per_turn_at_the_pitch() {
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = Params::paper();
+    let (pose, blocks) = scene::single(
+        &rig,
+        &cell,
+        &params.spring,
+        cell.part_box.center_mm,
+        0.0,
+        0.0,
+        0.3,
+    );
+    let r =
+        scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 3).unwrap();
+    let (_, groups) = side_groups(&r.left, &params);
+    // The tops of the turns: the longest group, one highlight per turn.
+    let top = groups
+        .iter()
+        .max_by_key(|g| g.members.len())
+        .expect("a group");
+    assert!(top.members.len() >= 5, "{} highlights", top.members.len());
+    // Turn tops are one pitch apart; seen from 782 - 18 mm.
+    let expected_px =
+        params.spring.pitch_mm * rig.left.fx_px / (rig.reference_plane.distance_mm - 18.0);
+    assert!(
+        (top.spacing_px - expected_px).abs() < 0.05 * expected_px,
+        "{} vs {expected_px}",
+        top.spacing_px
+    );
+    // The group runs along the axis (phi = 0: image x).
+    assert!(
+        top.direction_rad.abs() < 3f64.to_radians(),
+        "{}",
+        top.direction_rad.to_degrees()
+    );
+}
+
+#[test]
+fn an_upright_spring_shows_a_ring() {
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = Params::paper();
+    let (pose, blocks) = scene::single(
+        &rig,
+        &cell,
+        &params.spring,
+        cell.part_box.center_mm,
+        90.0,
+        0.0,
+        0.0,
+    );
+    let r =
+        scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 4).unwrap();
+    let (binary, _) = binarize::binarize(&r.left, &params.binarize).unwrap();
+    let hs = highlights::extract(&binary, &params.highlights).unwrap();
+    assert_eq!(
+        hs.count(HighlightClass::EndFace),
+        1,
+        "{:?}",
+        hs.items.iter().map(|h| h.area_px).collect::<Vec<_>>()
+    );
+    let faces = ellipse::fit_end_faces(&hs, &params.ellipse).unwrap();
+    let face = &faces[0];
+    // A ring: the lit area is much less than the filled disc.
+    let h = &hs.items[face.highlight];
+    assert!(
+        h.lit_area_px < 0.6 * h.area_px,
+        "lit {} of {}",
+        h.lit_area_px,
+        h.area_px
+    );
+    let expected = 9.0 * rig.left.fx_px / (rig.reference_plane.distance_mm - 34.0);
+    assert!(
+        (face.semi_major_px - expected).abs() < 0.05 * expected,
+        "{} vs {expected}",
+        face.semi_major_px
+    );
+    assert!(face.semi_minor_px / face.semi_major_px > 0.9);
+}
+
+#[test]
+fn highlight_parallax_differs_from_the_surface_as_convex_mirror_optics_predict() {
+    // A polished wire is a convex mirror: the light's reflection sits behind the surface, by
+    // about half the radius of curvature along the baseline. Along the axis (phi = 0) that is
+    // the wire's radius (1 mm); across the axis (phi = 90) the coil's (about 9 mm). So the
+    // highlights read farther than the top of the spring, and more so at phi = 90.
+    let rig = StereoRig::paper_env_a();
+    let rect = RectifiedRig::new(&rig).unwrap();
+    let cell = Cell::paper();
+    let mut params = Params::paper();
+    params.pose.apply_parallax_correction = false;
+    let mut deficit = Vec::new();
+    for phi in [0.0, 90.0] {
+        let (pose, blocks) = scene::single(
+            &rig,
+            &cell,
+            &params.spring,
+            cell.part_box.center_mm,
+            0.0,
+            phi,
+            0.2,
+        );
+        let r = scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 5)
+            .unwrap();
+        let d = Pipeline::new(&rig, params.clone())
+            .unwrap()
+            .run(&r.left, &r.right)
+            .unwrap();
+        let s = d
+            .springs
+            .iter()
+            .max_by(|a, b| a.height_mm.total_cmp(&b.height_mm))
+            .expect("a spring");
+        let top_disparity =
+            rect.disparity_px(rig.reference_plane.distance_mm - params.spring.outer_diameter_mm);
+        deficit.push(top_disparity - s.disparity_px);
+    }
+    assert!(
+        deficit[0] > 0.0,
+        "phi 0: highlights should read behind the top: {deficit:?}"
+    );
+    assert!(
+        deficit[1] > deficit[0] + 0.3,
+        "phi 90 should read farther than phi 0: {deficit:?}"
+    );
+}
+
+#[test]
+fn clearance_between_springs_is_measured_right() {
+    // Two lying springs side by side: 1 mm apart when their axes are OD + 1 mm apart, crossing
+    // when closer. (The pile itself does not pass this yet: see the issue.)
+    let spec = Params::paper().spring;
+    let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
+    let at = |y: f64| SpringPose {
+        center_mm: Point3::new(0.0, y, 700.0),
+        rotation: q,
+    };
+    let apart = min_clearance_mm(&spec, &[at(0.0), at(19.0)]);
+    assert!((apart - 1.0).abs() < 0.3, "{apart}");
+    assert!(min_clearance_mm(&spec, &[at(0.0), at(15.0)]) < -1.0);
+}
