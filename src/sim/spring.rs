@@ -117,9 +117,9 @@ mod tests {
         let line = Centreline::new(&spec, 24);
         let zmin = line.points.iter().map(|p| p.z).fold(f64::MAX, f64::min);
         let zmax = line.points.iter().map(|p| p.z).fold(f64::MIN, f64::max);
-        // The ground ends are cut: the centreline stops a quarter wire inside the end planes.
+        // The ground ends are cut: the centreline starts a quarter wire beyond the end planes.
         assert!(
-            (zmin + 17.0 - 0.5).abs() < 1e-9 && (zmax - 17.0 + 0.5).abs() < 1e-9,
+            (zmin + 17.0 + 0.5).abs() < 1e-9 && (zmax - 17.0 - 0.5).abs() < 1e-9,
             "{zmin} {zmax}"
         );
         assert!(line.turns > 7.0 && line.turns < 9.0, "{}", line.turns);
