@@ -8,6 +8,7 @@ pub mod calib;
 pub mod camera;
 pub mod cv;
 pub mod eval;
+pub mod fit;
 pub mod fsutil;
 pub mod overlay;
 pub mod params;

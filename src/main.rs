@@ -31,6 +31,8 @@ enum Command {
     Sim(SimArgs),
     /// Judge detection on simulated scenes: recall, precision, position and angle errors.
     Eval(EvalArgs),
+    /// Fit the parallax correction a, b, c of equation (8) to samples of the simulated cell.
+    Fit(FitArgs),
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
@@ -183,6 +185,27 @@ struct EvalArgs {
     #[command(flatten)]
     rig: RigArgs,
     /// Cell file for generated scenes; default: the paper's cell.
+    #[arg(long)]
+    cell: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct FitArgs {
+    /// Number of isolated springs to render (random heights, angles and positions).
+    #[arg(long)]
+    sim: usize,
+    /// Seed of the first spring.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the fitted a, b, c into this preset file (created from the paper's if missing).
+    #[arg(long, value_name = "PRESET")]
+    apply: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    rig: RigArgs,
+    /// Cell file; default: the paper's cell.
     #[arg(long)]
     cell: Option<PathBuf>,
 }
@@ -563,6 +586,115 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
     }
 }
 
+fn fit_command(args: &FitArgs) -> Result<()> {
+    use coilpick::fit::{ParallaxSample, fit_parallax};
+    use coilpick::sim::{Cell, scene};
+    use rand::{Rng, SeedableRng};
+    let (rig, params) = load_rig_and_params(&args.rig)?;
+    let cell = match &args.cell {
+        Some(path) => Cell::load(path)?,
+        None => Cell::paper(),
+    };
+    let mut uncorrected = params.clone();
+    uncorrected.pose.apply_parallax_correction = false;
+    let pipeline = Pipeline::new(&rig, uncorrected)?;
+    let rect = pipeline.rig();
+    let focal_baseline = rect.focal_px * rect.baseline_mm;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
+    let b = &cell.part_box;
+    let mut samples = Vec::new();
+    for k in 0..args.sim {
+        let theta: f64 = if k % 2 == 0 {
+            rng.random_range(0.0..8.0)
+        } else {
+            rng.random_range(10.0..60.0)
+        };
+        let phi: f64 = rng.random_range(-90.0..90.0);
+        let lift: f64 = rng.random_range(0.0..40.0);
+        let margin = 0.5 * params.spring.free_length_mm + 12.0;
+        let x = b.center_mm[0]
+            + rng.random_range(-0.5..0.5) * (b.inner_size_mm[0] - 2.0 * margin).max(0.0);
+        let y = b.center_mm[1]
+            + rng.random_range(-0.5..0.5) * (b.inner_size_mm[1] - 2.0 * margin).max(0.0);
+        let seed = args.seed.wrapping_add(k as u64);
+        let (pose, blocks) = scene::single_raised(
+            &rig,
+            &cell,
+            &params.spring,
+            [x, y],
+            theta,
+            phi,
+            scene::random_spin(seed),
+            lift,
+        );
+        let r = scene::render_scene(
+            &rig,
+            &cell,
+            &params.spring,
+            &[pose],
+            &blocks,
+            "single",
+            seed,
+        )?;
+        let truth = &r.truth.springs[0];
+        let detections = pipeline.run(&r.left, &r.right)?;
+        let nearest = detections
+            .springs
+            .iter()
+            .filter(|s| s.kind == coilpick::vision::SpringKind::Side)
+            .map(|s| {
+                let e =
+                    nalgebra::Vector3::from(s.center_mm) - nalgebra::Vector3::from(truth.center_mm);
+                (e.norm(), s)
+            })
+            .filter(|(d, _)| *d <= coilpick::eval::MATCH_RADIUS_MM)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((_, s)) = nearest else { continue };
+        // The depth that puts the axis centre at its true depth.
+        let target_depth = s.surface_depth_mm + (truth.center_mm[2] - s.center_mm[2]);
+        samples.push(ParallaxSample {
+            disparity_px: s.disparity_px,
+            phi_deg: s.phi_deg,
+            target_disparity_px: rect.disparity_px(target_depth),
+            focal_baseline_px_mm: focal_baseline,
+        });
+    }
+    let fit = fit_parallax(&samples)?;
+    if let Some(path) = &args.apply {
+        let mut preset = if path.is_file() {
+            Params::load(path)?
+        } else {
+            params.clone()
+        };
+        preset.pose.parallax_a_px_per_deg = fit.a_px_per_deg;
+        preset.pose.parallax_b = fit.b;
+        preset.pose.parallax_c_px = fit.c_px;
+        preset.pose.apply_parallax_correction = true;
+        preset.save(path)?;
+    }
+    if args.json {
+        return write_stdout(&serde_json::to_string_pretty(&fit)?);
+    }
+    write_stdout(&format!(
+        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px from {} of {} springs\n\
+         depth error RMS: {:.2} mm uncorrected, {:.2} mm fitted, {:.2} mm held out (leave-one-out)\n\
+         mean |depth error|: {:.2} mm uncorrected, {:.2} mm fitted{}",
+        fit.a_px_per_deg,
+        fit.b,
+        fit.c_px,
+        fit.samples,
+        args.sim,
+        fit.rms_uncorrected_mm,
+        fit.rms_fitted_mm,
+        fit.rms_leave_one_out_mm,
+        fit.mean_abs_uncorrected_mm,
+        fit.mean_abs_fitted_mm,
+        args.apply
+            .as_ref()
+            .map_or(String::new(), |p| format!("\nwritten into {}", p.display()))
+    ))
+}
+
 fn write_defaults(calib_path: &Path, preset_path: &Path, cell_path: &Path) -> Result<()> {
     calib::save_rig(&StereoRig::paper_env_a(), calib_path)?;
     Params::paper().save(preset_path)?;
@@ -637,6 +769,7 @@ fn main() -> ExitCode {
         Some(Command::Sketch(args)) => sketch_scene(args),
         Some(Command::Sim(args)) => simulate(args),
         Some(Command::Eval(args)) => evaluate(args),
+        Some(Command::Fit(args)) => fit_command(args),
         Some(Command::Demo) | None => demo(),
         Some(Command::Defaults {
             calib,

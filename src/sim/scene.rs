@@ -82,6 +82,22 @@ pub fn single(
     phi_deg: f64,
     spin_rad: f64,
 ) -> (SpringPose, Vec<Cuboid>) {
+    single_raised(rig, cell, spec, xy_mm, theta_deg, phi_deg, spin_rad, 0.0)
+}
+
+/// Like [`single`], on top of a 44 x 44 mm pedestal `lift_mm` high (0 = on the floor).
+#[must_use]
+#[allow(clippy::too_many_arguments)]
+pub fn single_raised(
+    rig: &StereoRig,
+    cell: &Cell,
+    spec: &SpringSpec,
+    xy_mm: [f64; 2],
+    theta_deg: f64,
+    phi_deg: f64,
+    spin_rad: f64,
+    lift_mm: f64,
+) -> (SpringPose, Vec<Cuboid>) {
     let frame = super::render::CellFrame::new(rig, cell);
     let up_cam = frame.cell_from_camera.transpose() * Vector3::z();
     let x_cam = frame.cell_from_camera.transpose() * Vector3::x();
@@ -96,18 +112,24 @@ pub fn single(
         xy_mm[1],
         rig.reference_plane.distance_mm,
     ));
-    let center_cell = Point3::new(floor.x, floor.y, center_height);
+    let center_cell = Point3::new(floor.x, floor.y, center_height + lift_mm);
     let center = frame.to_camera(&center_cell);
     let mut blocks = Vec::new();
+    if lift_mm > 0.0 {
+        blocks.push(Cuboid {
+            min: Point3::new(floor.x - 22.0, floor.y - 22.0, 0.0),
+            max: Point3::new(floor.x + 22.0, floor.y + 22.0, lift_mm),
+        });
+    }
     if theta_deg > 1.0 && theta_deg < 80.0 {
         // A block under the upper end: its top touches the envelope's underside 4 mm inside.
         let axis_cell = frame.cell_from_camera * axis;
         let s = half - 4.0;
         let under = center_cell + axis_cell * s;
-        let top = (center_cell.z + s * st - r_out * ct).max(0.0);
+        let top = (center_cell.z + s * st - r_out * ct).max(lift_mm);
         let (bx, by) = (under.x, under.y);
         blocks.push(Cuboid {
-            min: Point3::new(bx - 6.0, by - 6.0, 0.0),
+            min: Point3::new(bx - 6.0, by - 6.0, lift_mm),
             max: Point3::new(bx + 6.0, by + 6.0, top),
         });
     }
