@@ -200,6 +200,9 @@ struct FitArgs {
     /// Write the fitted a, b, c into this preset file (created from the paper's if missing).
     #[arg(long, value_name = "PRESET")]
     apply: Option<PathBuf>,
+    /// Also fit the e sin^2(phi) term (beyond the paper's equation (8)).
+    #[arg(long)]
+    with_e: bool,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -335,7 +338,7 @@ fn demo() -> Result<()> {
     };
     let output = run_detection(&left, &right, &rig_args)?;
     write_stdout(&format!(
-        "coilpick demo: detect on the bundled drawn sample pair\n  {}\n  {}\n",
+        "coilpick demo: detect on the bundled sample pair (a rendered 45-spring pile of the simulated cell)\n  {}\n  {}\n",
         left.display(),
         right.display()
     ))?;
@@ -659,7 +662,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
             focal_baseline_px_mm: focal_baseline,
         });
     }
-    let fit = fit_parallax(&samples)?;
+    let fit = fit_parallax(&samples, args.with_e)?;
     if let Some(path) = &args.apply {
         let mut preset = if path.is_file() {
             Params::load(path)?
@@ -669,6 +672,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         preset.pose.parallax_a_px_per_deg = fit.a_px_per_deg;
         preset.pose.parallax_b = fit.b;
         preset.pose.parallax_c_px = fit.c_px;
+        preset.pose.parallax_e_px = fit.e_px;
         preset.pose.apply_parallax_correction = true;
         preset.save(path)?;
     }
@@ -676,12 +680,13 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         return write_stdout(&serde_json::to_string_pretty(&fit)?);
     }
     write_stdout(&format!(
-        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px from {} of {} springs\n\
+        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px, e = {:.3} px from {} of {} springs\n\
          depth error RMS: {:.2} mm uncorrected, {:.2} mm fitted, {:.2} mm held out (leave-one-out)\n\
          mean |depth error|: {:.2} mm uncorrected, {:.2} mm fitted{}",
         fit.a_px_per_deg,
         fit.b,
         fit.c_px,
+        fit.e_px,
         fit.samples,
         args.sim,
         fit.rms_uncorrected_mm,

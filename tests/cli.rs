@@ -309,3 +309,100 @@ fn calib_import_writes_a_rig_that_detect_accepts() {
     assert_one_line_error(&o, "right_from_left.rotation");
     assert!(stderr(&o).contains("extrinsics.yml"));
 }
+
+#[test]
+fn sim_writes_a_scene_that_eval_judges() {
+    let dir = scratch("sim");
+    let scene = dir.join("one");
+    let o = coilpick(&[
+        "sim",
+        "--single",
+        "--theta",
+        "0",
+        "--phi",
+        "-30",
+        "--seed",
+        "3",
+        "--out",
+        scene.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in ["left.png", "right.png", "truth.json"] {
+        assert!(scene.join(name).is_file(), "{name} missing");
+    }
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(scene.join("truth.json")).unwrap()).unwrap();
+    let spring = &truth["springs"][0];
+    assert!((spring["theta_deg"].as_f64().unwrap()).abs() < 1e-6);
+    assert!((spring["phi_deg"].as_f64().unwrap() + 30.0).abs() < 1e-6);
+    assert!((spring["height_mm"].as_f64().unwrap() - 9.0).abs() < 1e-6);
+    assert_eq!(spring["visible_fraction"], 1.0);
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring-sim.json");
+    let o = coilpick(&[
+        "eval",
+        scene.to_str().unwrap(),
+        "--json",
+        "--preset",
+        preset.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["scenes"], 1);
+    assert_eq!(summary["recall_all"], 1.0, "{summary}");
+    assert!(
+        summary["flat"]["mean_abs_height_mm"].as_f64().unwrap() < 1.5,
+        "{summary}"
+    );
+
+    // A cell file with a bad value is refused, naming the file and the field.
+    let cell = dir.join("cell.json");
+    let mut value: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/paper-cell.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    value["steel"]["roughness"] = serde_json::json!(-1.0);
+    std::fs::write(&cell, value.to_string()).unwrap();
+    let o = coilpick(&[
+        "sim",
+        "--single",
+        "--out",
+        dir.join("x").to_str().unwrap(),
+        "--cell",
+        cell.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, "steel.roughness");
+    assert!(stderr(&o).contains("cell.json"));
+}
+
+#[test]
+fn eval_judges_the_committed_sample_scenes() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
+    let mut args = vec![
+        "eval".to_owned(),
+        "--json".to_owned(),
+        "--preset".to_owned(),
+    ];
+    args.push(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("presets/paper-spring-sim.json")
+            .display()
+            .to_string(),
+    );
+    for name in ["single-flat", "single-inclined", "single-upright"] {
+        args.push(scenes.join(name).display().to_string());
+    }
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = coilpick(&refs);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["scenes"], 3);
+    assert_eq!(summary["recall_all"], 1.0, "{summary}");
+    assert_eq!(summary["precision"], 1.0, "{summary}");
+    assert!(
+        summary["mean_abs_height_mm"].as_f64().unwrap() < 3.0,
+        "{summary}"
+    );
+}

@@ -27,3 +27,15 @@ fn committed_paper_cell_is_the_builtin_one() {
         coilpick::sim::Cell::paper()
     );
 }
+
+#[test]
+fn the_fitted_simulation_preset_loads_and_corrects() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring-sim.json");
+    let params = Params::load(&path).unwrap();
+    assert_eq!(params.spring, Params::paper().spring);
+    assert!(params.pose.apply_parallax_correction);
+    assert!(
+        params.pose.parallax_e_px > 0.5,
+        "the convex-mirror term should be fitted"
+    );
+}

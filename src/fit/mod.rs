@@ -3,7 +3,8 @@
 //!
 //! A sample is the measured parallax `d_p` and direction `phi` of a side-highlight group and the
 //! parallax that would have put the spring's axis centre at its true depth. Equation (8) adds
-//! `a phi + b d_p + c`, so the fit solves `target - d_p = a phi + b d_p + c`.
+//! `a phi + b d_p + c`, so the fit solves `target - d_p = a phi + b d_p + c`; optionally also
+//! `e sin^2 phi` (beyond the paper, see `PoseConfig::parallax_e_px`).
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -22,10 +23,14 @@ pub struct ParallaxSample {
 }
 
 impl ParallaxSample {
-    /// Depth error (estimated minus true, mm) with correction `(a, b, c)` applied.
+    /// Depth error (estimated minus true, mm) with correction `(a, b, c, e)` applied.
     #[must_use]
-    pub fn depth_error_mm(&self, abc: [f64; 3]) -> f64 {
-        let d = self.disparity_px + abc[0] * self.phi_deg + abc[1] * self.disparity_px + abc[2];
+    pub fn depth_error_mm(&self, abce: [f64; 4]) -> f64 {
+        let d = self.disparity_px
+            + abce[0] * self.phi_deg
+            + abce[1] * self.disparity_px
+            + abce[2]
+            + abce[3] * self.phi_deg.to_radians().sin().powi(2);
         self.focal_baseline_px_mm / d - self.focal_baseline_px_mm / self.target_disparity_px
     }
 }
@@ -50,6 +55,8 @@ pub struct ParallaxFit {
     pub b: f64,
     /// `c`, px.
     pub c_px: f64,
+    /// `e` of the `e sin^2 phi` term, px (0 when not fitted).
+    pub e_px: f64,
     /// Samples used.
     pub samples: usize,
     /// RMS depth error without any correction, mm.
@@ -64,14 +71,16 @@ pub struct ParallaxFit {
     pub mean_abs_fitted_mm: f64,
 }
 
-fn solve(samples: &[ParallaxSample]) -> Result<[f64; 3], FitError> {
-    if samples.len() < 4 {
+fn solve(samples: &[ParallaxSample], with_e: bool) -> Result<[f64; 4], FitError> {
+    let unknowns = if with_e { 4 } else { 3 };
+    if samples.len() <= unknowns {
         return Err(FitError::TooFewSamples(samples.len()));
     }
-    let a = DMatrix::from_fn(samples.len(), 3, |i, j| match j {
+    let a = DMatrix::from_fn(samples.len(), unknowns, |i, j| match j {
         0 => samples[i].phi_deg,
         1 => samples[i].disparity_px,
-        _ => 1.0,
+        2 => 1.0,
+        _ => samples[i].phi_deg.to_radians().sin().powi(2),
     });
     let y = DVector::from_fn(samples.len(), |i, _| {
         samples[i].target_disparity_px - samples[i].disparity_px
@@ -82,7 +91,7 @@ fn solve(samples: &[ParallaxSample]) -> Result<[f64; 3], FitError> {
         return Err(FitError::Degenerate);
     }
     let x = svd.solve(&y, 1e-12).map_err(|_| FitError::Degenerate)?;
-    Ok([x[0], x[1], x[2]])
+    Ok([x[0], x[1], x[2], if with_e { x[3] } else { 0.0 }])
 }
 
 fn rms(values: impl Iterator<Item = f64>) -> f64 {
@@ -90,12 +99,12 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { 0.0 } else { (sum / n as f64).sqrt() }
 }
 
-/// Fits `a, b, c` to the samples and measures the result.
+/// Fits `a, b, c` (and `e` when `with_e`) to the samples and measures the result.
 ///
 /// # Errors
 /// [`FitError`] when there are too few samples or they do not vary enough.
-pub fn fit_parallax(samples: &[ParallaxSample]) -> Result<ParallaxFit, FitError> {
-    let abc = solve(samples)?;
+pub fn fit_parallax(samples: &[ParallaxSample], with_e: bool) -> Result<ParallaxFit, FitError> {
+    let abc = solve(samples, with_e)?;
     let loo: Vec<f64> = (0..samples.len())
         .filter_map(|i| {
             let rest: Vec<ParallaxSample> = samples
@@ -104,10 +113,12 @@ pub fn fit_parallax(samples: &[ParallaxSample]) -> Result<ParallaxFit, FitError>
                 .filter(|(j, _)| *j != i)
                 .map(|(_, s)| *s)
                 .collect();
-            solve(&rest).ok().map(|fit| samples[i].depth_error_mm(fit))
+            solve(&rest, with_e)
+                .ok()
+                .map(|fit| samples[i].depth_error_mm(fit))
         })
         .collect();
-    let mean_abs = |abc: [f64; 3]| {
+    let mean_abs = |abc: [f64; 4]| {
         samples
             .iter()
             .map(|s| s.depth_error_mm(abc).abs())
@@ -118,11 +129,12 @@ pub fn fit_parallax(samples: &[ParallaxSample]) -> Result<ParallaxFit, FitError>
         a_px_per_deg: abc[0],
         b: abc[1],
         c_px: abc[2],
+        e_px: abc[3],
         samples: samples.len(),
-        rms_uncorrected_mm: rms(samples.iter().map(|s| s.depth_error_mm([0.0; 3]))),
+        rms_uncorrected_mm: rms(samples.iter().map(|s| s.depth_error_mm([0.0; 4]))),
         rms_fitted_mm: rms(samples.iter().map(|s| s.depth_error_mm(abc))),
         rms_leave_one_out_mm: rms(loo.into_iter()),
-        mean_abs_uncorrected_mm: mean_abs([0.0; 3]),
+        mean_abs_uncorrected_mm: mean_abs([0.0; 4]),
         mean_abs_fitted_mm: mean_abs(abc),
     })
 }
@@ -147,7 +159,7 @@ mod tests {
                 focal_baseline_px_mm: ft,
             });
         }
-        let fit = fit_parallax(&samples).unwrap();
+        let fit = fit_parallax(&samples, false).unwrap();
         assert!((fit.a_px_per_deg - a).abs() < 2e-3, "{fit:?}");
         assert!((fit.b - b).abs() < 3e-3, "{fit:?}");
         assert!((fit.c_px - c).abs() < 1.0, "{fit:?}");
@@ -159,6 +171,30 @@ mod tests {
     }
 
     #[test]
+    fn the_sin2_term_captures_a_symmetric_phi_dependence() {
+        let ft = 4637.68 * 51.0;
+        let samples: Vec<ParallaxSample> = (0..40)
+            .map(|k| {
+                let phi = -88.0 + 4.4 * f64::from(k);
+                let d = 300.0 + f64::from(k % 5) * 7.0;
+                ParallaxSample {
+                    disparity_px: d,
+                    phi_deg: phi,
+                    target_disparity_px: d + 1.5 * phi.to_radians().sin().powi(2) - 0.4,
+                    focal_baseline_px_mm: ft,
+                }
+            })
+            .collect();
+        let linear = fit_parallax(&samples, false).unwrap();
+        let with_e = fit_parallax(&samples, true).unwrap();
+        assert!((with_e.e_px - 1.5).abs() < 1e-6, "{with_e:?}");
+        assert!(
+            with_e.rms_fitted_mm < 1e-6 && linear.rms_fitted_mm > 0.5,
+            "{linear:?}"
+        );
+    }
+
+    #[test]
     fn refuses_degenerate_samples() {
         let s = ParallaxSample {
             disparity_px: 300.0,
@@ -167,9 +203,12 @@ mod tests {
             focal_baseline_px_mm: 1e5,
         };
         assert_eq!(
-            fit_parallax(&[s; 3]).unwrap_err(),
+            fit_parallax(&[s; 3], false).unwrap_err(),
             FitError::TooFewSamples(3)
         );
-        assert_eq!(fit_parallax(&[s; 10]).unwrap_err(), FitError::Degenerate);
+        assert_eq!(
+            fit_parallax(&[s; 10], false).unwrap_err(),
+            FitError::Degenerate
+        );
     }
 }

@@ -21,6 +21,10 @@ pub struct PoseConfig {
     pub parallax_b: f64,
     /// `c` of equation (8), px.
     pub parallax_c_px: f64,
+    /// Beyond the paper: a term `e sin^2(phi)` added to equation (8), px. A polished wire is a
+    /// convex mirror whose curvature along the baseline depends on |phi| (the wire's radius at
+    /// phi = 0, the coil's at phi = 90), which the linear `a phi` cannot follow. 0 = the paper.
+    pub parallax_e_px: f64,
     /// Apply equation (8) to side-highlight groups.
     pub apply_parallax_correction: bool,
     /// Uncertainty of a group's measured length (`d_plane` of equation (11)) in mm, used to
@@ -41,6 +45,7 @@ impl Default for PoseConfig {
             parallax_a_px_per_deg: 1.63e-2,
             parallax_b: -1.67e-2,
             parallax_c_px: 5.0,
+            parallax_e_px: 0.0,
             apply_parallax_correction: true,
             span_sigma_mm: 0.6,
             point_sigma_mm: 0.4,
@@ -59,12 +64,13 @@ impl PoseConfig {
         Check::finite("parallax_a_px_per_deg", self.parallax_a_px_per_deg)?;
         Check::range("parallax_b", self.parallax_b, -0.9, 10.0)?;
         Check::finite("parallax_c_px", self.parallax_c_px)?;
+        Check::finite("parallax_e_px", self.parallax_e_px)?;
         Check::positive("span_sigma_mm", self.span_sigma_mm)?;
         Check::positive("point_sigma_mm", self.point_sigma_mm)?;
         Ok(())
     }
 
-    /// Equation (8): the corrected parallax `d_p + (a phi + b d_p + c)`.
+    /// Equation (8): the corrected parallax `d_p + (a phi + b d_p + c)`, plus `e sin^2 phi`.
     #[must_use]
     pub fn corrected_disparity_px(&self, disparity_px: f64, phi_deg: f64) -> f64 {
         if !self.apply_parallax_correction {
@@ -74,6 +80,7 @@ impl PoseConfig {
             + self.parallax_a_px_per_deg * phi_deg
             + self.parallax_b * disparity_px
             + self.parallax_c_px
+            + self.parallax_e_px * phi_deg.to_radians().sin().powi(2)
     }
 }
 

@@ -47,6 +47,8 @@ pub struct StereoConfig {
     pub min_template_score: f64,
     /// Fewest corresponding highlights for a correspondence by highlights or template.
     pub min_pairs: usize,
+    /// Fewest corresponding highlights as a share of the smaller group.
+    pub min_pair_share: f64,
     /// Largest ratio of the areas of two corresponding highlights; a highlight that a nearer
     /// spring cuts differently in the two views is dropped.
     pub max_pair_area_ratio: f64,
@@ -78,6 +80,7 @@ impl Default for StereoConfig {
             max_template_x_diff_px: 12.0,
             min_template_score: 0.3,
             min_pairs: 2,
+            min_pair_share: 0.5,
             max_pair_area_ratio: 1.6,
             max_pair_disparity_residual_px: 1.0,
             max_end_face_area_ratio: 1.6,
@@ -216,18 +219,25 @@ pub fn match_groups(
             if wrap_half_turn(lg.direction_rad - rg.direction_rad).abs() > max_dir {
                 continue;
             }
-            candidates.push((g_dis, lg.id, rg.id));
+            // Rank by g_dis, then by how far conditions 2-1 and 2-2 are from holding: of two
+            // groups in line with the expectation, the one on the same row with as many
+            // highlights is the partner (the inner row of a coil is half a pitch away).
+            let rank = g_dis
+                + 2.0 * (lg.centroid_px[1] - rg.centroid_px[1]).abs()
+                + 4.0 * lg.members.len().abs_diff(rg.members.len()) as f64;
+            candidates.push((rank, lg.id, rg.id));
         }
     }
     candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut left_taken = vec![false; left.groups.len()];
     let mut right_taken = vec![false; right.groups.len()];
     let mut matches = Vec::new();
-    for (g_dis, l, r) in candidates {
+    for (_, l, r) in candidates {
         if left_taken[l] || right_taken[r] {
             continue;
         }
         let (lg, rg) = (&left.groups[l], &right.groups[r]);
+        let g_dis = (lg.centroid_px[0] - expected_disparity_px - rg.centroid_px[0]).abs();
         let Some(found) = match_pair(left, right, lg, rg, g_dis, expected_disparity_px, config)?
         else {
             continue;
@@ -359,7 +369,8 @@ fn match_pair(
         pairs.push((l, r));
     }
     let mut pairs = consistent(pairs);
-    if pairs.len() < config.min_pairs {
+    let smaller = lg.members.len().min(rg.members.len()) as f64;
+    if pairs.len() < config.min_pairs || (pairs.len() as f64) < config.min_pair_share * smaller {
         return Ok(None);
     }
     let order = |id: usize| {
