@@ -557,10 +557,29 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
             )?;
             scores.push(judge(&default_rig, &r.left, &r.right, &r.truth.springs)?);
         }
-    } else if args.generate.is_some() {
-        bail!(
-            "generated piles need the physics of the simulated cell, which is not built yet; use --singles or scene folders"
-        );
+    } else if let Some(count) = args.generate {
+        let settings = coilpick::sim::physics::PourSettings::default();
+        for k in 0..count {
+            let seed = args.seed.wrapping_add(k as u64);
+            let (poses, _) = coilpick::sim::physics::pour(
+                &default_rig,
+                &cell,
+                &params.spring,
+                args.springs,
+                seed,
+                &settings,
+            );
+            let r = scene::render_scene(
+                &default_rig,
+                &cell,
+                &params.spring,
+                &poses,
+                &[],
+                "pile",
+                seed,
+            )?;
+            scores.push(judge(&default_rig, &r.left, &r.right, &r.truth.springs)?);
+        }
     } else {
         if args.dirs.is_empty() {
             bail!("give scene folders, --singles K or --generate K");
