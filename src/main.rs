@@ -511,12 +511,43 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                     )
                 })
                 .collect();
+            let unmatched: Vec<String> = detections
+                .springs
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| judged.matches.iter().all(|m| m.detection != *i))
+                .map(|(_, d)| {
+                    let nearest = truth
+                        .iter()
+                        .map(|t| {
+                            (nalgebra::Vector3::from(d.center_mm)
+                                - nalgebra::Vector3::from(t.center_mm))
+                            .norm()
+                        })
+                        .fold(f64::MAX, f64::min);
+                    format!(
+                        "{} {} n{} h {:.1} theta {:.1} at ({:.0}, {:.0}) nearest truth {:.1} mm",
+                        d.method,
+                        match d.kind {
+                            coilpick::vision::SpringKind::Side => "side",
+                            coilpick::vision::SpringKind::EndFace => "end",
+                        },
+                        d.left.highlights.len(),
+                        d.height_mm,
+                        d.theta_deg,
+                        d.left.centroid_px[0],
+                        d.left.centroid_px[1],
+                        nearest
+                    )
+                })
+                .collect();
             eprintln!(
-                "scene: {} truth [{}], {} detections, matched [{}]",
+                "scene: {} truth [{}], {} detections, matched [{}], unmatched [{}]",
                 truth.len(),
                 truths.join("; "),
                 detections.springs.len(),
-                found.join("; ")
+                found.join("; "),
+                unmatched.join("; ")
             );
         }
         Ok(judged)

@@ -46,7 +46,8 @@ pub struct GroupingConfig {
     pub spacing_tolerance: f64,
     /// A step may skip this many missing highlights minus one (1 = no gaps allowed).
     pub max_gap_multiple: u32,
-    /// Fewest highlights in a group.
+    /// Fewest highlights in a group. A spring showing fewer turns is mostly covered, and small
+    /// groups of parts of springs are the main source of false detections in piles.
     pub min_highlights: usize,
     /// Most highlights in a group (a spring has a bounded number of turns).
     pub max_highlights: usize,
@@ -67,7 +68,7 @@ impl Default for GroupingConfig {
             max_line_offset_px: 4.0,
             spacing_tolerance: 0.3,
             max_gap_multiple: 2,
-            min_highlights: 3,
+            min_highlights: 5,
             max_highlights: 16,
         }
     }
@@ -523,7 +524,11 @@ mod tests {
 
     fn groups_of(centres: &[(f64, f64)]) -> Vec<HighlightGroup> {
         let hs = extract(&bars(400, 200, centres), &HighlightConfig::default()).unwrap();
-        group(&hs, &GroupingConfig::default())
+        let config = GroupingConfig {
+            min_highlights: 3,
+            ..GroupingConfig::default()
+        };
+        group(&hs, &config)
     }
 
     #[test]
