@@ -1,5 +1,6 @@
-//! Pipeline timings on full-size 1296x964 drawn pairs: per stage, in total, against the floor
-//! (threshold plus connected components on both images), and over 10/20/40/80 springs.
+//! Pipeline timings on full-size 1296x964 pairs rendered in the simulated cell (settled piles):
+//! per stage, in total, against the floor (threshold plus connected components on both
+//! images), and over 10/20/40/80 springs.
 //!
 //! Run with `make bench` (or `cargo bench --bench pipeline`); figures go to
 //! `docs/performance.md`.
@@ -7,7 +8,7 @@
 
 use coilpick::calib::{RectifiedRig, StereoRig};
 use coilpick::params::Params;
-use coilpick::sim::sketch::{self, SketchStyle};
+use coilpick::sim::{Cell, physics, scene};
 use coilpick::vision::{Pipeline, binarize, ellipse, grouping, highlights, output, stereo};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use image::GrayImage;
@@ -16,13 +17,19 @@ use std::hint::black_box;
 
 fn pair(springs: usize, seed: u64) -> (GrayImage, GrayImage) {
     let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
     let spec = Params::paper().spring;
-    let pile = sketch::random_pile(&rig, &spec, springs, seed);
-    let style = SketchStyle {
+    let (poses, _) = physics::pour(
+        &rig,
+        &cell,
+        &spec,
+        springs,
         seed,
-        ..SketchStyle::default()
-    };
-    sketch::draw_pair(&rig, &spec, &pile, &style).expect("drawing the bench scene")
+        &physics::PourSettings::default(),
+    );
+    let r = scene::render_scene(&rig, &cell, &spec, &poses, &[], "pile", seed)
+        .expect("rendering the bench scene");
+    (r.left, r.right)
 }
 
 /// The floor: OpenCV threshold and connected components with stats, one image.
