@@ -554,7 +554,6 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
     };
     if let Some(count) = args.singles {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-        let b = &cell.part_box;
         for k in 0..count {
             let theta = match k % 3 {
                 0 => 0.0,
@@ -562,11 +561,7 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                 _ => 90.0,
             };
             let phi: f64 = rng.random_range(-90.0..90.0);
-            let margin = 0.5 * params.spring.free_length_mm + 10.0;
-            let x = b.center_mm[0]
-                + rng.random_range(-0.5..0.5) * (b.inner_size_mm[0] - 2.0 * margin).max(0.0);
-            let y = b.center_mm[1]
-                + rng.random_range(-0.5..0.5) * (b.inner_size_mm[1] - 2.0 * margin).max(0.0);
+            let [x, y] = scene::random_position(&cell, &params.spring, &mut rng, 10.0);
             let seed = args.seed.wrapping_add(k as u64);
             let (pose, blocks) = scene::single(
                 &default_rig,
@@ -654,7 +649,6 @@ fn fit_command(args: &FitArgs) -> Result<()> {
     let rect = pipeline.rig();
     let focal_baseline = rect.focal_px * rect.baseline_mm;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-    let b = &cell.part_box;
     let mut samples = Vec::new();
     for k in 0..args.sim {
         let theta: f64 = if k % 2 == 0 {
@@ -664,11 +658,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         };
         let phi: f64 = rng.random_range(-90.0..90.0);
         let lift: f64 = rng.random_range(0.0..40.0);
-        let margin = 0.5 * params.spring.free_length_mm + 12.0;
-        let x = b.center_mm[0]
-            + rng.random_range(-0.5..0.5) * (b.inner_size_mm[0] - 2.0 * margin).max(0.0);
-        let y = b.center_mm[1]
-            + rng.random_range(-0.5..0.5) * (b.inner_size_mm[1] - 2.0 * margin).max(0.0);
+        let [x, y] = scene::random_position(&cell, &params.spring, &mut rng, 12.0);
         let seed = args.seed.wrapping_add(k as u64);
         let (pose, blocks) = scene::single_raised(
             &rig,

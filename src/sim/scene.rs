@@ -303,6 +303,22 @@ pub fn render_scene(
     })
 }
 
+/// A random position on the box floor (camera x, y, mm), at least half a spring length plus
+/// `margin_mm` from the walls.
+pub fn random_position(
+    cell: &Cell,
+    spec: &SpringSpec,
+    rng: &mut impl Rng,
+    margin_mm: f64,
+) -> [f64; 2] {
+    let b = &cell.part_box;
+    let margin = 0.5 * spec.free_length_mm + margin_mm;
+    [
+        b.center_mm[0] + rng.random_range(-0.5..0.5) * (b.inner_size_mm[0] - 2.0 * margin).max(0.0),
+        b.center_mm[1] + rng.random_range(-0.5..0.5) * (b.inner_size_mm[1] - 2.0 * margin).max(0.0),
+    ]
+}
+
 /// A random spin for a spring, from a seed.
 #[must_use]
 pub fn random_spin(seed: u64) -> f64 {
