@@ -438,20 +438,27 @@ impl Grower<'_> {
 
     /// The best chain through `reference`: for each of the nearest first steps, grow forward,
     /// then grow backward from the reference; keep the longest.
-    fn chain_from(&self, reference: &Highlight) -> Vec<usize> {
-        let mut best: Vec<usize> = vec![reference.id];
-        for &(first, unit, dist) in self.first_steps(reference).iter().take(4) {
+    fn chain_from(&self, reference: &Highlight) -> Option<HighlightGroup> {
+        let min = self.config.min_highlights;
+        let mut best: Option<HighlightGroup> = None;
+        for &(first, unit, dist) in self.first_steps(reference).iter().take(2) {
             let mut forward = vec![reference.id, first];
             self.extend(reference, &mut forward, unit, dist);
-            let fitted = HighlightGroup::from_members(0, &forward, self.highlights).spacing_px;
-            let spacing = if fitted > 0.0 { fitted } else { dist };
+            let spacing = if forward.len() >= 3 {
+                let fitted = HighlightGroup::from_members(0, &forward, self.highlights).spacing_px;
+                if fitted > 0.0 { fitted } else { dist }
+            } else {
+                dist
+            };
             // Reverse so that the reference is the growing end.
             let mut chain: Vec<usize> = forward.iter().rev().copied().collect();
             self.extend(reference, &mut chain, [-unit[0], -unit[1]], spacing);
-            let better = HighlightGroup::from_members(0, &chain, self.highlights).score()
-                > HighlightGroup::from_members(0, &best, self.highlights).score();
-            if better {
-                best = chain;
+            if chain.len() < min {
+                continue;
+            }
+            let candidate = HighlightGroup::from_members(0, &chain, self.highlights);
+            if best.as_ref().is_none_or(|b| candidate.score() > b.score()) {
+                best = Some(candidate);
             }
         }
         best
@@ -476,14 +483,23 @@ pub fn group(highlights: &Highlights, config: &GroupingConfig) -> Vec<HighlightG
         max_axis_diff_rad: config.max_axis_diff_deg.to_radians(),
         max_step_axis_diff_rad: config.max_step_axis_diff_deg.to_radians(),
     };
-    let mut candidates: Vec<HighlightGroup> = side
-        .iter()
-        .filter_map(|&(id, _)| {
-            let chain = grower.chain_from(&items[id]);
-            (chain.len() >= config.min_highlights)
-                .then(|| HighlightGroup::from_members(0, &chain, items))
-        })
-        .collect();
+    // A highlight inside a group found from another reference would find the same group
+    // again: skip it as a reference (it can still join other groups). The two ends of a group
+    // stay references, since that is where a group may have gone astray.
+    let mut covered = vec![false; items.len()];
+    let mut candidates: Vec<HighlightGroup> = Vec::new();
+    for &(id, _) in &side {
+        if covered[id] {
+            continue;
+        }
+        if let Some(g) = grower.chain_from(&items[id]) {
+            let n = g.members.len();
+            for &m in &g.members[1..n - 1] {
+                covered[m] = true;
+            }
+            candidates.push(g);
+        }
+    }
     // Adopt by size (then straightness), rejecting groups that reuse adopted highlights.
     candidates.sort_by(|a, b| {
         b.score()
