@@ -223,9 +223,9 @@ pub struct Params {
     pub grasp: GraspConfig,
 }
 
-/// Errors of loading or saving a preset.
+/// Errors of loading or saving a file of settings (a preset or a cell file).
 #[derive(Debug, thiserror::Error)]
-pub enum ParamsError {
+pub enum ConfigFileError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]
     Io {
@@ -234,7 +234,7 @@ pub enum ParamsError {
         /// What the operating system said.
         source: std::io::Error,
     },
-    /// The file is not valid preset JSON.
+    /// The file is not valid JSON of the format.
     #[error("{path}: {message}")]
     Parse {
         /// The file.
@@ -242,7 +242,7 @@ pub enum ParamsError {
         /// The parser's message, with line and column.
         message: String,
     },
-    /// A field holds a value the pipeline cannot use.
+    /// A field holds a value that cannot be used.
     #[error("{path}: {error}")]
     Invalid {
         /// The file.
@@ -250,6 +250,57 @@ pub enum ParamsError {
         /// The field and the problem.
         error: FieldError,
     },
+}
+
+/// Errors of loading or saving a preset.
+pub type ParamsError = ConfigFileError;
+
+/// Reads a JSON settings file and validates it; errors name the file (and the field).
+///
+/// # Errors
+/// [`ConfigFileError`] when the file cannot be read, parsed or validated.
+pub fn load_config<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    validate: impl Fn(&T) -> Result<(), FieldError>,
+) -> Result<T, ConfigFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let value: T = serde_json::from_str(&text).map_err(|e| ConfigFileError::Parse {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    validate(&value).map_err(|error| ConfigFileError::Invalid {
+        path: path.to_owned(),
+        error,
+    })?;
+    Ok(value)
+}
+
+/// Validates and writes a JSON settings file atomically (temporary file, then rename).
+///
+/// # Errors
+/// [`ConfigFileError`] when the values are invalid or the file cannot be written.
+pub fn save_config<T: Serialize>(
+    value: &T,
+    path: &Path,
+    validate: impl Fn(&T) -> Result<(), FieldError>,
+) -> Result<(), ConfigFileError> {
+    validate(value).map_err(|error| ConfigFileError::Invalid {
+        path: path.to_owned(),
+        error,
+    })?;
+    let text = crate::fsutil::pretty_json(value).map_err(|e| ConfigFileError::Parse {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    crate::fsutil::write_atomically(path, format!("{text}\n").as_bytes()).map_err(|source| {
+        ConfigFileError::Io {
+            path: path.to_owned(),
+            source,
+        }
+    })
 }
 
 impl Params {
@@ -295,19 +346,7 @@ impl Params {
     /// # Errors
     /// [`ParamsError`] naming the file and, for bad values, the field.
     pub fn load(path: &Path) -> Result<Self, ParamsError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        let params: Self = serde_json::from_str(&text).map_err(|e| ParamsError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        params.validate().map_err(|error| ParamsError::Invalid {
-            path: path.to_owned(),
-            error,
-        })?;
-        Ok(params)
+        load_config(path, Self::validate)
     }
 
     /// Saves the preset as pretty JSON, atomically (temporary file, then rename).
@@ -315,20 +354,7 @@ impl Params {
     /// # Errors
     /// [`ParamsError`] when the values are invalid or the file cannot be written.
     pub fn save(&self, path: &Path) -> Result<(), ParamsError> {
-        self.validate().map_err(|error| ParamsError::Invalid {
-            path: path.to_owned(),
-            error,
-        })?;
-        let text = crate::fsutil::pretty_json(self).map_err(|e| ParamsError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        crate::fsutil::write_atomically(path, format!("{text}\n").as_bytes()).map_err(|source| {
-            ParamsError::Io {
-                path: path.to_owned(),
-                source,
-            }
-        })
+        save_config(self, path, Self::validate)
     }
 }
 

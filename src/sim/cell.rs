@@ -3,7 +3,7 @@
 
 use crate::params::{Check, FieldError};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The part box: inner size and walls; its floor is the rig's reference plane.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -104,33 +104,7 @@ pub struct Cell {
 }
 
 /// Errors of loading a cell file.
-#[derive(Debug, thiserror::Error)]
-pub enum CellError {
-    /// The file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// What the operating system said.
-        source: std::io::Error,
-    },
-    /// Not valid cell JSON.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// The parser's message.
-        message: String,
-    },
-    /// A bad value.
-    #[error("{path}: {error}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// The field and the problem.
-        error: FieldError,
-    },
-}
+pub type CellError = crate::params::ConfigFileError;
 
 impl Cell {
     /// The paper's cell as we model it: a box under Environment A's rig, the spotlight between
@@ -248,19 +222,7 @@ impl Cell {
     /// # Errors
     /// [`CellError`] naming the file and field.
     pub fn load(path: &Path) -> Result<Self, CellError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CellError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        let cell: Self = serde_json::from_str(&text).map_err(|e| CellError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        cell.validate().map_err(|error| CellError::Invalid {
-            path: path.to_owned(),
-            error,
-        })?;
-        Ok(cell)
+        crate::params::load_config(path, Self::validate)
     }
 
     /// Saves the cell atomically as pretty JSON.
@@ -268,19 +230,6 @@ impl Cell {
     /// # Errors
     /// [`CellError`] when invalid or not writable.
     pub fn save(&self, path: &Path) -> Result<(), CellError> {
-        self.validate().map_err(|error| CellError::Invalid {
-            path: path.to_owned(),
-            error,
-        })?;
-        let text = crate::fsutil::pretty_json(self).map_err(|e| CellError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        crate::fsutil::write_atomically(path, format!("{text}\n").as_bytes()).map_err(|source| {
-            CellError::Io {
-                path: path.to_owned(),
-                source,
-            }
-        })
+        crate::params::save_config(self, path, Self::validate)
     }
 }
