@@ -139,7 +139,14 @@ fn fit_line(points: &[Point3<f64>]) -> Option<(Point3<f64>, Vector3<f64>, f64)> 
     if points.len() < 2 {
         return None;
     }
-    let n = points.len() as f64;
+    let (c, [dir, _, _]) = principal_axes(points);
+    let spread: f64 = points.iter().map(|p| (p - c).dot(&dir).powi(2)).sum();
+    Some((c, dir, spread))
+}
+
+/// Centroid of `points` and the unit principal directions of their scatter, largest first.
+fn principal_axes(points: &[Point3<f64>]) -> (Point3<f64>, [Vector3<f64>; 3]) {
+    let n = points.len().max(1) as f64;
     let c = points
         .iter()
         .fold(Vector3::zeros(), |acc, p| acc + p.coords)
@@ -150,22 +157,10 @@ fn fit_line(points: &[Point3<f64>]) -> Option<(Point3<f64>, Vector3<f64>, f64)> 
         cov += d * d.transpose();
     }
     let eig = nalgebra::SymmetricEigen::new(cov);
-    let (i, _) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .fold(
-            (0, f64::MIN),
-            |best, (i, &v)| {
-                if v > best.1 { (i, v) } else { best }
-            },
-        );
-    let dir = eig.eigenvectors.column(i).into_owned();
-    let spread: f64 = points
-        .iter()
-        .map(|p| (p.coords - c).dot(&dir).powi(2))
-        .sum();
-    Some((Point3::from(c), dir, spread))
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let axis = |k: usize| eig.eigenvectors.column(order[k]).into_owned();
+    (Point3::from(c), [axis(0), axis(1), axis(2)])
 }
 
 /// Fits a 3D line to the triangulated highlights, dropping the worst point while it lies
@@ -367,30 +362,11 @@ fn rim_plane(
     if points.len() < 8 {
         return None;
     }
-    let n = points.len() as f64;
-    let centroid = points
-        .iter()
-        .fold(Vector3::zeros(), |acc, p| acc + p.coords)
-        / n;
-    let mut cov = nalgebra::Matrix3::zeros();
-    for p in &points {
-        let d = p.coords - centroid;
-        cov += d * d.transpose();
-    }
-    let eig = nalgebra::SymmetricEigen::new(cov);
-    let (i, _) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .fold(
-            (0, f64::MAX),
-            |best, (i, &v)| if v < best.1 { (i, v) } else { best },
-        );
-    let mut normal = eig.eigenvectors.column(i).into_owned();
+    let (centroid, [_, _, mut normal]) = principal_axes(&points);
     if normal.z > 0.0 {
         normal = -normal;
     }
-    Some((Point3::from(centroid), normal))
+    Some((centroid, normal))
 }
 
 /// Estimates the pose of an upright or steep spring from a corresponding pair of end faces.
