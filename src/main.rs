@@ -332,17 +332,40 @@ fn demo() -> Result<()> {
     if !left.is_file() || !right.is_file() {
         bail!("the bundled sample pair is missing from {}", dir.display());
     }
+    // The sample is a scene of the simulated cell: use the preset fitted to it, and judge the
+    // result against the scene's truth.
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring-sim.json");
     let rig_args = RigArgs {
         calib: None,
-        preset: None,
+        preset: preset.is_file().then_some(preset.clone()),
     };
     let output = run_detection(&left, &right, &rig_args)?;
     write_stdout(&format!(
-        "coilpick demo: detect on the bundled sample pair (a rendered 45-spring pile of the simulated cell)\n  {}\n  {}\n",
+        "coilpick demo: detect on the bundled sample pair (a rendered 45-spring pile of the simulated cell)\n  {}\n  {}\n  preset {}\n",
         left.display(),
-        right.display()
+        right.display(),
+        preset.display()
     ))?;
     write_stdout(&table(&output.detections))?;
+    let truth_path = dir.join("truth.json");
+    if let Ok(text) = std::fs::read_to_string(&truth_path) {
+        let truth: coilpick::sim::scene::Truth = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a truth file", truth_path.display()))?;
+        let rect = coilpick::calib::RectifiedRig::new(&truth.rig)?;
+        let score = coilpick::eval::score(
+            &output.detections,
+            &truth.springs,
+            rect.reference_plane.normal,
+        );
+        let summary = coilpick::eval::Summary::of(std::slice::from_ref(&score));
+        write_stdout(&format!(
+            "against the scene's truth: {} of {} pickable springs found, precision {:.0} %, mean |dH| {:.2} mm",
+            score.pickable_found,
+            score.pickable_count,
+            100.0 * summary.precision,
+            summary.mean_abs_height_mm
+        ))?;
+    }
     let overlay = std::env::temp_dir().join("coilpick-demo-overlay.png");
     write_overlay(&output, &overlay)?;
     write_stdout(&format!("overlay written to {}", overlay.display()))
