@@ -123,9 +123,11 @@ pub struct Spring {
     pub corrected_disparity_px: f64,
     /// Depth of the corresponding point (highlight surface), equation (6), mm.
     pub surface_depth_mm: f64,
-    /// Theta from equation (10), degrees (side springs).
+    /// Theta from the image alone, degrees: equation (10) for side springs, `asin(minor /
+    /// major)` of the ellipse for end faces.
     pub theta_acos_deg: Option<f64>,
-    /// Theta from the triangulated axis, degrees (side springs with 3+ pairs).
+    /// Theta from stereo, degrees: the triangulated axis (side springs with 3+ pairs) or the
+    /// triangulated rim's normal (end faces).
     pub theta_stereo_deg: Option<f64>,
     /// Whether stereo told which end is higher; otherwise `axis` may point the other way.
     pub axis_sign_known: bool,

@@ -104,9 +104,11 @@ pub struct Pose {
     pub corrected_disparity_px: f64,
     /// Depth `L` of the corresponding point (the highlight surface), equation (6), mm.
     pub surface_depth_mm: f64,
-    /// Theta from equation (10), degrees.
+    /// Theta from the image alone, degrees: equation (10) for side groups, `asin(minor /
+    /// major)` of the ellipse for end faces.
     pub theta_acos_deg: Option<f64>,
-    /// Theta from the triangulated axis, degrees.
+    /// Theta from stereo, degrees: the triangulated axis of a side group, or the normal of the
+    /// triangulated rim of an end face.
     pub theta_stereo_deg: Option<f64>,
     /// Whether the stereo data told which end of the axis is higher.
     pub axis_sign_known: bool,
