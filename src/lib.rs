@@ -1,8 +1,8 @@
 //! coilpick: recognition, stereo localisation and picking of coil springs from a pile,
 //! after "Detection, Localization and Picking Up of Coil Springs from a Pile".
 //!
-//! The library is headless: it never imports a GUI toolkit. See `docs/architecture.md` for what
-//! each module owns.
+//! The library's core is headless: only the `gui` module (the workbench, behind the default
+//! `gui` feature) imports egui. See `docs/architecture.md` for what each module owns.
 
 pub mod calib;
 pub mod camera;
@@ -10,8 +10,11 @@ pub mod cv;
 pub mod eval;
 pub mod fit;
 pub mod fsutil;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod overlay;
 pub mod params;
+pub mod params_docs;
 pub mod sim;
 pub mod vision;
 

@@ -35,6 +35,8 @@ enum Command {
     Fit(FitArgs),
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
+    /// Open the workbench (the default without a command).
+    Gui(GuiArgs),
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
     Defaults {
         /// Output calibration file.
@@ -47,6 +49,41 @@ enum Command {
         #[arg(long, default_value = "cells/paper-cell.json")]
         cell: PathBuf,
     },
+}
+
+#[derive(Args, Default)]
+struct GuiArgs {
+    /// Calibration file (JSON); default: the paper's Environment A.
+    #[arg(long)]
+    calib: Option<PathBuf>,
+    /// Preset file (JSON); default: the preset fitted to the simulated cell.
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// Cell file of the simulated cell; default: the paper's cell.
+    #[arg(long)]
+    cell: Option<PathBuf>,
+    /// Open this stereo pair (left then right) instead of the bundled sample.
+    #[arg(long, num_args = 2, value_names = ["LEFT", "RIGHT"])]
+    pair: Option<Vec<PathBuf>>,
+    /// Open a folder of pairs.
+    #[arg(long, conflicts_with = "pair")]
+    folder: Option<PathBuf>,
+    /// Render a new pile of this many springs instead of showing the bundled sample.
+    #[arg(long, conflicts_with_all = ["pair", "folder"])]
+    pile: Option<usize>,
+    /// Seed of the new pile.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Save a screenshot of the window here once the first result is shown, then quit.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    /// With --screenshot: select this spring (1 = first in pick order) before the screenshot.
+    #[arg(long, requires = "screenshot")]
+    select: Option<usize>,
+    /// Measure frame time (all layers on) and slider-to-overlay latency, write them as JSON
+    /// here, then quit.
+    #[arg(long, conflicts_with = "screenshot")]
+    measure: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -829,6 +866,56 @@ fn one_line(e: &anyhow::Error) -> String {
     text
 }
 
+/// Opens the workbench; without a display, says so and runs the headless demo instead.
+fn gui(args: &GuiArgs) -> Result<()> {
+    use coilpick::gui::{StartSource, Startup};
+    if !coilpick::gui::display_available() {
+        eprintln!(
+            "coilpick: no display (DISPLAY and WAYLAND_DISPLAY are unset), so the workbench \
+             cannot open. Headless, use the CLI: `coilpick demo` (running it now), \
+             `coilpick detect --left L --right R`, `coilpick eval --generate 5`; or run the \
+             workbench on a virtual display: `xvfb-run -s \"-screen 0 1600x900x24\" coilpick`."
+        );
+        return demo();
+    }
+    let mut startup = Startup::embedded();
+    if let Some(path) = &args.calib {
+        startup.rig = calib::load_rig(path)?;
+        startup.calib_path = Some(path.clone());
+    }
+    if let Some(path) = &args.preset {
+        startup.params = Params::load(path)?;
+        startup.preset_path = Some(path.clone());
+    }
+    if let Some(path) = &args.cell {
+        startup.cell = coilpick::sim::cell::Cell::load(path)?;
+    }
+    startup.source = match (&args.pair, &args.folder, args.pile) {
+        (Some(p), _, _) if p.len() == 2 => StartSource::Pair(p[0].clone(), p[1].clone()),
+        (_, Some(d), _) => StartSource::Folder(d.clone()),
+        (_, _, Some(n)) => StartSource::Pile {
+            springs: n,
+            seed: args.seed,
+        },
+        _ => StartSource::Sample,
+    };
+    let shot = args
+        .screenshot
+        .clone()
+        .map(|path| coilpick::gui::ScreenshotPlan {
+            path,
+            select: args.select.map(|k| k.saturating_sub(1)),
+        });
+    coilpick::gui::run(startup, shot, args.measure.clone())?;
+    if let Some(path) = &args.measure {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: the measurement was not written", path.display()))?;
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{text}")?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -838,7 +925,9 @@ fn main() -> ExitCode {
         Some(Command::Sim(args)) => simulate(args),
         Some(Command::Eval(args)) => evaluate(args),
         Some(Command::Fit(args)) => fit_command(args),
-        Some(Command::Demo) | None => demo(),
+        Some(Command::Demo) => demo(),
+        Some(Command::Gui(args)) => gui(args),
+        None => gui(&GuiArgs::default()),
         Some(Command::Defaults {
             calib,
             preset,

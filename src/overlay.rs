@@ -30,22 +30,59 @@ fn pt(p: [f64; 2], dx: i32) -> Point {
     Point::new(p[0].round() as i32 + dx, p[1].round() as i32)
 }
 
+/// The colour (RGB) in which highlights of a class are shown, here and in the workbench.
+#[must_use]
+pub fn class_colour(class: HighlightClass) -> [u8; 3] {
+    match class {
+        HighlightClass::Side => [255, 220, 0],
+        HighlightClass::EndFace => [255, 0, 255],
+        HighlightClass::BetweenClasses => [255, 120, 40],
+        HighlightClass::TooSmall => [140, 140, 140],
+        HighlightClass::TooLarge => [200, 60, 60],
+    }
+}
+
+/// Colour of every label of the side's label image (index = label; background `None`).
+fn label_colours(side: &SideResult) -> Vec<Option<[u8; 3]>> {
+    let mut tint: Vec<Option<[u8; 3]>> = vec![None; side.highlights.items.len() + 2];
+    for h in &side.highlights.items {
+        if let Some(slot) = tint.get_mut(usize::try_from(h.label).unwrap_or(0)) {
+            *slot = Some(class_colour(h.class));
+        }
+    }
+    tint
+}
+
+/// The highlights of one side as an RGBA layer (row-major, 4 bytes a pixel): lit pixels in
+/// their class colour, everything else transparent. The workbench lays it over the image.
+///
+/// # Errors
+/// [`VisionError::OpenCv`] when the label image cannot be read.
+pub fn class_layer_rgba(side: &SideResult) -> Result<Vec<u8>, VisionError> {
+    let tint = label_colours(side);
+    let labels = side
+        .highlights
+        .labels
+        .data_typed::<i32>()
+        .map_err(VisionError::opencv("reading the label image"))?;
+    let mut out = vec![0_u8; labels.len() * 4];
+    for (px, &label) in out.chunks_exact_mut(4).zip(labels) {
+        if label <= 0 {
+            continue;
+        }
+        if let Some(Some(c)) = tint.get(usize::try_from(label).unwrap_or(0)) {
+            px.copy_from_slice(&[c[0], c[1], c[2], 255]);
+        }
+    }
+    Ok(out)
+}
+
 /// Paints the highlights into a BGR copy of the side's image.
 fn side_canvas(side: &SideResult) -> opencv::Result<Mat> {
     let gray = crate::cv::gray_as_mat(&side.image)?;
     let mut canvas = Mat::default();
     opencv::imgproc::cvt_color(&gray, &mut canvas, opencv::imgproc::COLOR_GRAY2BGR, 0)?;
-    let mut tint: Vec<Option<[u8; 3]>> = vec![None; side.highlights.items.len() + 2];
-    for h in &side.highlights.items {
-        let color = match h.class {
-            HighlightClass::Side => [0, 220, 255],
-            HighlightClass::EndFace => [255, 0, 255],
-            _ => [90, 90, 200],
-        };
-        if let Some(slot) = tint.get_mut(usize::try_from(h.label).unwrap_or(0)) {
-            *slot = Some(color);
-        }
-    }
+    let tint = label_colours(side);
     let labels = side.highlights.labels.data_typed::<i32>()?;
     let pixels = canvas.data_bytes_mut()?;
     for (i, &label) in labels.iter().enumerate() {
@@ -53,10 +90,7 @@ fn side_canvas(side: &SideResult) -> opencv::Result<Mat> {
             continue;
         }
         if let Some(Some(c)) = tint.get(usize::try_from(label).unwrap_or(0)) {
-            let p = &mut pixels[i * 3..i * 3 + 3];
-            p[0] = c[0];
-            p[1] = c[1];
-            p[2] = c[2];
+            pixels[i * 3..i * 3 + 3].copy_from_slice(&[c[2], c[1], c[0]]);
         }
     }
     Ok(canvas)

@@ -141,7 +141,7 @@ pub struct SpringSpec {
     pub free_length_mm: f64,
     /// Pitch of the active turns, in millimetres.
     pub pitch_mm: f64,
-    /// End shape.
+    /// End shape: closed turns ground flat (end faces), closed turns, or open ends.
     pub end_type: EndType,
 }
 

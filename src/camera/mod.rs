@@ -1,5 +1,7 @@
-//! Image sources. For now: stereo pairs from files, loaded as 8-bit grayscale with every
-//! conversion reported, and every failure naming the file.
+//! Image sources: stereo pairs from files and folders, loaded as 8-bit grayscale with every
+//! conversion reported and every failure naming the file; live cameras in [`live`].
+
+pub mod live;
 
 use image::{DynamicImage, GrayImage};
 use std::path::{Path, PathBuf};
@@ -118,9 +120,115 @@ pub fn load_pair(left: &Path, right: &Path) -> Result<(LoadedImage, LoadedImage)
     Ok((l, r))
 }
 
+/// One stereo pair in a folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PairPaths {
+    /// A short name for lists (`07`, `scene-3`).
+    pub name: String,
+    /// The left image.
+    pub left: PathBuf,
+    /// The right image.
+    pub right: PathBuf,
+}
+
+const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "bmp", "tif", "tiff"];
+
+fn is_image(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+/// The stereo pairs in a folder, sorted by name. Two layouts are understood:
+/// files `left<NAME>.<ext>` with `right<NAME>.<ext>` beside them (OpenCV's samples,
+/// `left01.jpg`/`right01.jpg`), and scene folders holding `left.<ext>` and `right.<ext>`
+/// (what `coilpick sim` writes), including `dir` itself.
+///
+/// # Errors
+/// The folder cannot be read.
+pub fn pairs_in_folder(dir: &Path) -> std::io::Result<Vec<PairPaths>> {
+    let mut out = Vec::new();
+    let scene = |d: &Path, name: String| -> Option<PairPaths> {
+        IMAGE_EXTENSIONS.iter().find_map(|ext| {
+            let (l, r) = (
+                d.join(format!("left.{ext}")),
+                d.join(format!("right.{ext}")),
+            );
+            (l.is_file() && r.is_file()).then(|| PairPaths {
+                name: name.clone(),
+                left: l,
+                right: r,
+            })
+        })
+    };
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    entries.sort();
+    if let Some(p) = scene(dir, ".".to_owned()) {
+        out.push(p);
+    }
+    for path in &entries {
+        if path.is_dir() {
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            out.extend(scene(path, name));
+            continue;
+        }
+        let Some(stem) = path.file_stem().and_then(|s| s.to_str()) else {
+            continue;
+        };
+        let Some(name) = stem.strip_prefix("left") else {
+            continue;
+        };
+        if name.is_empty() || !is_image(path) {
+            continue;
+        }
+        let Some(ext) = path.extension() else {
+            continue;
+        };
+        let right = path.with_file_name(format!("right{name}.{}", ext.to_string_lossy()));
+        if right.is_file() {
+            out.push(PairPaths {
+                name: name.trim_start_matches(['_', '-']).to_owned(),
+                left: path.clone(),
+                right,
+            });
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn folders_of_pairs_in_both_layouts() {
+        let dir = crate::fsutil::test_dir("pairs");
+        let img = GrayImage::new(2, 2);
+        for name in [
+            "left01.jpg",
+            "right01.jpg",
+            "left02.png",
+            "right02.png",
+            "left03.png",
+        ] {
+            img.save(dir.join(name)).unwrap();
+        }
+        std::fs::create_dir_all(dir.join("scene-b")).unwrap();
+        img.save(dir.join("scene-b/left.png")).unwrap();
+        img.save(dir.join("scene-b/right.png")).unwrap();
+        let pairs = pairs_in_folder(&dir).unwrap();
+        let names: Vec<&str> = pairs.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["01", "02", "scene-b"]); // left03 has no partner
+        assert!(pairs[0].right.ends_with("right01.jpg"));
+        let one = pairs_in_folder(&dir.join("scene-b")).unwrap();
+        assert_eq!(one.len(), 1);
+        assert!(pairs_in_folder(&dir.join("nope")).is_err());
+    }
 
     #[test]
     fn loads_and_reports_conversions() {

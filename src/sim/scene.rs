@@ -303,6 +303,24 @@ pub fn render_scene(
     })
 }
 
+/// Pours a pile of `springs` springs (seed `seed`) into the cell, settles it and renders it:
+/// what `coilpick sim` and the workbench's "new pile" do.
+///
+/// # Errors
+/// [`crate::calib::CalibError`] when the rig cannot be rectified.
+pub fn render_pile(
+    rig: &StereoRig,
+    cell: &Cell,
+    spec: &SpringSpec,
+    springs: usize,
+    seed: u64,
+) -> Result<(Rendered, super::physics::SettleStats), crate::calib::CalibError> {
+    let settings = super::physics::PourSettings::default();
+    let (poses, stats) = super::physics::pour(rig, cell, spec, springs, seed, &settings);
+    let rendered = render_scene(rig, cell, spec, &poses, &[], "pile", seed)?;
+    Ok((rendered, stats))
+}
+
 /// A random position on the box floor (camera x, y, mm), at least half a spring length plus
 /// `margin_mm` from the walls.
 pub fn random_position(

@@ -156,6 +156,9 @@ pub struct HighlightGroup {
     pub mean_area_px: f64,
     /// RMS distance of the members from the line, px.
     pub line_rms_px: f64,
+    /// The highlight the group was grown from (the paper's reference), when grown.
+    #[serde(default)]
+    pub reference: Option<usize>,
 }
 
 impl HighlightGroup {
@@ -233,6 +236,7 @@ impl HighlightGroup {
             spacing_px,
             mean_area_px: area / n,
             line_rms_px,
+            reference: None,
         }
     }
 }
@@ -456,7 +460,8 @@ impl Grower<'_> {
             if chain.len() < min {
                 continue;
             }
-            let candidate = HighlightGroup::from_members(0, &chain, self.highlights);
+            let mut candidate = HighlightGroup::from_members(0, &chain, self.highlights);
+            candidate.reference = Some(reference.id);
             if best.as_ref().is_none_or(|b| candidate.score() > b.score()) {
                 best = Some(candidate);
             }

@@ -257,6 +257,22 @@ impl Highlights {
             .map(|h| h.id)
     }
 
+    /// The highlight covering pixel `(x, y)`, if any.
+    #[must_use]
+    pub fn at(&self, x: i32, y: i32) -> Option<usize> {
+        if x < 0 || y < 0 || x >= self.labels.cols() || y >= self.labels.rows() {
+            return None;
+        }
+        let label = *self.labels.at_2d::<i32>(y, x).ok()?;
+        if label <= 0 {
+            return None;
+        }
+        self.items
+            .binary_search_by_key(&label, |h| h.label)
+            .ok()
+            .map(|i| self.items[i].id)
+    }
+
     /// Number of highlights of one class.
     #[must_use]
     pub fn count(&self, class: HighlightClass) -> usize {

@@ -6,6 +6,7 @@
 
 pub mod binarize;
 pub mod ellipse;
+pub mod explain;
 pub mod grasp;
 pub mod grouping;
 pub mod highlights;
@@ -105,6 +106,8 @@ pub struct PipelineOutput {
     pub group_matches: Vec<GroupMatch>,
     /// End-face correspondences.
     pub end_face_matches: Vec<EndFaceMatch>,
+    /// Parallax expected at the median depth (equation (5)), px.
+    pub expected_disparity_px: f64,
     /// The springs found, in pick order, with timings.
     pub detections: Detections,
 }
@@ -138,6 +141,16 @@ impl Pipeline {
     #[must_use]
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// Replaces the parameters, keeping the rectification (which depends on the rig only).
+    ///
+    /// # Errors
+    /// [`VisionError::Params`] when `params` are invalid; the old ones stay in use.
+    pub fn set_params(&mut self, params: Params) -> Result<(), VisionError> {
+        params.validate()?;
+        self.params = params;
+        Ok(())
     }
 
     /// The rectified rig geometry in use.
@@ -259,6 +272,7 @@ impl Pipeline {
             right: rside,
             group_matches,
             end_face_matches,
+            expected_disparity_px: expected,
             detections,
         })
     }

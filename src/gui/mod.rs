@@ -1,0 +1,78 @@
+//! The workbench: an egui/eframe application over the library. It draws results and edits
+//! presets; every computation (images, geometry, explanations) is a library call made on a
+//! background thread. Only this module imports egui.
+
+pub mod app;
+pub mod detail;
+pub mod dialogs;
+pub mod params_ui;
+pub mod plots;
+pub mod view;
+pub mod worker;
+
+pub use app::{PerfReport, ScreenshotPlan, StartSource, Startup, WorkbenchApp};
+
+/// The bundled sample pile, left image (PNG).
+pub const SAMPLE_LEFT_PNG: &[u8] = include_bytes!("../../assets/sample/left.png");
+/// The bundled sample pile, right image (PNG).
+pub const SAMPLE_RIGHT_PNG: &[u8] = include_bytes!("../../assets/sample/right.png");
+/// The bundled sample pile's ground truth.
+pub const SAMPLE_TRUTH_JSON: &str = include_str!("../../assets/sample/truth.json");
+/// The preset fitted to the simulated cell.
+pub const EMBEDDED_SIM_PRESET: &str = include_str!("../../presets/paper-spring-sim.json");
+
+/// Errors of starting the workbench.
+#[derive(Debug, thiserror::Error)]
+pub enum GuiError {
+    /// No display to open a window on.
+    #[error("no display: DISPLAY and WAYLAND_DISPLAY are not set")]
+    NoDisplay,
+    /// eframe could not open the window.
+    #[error("cannot open the window: {0}")]
+    Eframe(String),
+}
+
+/// Whether a window can be opened here (an X11 or Wayland display is set).
+#[must_use]
+pub fn display_available() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
+}
+
+/// Opens the workbench window and runs until it is closed (or, with `screenshot`, until the
+/// screenshot is saved).
+///
+/// # Errors
+/// [`GuiError::NoDisplay`] without a display, [`GuiError::Eframe`] when the window fails.
+pub fn run(
+    startup: Startup,
+    screenshot: Option<ScreenshotPlan>,
+    measure_to: Option<std::path::PathBuf>,
+) -> Result<(), GuiError> {
+    if !display_available() {
+        return Err(GuiError::NoDisplay);
+    }
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("coilpick workbench")
+            .with_inner_size([1600.0, 900.0])
+            .with_drag_and_drop(true),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "coilpick",
+        options,
+        Box::new(move |cc| {
+            let mut app = WorkbenchApp::new(&cc.egui_ctx, startup);
+            if let Some(plan) = screenshot {
+                app.plan_screenshot(plan);
+            }
+            if let Some(path) = measure_to {
+                app.plan_measurement(path);
+            }
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| GuiError::Eframe(e.to_string()))
+}

@@ -1,0 +1,154 @@
+//! The tuning panel: every field of every stage's `Config`, with its unit and its doc comment
+//! as the tooltip. It edits a `Params` through its JSON form, so a new field appears here
+//! without any GUI code.
+
+use crate::params::Params;
+use crate::params_docs::FieldDoc;
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// Titles of the sections, in pipeline order.
+pub const SECTIONS: [(&str, &str); 8] = [
+    ("spring", "Spring"),
+    ("binarize", "1 Binarization"),
+    ("highlights", "2 Highlights"),
+    ("grouping", "3 Grouping"),
+    ("ellipse", "4 End-face ellipses"),
+    ("stereo", "5 Stereo correspondence"),
+    ("pose", "6 Pose and parallax correction"),
+    ("grasp", "7 Grasp"),
+];
+
+fn speed_for(value: f64, integer: bool) -> f64 {
+    if integer {
+        0.2
+    } else {
+        (value.abs() * 0.01).max(1e-4)
+    }
+}
+
+fn field_ui(ui: &mut egui::Ui, doc: Option<&FieldDoc>, name: &str, value: &mut Value) -> bool {
+    let unit = doc.map_or("", |d| d.unit);
+    let text = doc.map_or("", |d| d.doc.as_str());
+    let label = ui.label(name).on_hover_text(text);
+    let mut changed = false;
+    match value {
+        Value::Bool(b) => {
+            changed |= ui
+                .checkbox(b, "")
+                .labelled_by(label.id)
+                .on_hover_text(text)
+                .changed();
+        }
+        Value::Number(n) => {
+            let integer = doc.is_some_and(FieldDoc::is_integer);
+            let mut v = n.as_f64().unwrap_or(0.0);
+            let (speed, small) = (speed_for(v, integer), v.abs() < 0.1 && v != 0.0);
+            let mut drag = egui::DragValue::new(&mut v).speed(speed);
+            if integer {
+                drag = drag.fixed_decimals(0).range(0.0..=f64::from(u32::MAX));
+            } else if small {
+                drag = drag.max_decimals(6);
+            }
+            if !unit.is_empty() {
+                drag = drag.suffix(format!(" {unit}"));
+            }
+            let r = ui.add(drag).labelled_by(label.id).on_hover_text(text);
+            if r.changed() {
+                let new = if integer {
+                    serde_json::Number::from(v.round().max(0.0) as u64)
+                } else {
+                    serde_json::Number::from_f64(v).unwrap_or_else(|| n.clone())
+                };
+                *n = new;
+                changed = true;
+            }
+        }
+        Value::String(s) => {
+            let choices = doc.map(|d| d.choices.clone()).unwrap_or_default();
+            if choices.is_empty() {
+                changed |= ui
+                    .text_edit_singleline(s)
+                    .labelled_by(label.id)
+                    .on_hover_text(text)
+                    .changed();
+            } else {
+                egui::ComboBox::from_id_salt(("choice", name))
+                    .selected_text(s.as_str())
+                    .show_ui(ui, |ui| {
+                        for c in &choices {
+                            if ui.selectable_label(s == c, c).clicked() && s != c {
+                                *s = c.clone();
+                                changed = true;
+                            }
+                        }
+                    })
+                    .response
+                    .on_hover_text(text);
+            }
+        }
+        other => {
+            ui.label(other.to_string());
+        }
+    }
+    ui.end_row();
+    changed
+}
+
+/// Shows the editor; returns true when a value changed (`params` then holds it). `filter`
+/// keeps the fields whose name contains it.
+pub fn params_ui(
+    ui: &mut egui::Ui,
+    params: &mut Params,
+    docs: &BTreeMap<String, FieldDoc>,
+    filter: &str,
+) -> bool {
+    let Ok(mut json) = serde_json::to_value(&*params) else {
+        ui.colored_label(egui::Color32::RED, "cannot show the preset");
+        return false;
+    };
+    let mut changed = false;
+    if let Some(obj) = json.as_object_mut() {
+        for (key, title) in SECTIONS {
+            let Some(Value::Object(fields)) = obj.get_mut(key) else {
+                continue;
+            };
+            let shown: Vec<String> = fields
+                .keys()
+                .filter(|k| filter.is_empty() || k.contains(filter))
+                .cloned()
+                .collect();
+            if shown.is_empty() {
+                continue;
+            }
+            let header = egui::CollapsingHeader::new(title)
+                .id_salt(key)
+                .default_open(matches!(key, "binarize" | "highlights" | "pose"));
+            let header = if filter.is_empty() {
+                header
+            } else {
+                header.open(Some(true))
+            };
+            header.show(ui, |ui| {
+                egui::Grid::new(("params-grid", key))
+                    .num_columns(2)
+                    .striped(true)
+                    .show(ui, |ui| {
+                        for name in &shown {
+                            if let Some(v) = fields.get_mut(name) {
+                                let doc = docs.get(&format!("{key}.{name}"));
+                                changed |= field_ui(ui, doc, name, v);
+                            }
+                        }
+                    });
+            });
+        }
+    }
+    if changed {
+        match serde_json::from_value::<Params>(json) {
+            Ok(p) => *params = p,
+            Err(_) => return false,
+        }
+    }
+    changed
+}

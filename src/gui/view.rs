@@ -1,0 +1,482 @@
+//! The stereo image view: left and right images side by side with one zoom and pan, and the
+//! result layers drawn over them. It draws from a result computed before it runs and keeps
+//! only its own small state (zoom, pan, layers).
+
+use super::worker::Frame;
+use crate::vision::PipelineOutput;
+use crate::vision::explain::Side;
+use egui::{Color32, Pos2, Rect, Sense, Stroke, StrokeKind, TextureHandle, Vec2, pos2, vec2};
+
+/// Which layers are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[allow(clippy::struct_excessive_bools)]
+pub struct Layers {
+    /// Show the binary image instead of the source image.
+    pub binary: bool,
+    /// Highlights coloured by class.
+    pub highlights: bool,
+    /// Highlight groups (corresponding pairs share a colour).
+    pub groups: bool,
+    /// The line fitted through each group.
+    pub axes: bool,
+    /// End-face ellipses.
+    pub ellipses: bool,
+    /// Lines joining corresponding points of the two images.
+    pub correspondences: bool,
+    /// Height, theta and phi beside each spring.
+    pub labels: bool,
+    /// Grasp points with the pick order.
+    pub grasps: bool,
+}
+
+impl Default for Layers {
+    fn default() -> Self {
+        Self {
+            binary: false,
+            highlights: true,
+            groups: true,
+            axes: true,
+            ellipses: true,
+            correspondences: false,
+            labels: true,
+            grasps: true,
+        }
+    }
+}
+
+/// Textures of one result (uploaded once per result).
+#[derive(Clone)]
+pub struct ResultTextures {
+    /// Rectified source images, left and right.
+    pub image: [TextureHandle; 2],
+    /// Binary images.
+    pub binary: [TextureHandle; 2],
+    /// Highlights coloured by class (transparent elsewhere).
+    pub classes: [TextureHandle; 2],
+}
+
+/// Something in the images that can be selected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Selection {
+    /// A detected spring (index into the detections, = pick order).
+    Spring(usize),
+    /// A highlight group of one image.
+    Group(Side, usize),
+    /// One highlight.
+    Highlight(Side, usize),
+}
+
+/// Zoom and pan shared by both images.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewState {
+    /// Screen points per image pixel.
+    pub zoom: f32,
+    /// Image point shown at the centre of each pane, px.
+    pub center_px: Vec2,
+    /// Fit the image on the next frame.
+    pub fit_pending: bool,
+    /// The panes as last laid out (left, right), screen points.
+    pub last_panes: Option<[Rect; 2]>,
+}
+
+impl ViewState {
+    /// Where image point `p` of pane `index` (0 left, 1 right) was drawn last frame.
+    #[must_use]
+    pub fn image_to_screen(&self, index: usize, p: [f64; 2]) -> Option<Pos2> {
+        let rect = self.last_panes?.get(index).copied()?;
+        Some(
+            Pane {
+                rect,
+                zoom: self.zoom,
+                center: self.center_px,
+            }
+            .to_screen(p),
+        )
+    }
+}
+
+impl Default for ViewState {
+    fn default() -> Self {
+        Self {
+            zoom: 0.5,
+            center_px: vec2(648.0, 482.0),
+            fit_pending: true,
+            last_panes: None,
+        }
+    }
+}
+
+/// The palette for corresponding springs (as in `coilpick::overlay`).
+#[must_use]
+pub fn palette(i: usize) -> Color32 {
+    let [r, g, b] = crate::overlay::PALETTE[i % crate::overlay::PALETTE.len()];
+    Color32::from_rgb(r, g, b)
+}
+
+/// Where the pointer is over the images.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hover {
+    /// Which image.
+    pub side: Side,
+    /// Image coordinates, px.
+    pub image_px: [f64; 2],
+}
+
+/// What happened in the view this frame.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct ViewResponse {
+    /// Pointer position over an image.
+    pub hover: Option<Hover>,
+    /// A click on an image at this point.
+    pub clicked: Option<Hover>,
+}
+
+struct Pane {
+    rect: Rect,
+    zoom: f32,
+    center: Vec2,
+}
+
+impl Pane {
+    fn to_screen(&self, p: [f64; 2]) -> Pos2 {
+        let v = (vec2(p[0] as f32, p[1] as f32) - self.center) * self.zoom;
+        self.rect.center() + v
+    }
+
+    fn to_image(&self, s: Pos2) -> [f64; 2] {
+        let p = (s - self.rect.center()) / self.zoom + self.center;
+        [f64::from(p.x), f64::from(p.y)]
+    }
+}
+
+/// Draws both images with the layers; handles zoom (wheel), pan (drag), fit (double click).
+#[allow(clippy::too_many_arguments)]
+pub fn stereo_view_ui(
+    ui: &mut egui::Ui,
+    state: &mut ViewState,
+    layers: &Layers,
+    frame: Option<&Frame>,
+    result: Option<&PipelineOutput>,
+    textures: Option<&ResultTextures>,
+    grasp_px: &[[[f64; 2]; 2]],
+    selection: Option<Selection>,
+) -> ViewResponse {
+    let full = ui.available_rect_before_wrap();
+    let gap = 6.0;
+    let half = (full.width() - gap) / 2.0;
+    let rects = [
+        Rect::from_min_size(full.min, vec2(half, full.height())),
+        Rect::from_min_size(
+            pos2(full.min.x + half + gap, full.min.y),
+            vec2(half, full.height()),
+        ),
+    ];
+    let size = frame.map_or(vec2(1296.0, 964.0), |f| {
+        vec2(f.left.width() as f32, f.left.height() as f32)
+    });
+    if state.fit_pending && half > 10.0 {
+        state.zoom = (half / size.x).min(full.height() / size.y);
+        state.center_px = size / 2.0;
+        state.fit_pending = false;
+    }
+    state.last_panes = Some(rects);
+    let mut out = ViewResponse::default();
+    let panes: Vec<Pane> = rects
+        .iter()
+        .map(|r| Pane {
+            rect: *r,
+            zoom: state.zoom,
+            center: state.center_px,
+        })
+        .collect();
+    for (i, pane) in panes.iter().enumerate() {
+        let side = if i == 0 { Side::Left } else { Side::Right };
+        let response = ui.interact(
+            pane.rect,
+            ui.scope_id().with(("stereo-pane", i)),
+            Sense::click_and_drag(),
+        );
+        if response.dragged() {
+            state.center_px -= response.drag_delta() / state.zoom;
+        }
+        if response.double_clicked() {
+            state.fit_pending = true;
+        }
+        if let Some(p) = response.hover_pos() {
+            out.hover = Some(Hover {
+                side,
+                image_px: pane.to_image(p),
+            });
+            let scroll = ui.input(|inp| inp.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                let before = pane.to_image(p);
+                let factor = (scroll * 0.002).exp();
+                state.zoom = (state.zoom * factor).clamp(0.05, 40.0);
+                // Keep the image point under the pointer in place.
+                let after = Pane {
+                    rect: pane.rect,
+                    zoom: state.zoom,
+                    center: state.center_px,
+                }
+                .to_image(p);
+                state.center_px +=
+                    vec2((before[0] - after[0]) as f32, (before[1] - after[1]) as f32);
+            }
+        }
+        if response.clicked()
+            && let Some(p) = response.interact_pointer_pos()
+        {
+            out.clicked = Some(Hover {
+                side,
+                image_px: pane.to_image(p),
+            });
+        }
+    }
+    // Draw with the state after this frame's input.
+    let panes: Vec<Pane> = rects
+        .iter()
+        .map(|r| Pane {
+            rect: *r,
+            zoom: state.zoom,
+            center: state.center_px,
+        })
+        .collect();
+    for (i, pane) in panes.iter().enumerate() {
+        let painter = ui.painter_at(pane.rect);
+        painter.rect_filled(pane.rect, 0.0, Color32::from_gray(16));
+        let img_rect = Rect::from_min_max(pane.to_screen([0.0, 0.0]), {
+            pane.to_screen([f64::from(size.x), f64::from(size.y)])
+        });
+        let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
+        match textures {
+            Some(t) => {
+                let base = if layers.binary {
+                    &t.binary[i]
+                } else {
+                    &t.image[i]
+                };
+                painter.image(base.id(), img_rect, uv, Color32::WHITE);
+                if layers.highlights {
+                    painter.image(
+                        t.classes[i].id(),
+                        img_rect,
+                        uv,
+                        Color32::from_white_alpha(200),
+                    );
+                }
+            }
+            None => {
+                painter.text(
+                    pane.rect.center(),
+                    egui::Align2::CENTER_CENTER,
+                    if frame.is_some() {
+                        "detecting…"
+                    } else {
+                        "no images"
+                    },
+                    egui::FontId::proportional(16.0),
+                    Color32::GRAY,
+                );
+            }
+        }
+        painter.text(
+            pane.rect.left_top() + vec2(6.0, 4.0),
+            egui::Align2::LEFT_TOP,
+            if i == 0 { "left" } else { "right" },
+            egui::FontId::proportional(13.0),
+            Color32::from_gray(220),
+        );
+        if let Some(r) = result {
+            draw_side(&painter, pane, i, layers, r, grasp_px, selection);
+        }
+    }
+    if let Some(r) = result
+        && layers.correspondences
+    {
+        let painter = ui.painter_at(full);
+        for (k, m) in r.group_matches.iter().enumerate() {
+            let a = panes[0].to_screen(m.left_point_px);
+            let b = panes[1].to_screen(m.right_point_px);
+            painter.line_segment([a, b], Stroke::new(1.0, palette(k).gamma_multiply(0.7)));
+        }
+        for m in &r.end_face_matches {
+            if let (Some(l), Some(rf)) =
+                (r.left.end_faces.get(m.left), r.right.end_faces.get(m.right))
+            {
+                let a = panes[0].to_screen(l.center_px);
+                let b = panes[1].to_screen(rf.center_px);
+                painter.line_segment([a, b], Stroke::new(1.0, Color32::from_rgb(255, 0, 255)));
+            }
+        }
+    }
+    ui.advance_cursor_after_rect(full);
+    out
+}
+
+fn ellipse_points(pane: &Pane, c: [f64; 2], a: f64, b: f64, angle: f64) -> Vec<Pos2> {
+    let (s, co) = angle.sin_cos();
+    (0..49)
+        .map(|k| {
+            let t = f64::from(k) / 48.0 * std::f64::consts::TAU;
+            let (x, y) = (a * t.cos(), b * t.sin());
+            pane.to_screen([c[0] + co * x - s * y, c[1] + s * x + co * y])
+        })
+        .collect()
+}
+
+fn draw_side(
+    painter: &egui::Painter,
+    pane: &Pane,
+    i: usize,
+    layers: &Layers,
+    r: &PipelineOutput,
+    grasp_px: &[[[f64; 2]; 2]],
+    selection: Option<Selection>,
+) {
+    let side = if i == 0 { &r.left } else { &r.right };
+    let this = if i == 0 { Side::Left } else { Side::Right };
+    let items = &side.highlights.items;
+    // Colour of each group: the palette index of its correspondence, gray when unmatched.
+    let colour_of_group = |g: usize| -> Color32 {
+        r.group_matches
+            .iter()
+            .position(|m| {
+                if i == 0 {
+                    m.left_group == g
+                } else {
+                    m.right_group == g
+                }
+            })
+            .map_or(Color32::from_gray(150), palette)
+    };
+    let selected_group = match selection {
+        Some(Selection::Group(s, g)) if s == this => Some(g),
+        Some(Selection::Spring(k)) => r.detections.springs.get(k).and_then(|s| {
+            (s.kind == crate::vision::SpringKind::Side).then_some(if i == 0 {
+                s.left.source_id
+            } else {
+                s.right.source_id
+            })
+        }),
+        _ => None,
+    };
+    if layers.groups || layers.axes {
+        for g in &side.groups {
+            let colour = colour_of_group(g.id);
+            let width = if selected_group == Some(g.id) {
+                3.5
+            } else {
+                1.5
+            };
+            if layers.groups {
+                let pts: Vec<Pos2> = g
+                    .members
+                    .iter()
+                    .filter_map(|&m| items.get(m))
+                    .map(|h| pane.to_screen(h.centroid_px))
+                    .collect();
+                for p in &pts {
+                    painter.circle_stroke(*p, 3.0, Stroke::new(width, colour));
+                }
+                painter.add(egui::Shape::line(pts, Stroke::new(width * 0.6, colour)));
+            }
+            if layers.axes {
+                let d = g.direction();
+                let half = 0.5 * g.length_px + 0.5 * g.spacing_px;
+                let a = [
+                    g.centroid_px[0] - d[0] * half,
+                    g.centroid_px[1] - d[1] * half,
+                ];
+                let b = [
+                    g.centroid_px[0] + d[0] * half,
+                    g.centroid_px[1] + d[1] * half,
+                ];
+                painter.line_segment(
+                    [pane.to_screen(a), pane.to_screen(b)],
+                    Stroke::new(1.0, colour.gamma_multiply(0.8)),
+                );
+            }
+        }
+    }
+    if layers.ellipses {
+        for e in &side.end_faces {
+            let matched = r.end_face_matches.iter().any(|m| {
+                if i == 0 {
+                    m.left == e.id
+                } else {
+                    m.right == e.id
+                }
+            });
+            let colour = if matched {
+                Color32::from_rgb(255, 0, 255)
+            } else {
+                Color32::from_gray(150)
+            };
+            let pts = ellipse_points(
+                pane,
+                e.center_px,
+                e.semi_major_px,
+                e.semi_minor_px,
+                e.major_axis_rad,
+            );
+            painter.add(egui::Shape::line(pts, Stroke::new(1.5, colour)));
+        }
+    }
+    if let Some(Selection::Highlight(s, h)) = selection
+        && s == this
+        && let Some(h) = items.get(h)
+    {
+        let [x, y, w, hh] = h.bbox_px;
+        let rect = Rect::from_min_max(
+            pane.to_screen([f64::from(x) - 1.0, f64::from(y) - 1.0]),
+            pane.to_screen([f64::from(x + w) + 1.0, f64::from(y + hh) + 1.0]),
+        );
+        painter.rect_stroke(
+            rect,
+            0.0,
+            Stroke::new(2.0, Color32::WHITE),
+            StrokeKind::Outside,
+        );
+    }
+    for (k, s) in r.detections.springs.iter().enumerate() {
+        let at = if i == 0 { &s.left } else { &s.right };
+        let p = pane.to_screen(at.centroid_px);
+        let selected = selection == Some(Selection::Spring(k));
+        if layers.grasps
+            && let Some(g) = grasp_px.get(k)
+        {
+            let q = pane.to_screen(g[i]);
+            painter.circle_filled(
+                q,
+                if selected { 6.0 } else { 4.0 },
+                Color32::from_rgb(0, 230, 120),
+            );
+            painter.text(
+                q + vec2(6.0, -6.0),
+                egui::Align2::LEFT_BOTTOM,
+                format!("{}", k + 1),
+                egui::FontId::monospace(13.0),
+                Color32::from_rgb(0, 230, 120),
+            );
+        }
+        if layers.labels {
+            painter.text(
+                p + vec2(8.0, 4.0),
+                egui::Align2::LEFT_TOP,
+                format!(
+                    "{:.1} mm\nθ {:.0}° φ {:.0}°",
+                    s.height_mm, s.theta_deg, s.phi_deg
+                ),
+                egui::FontId::monospace(11.0),
+                if selected {
+                    Color32::WHITE
+                } else {
+                    Color32::from_rgb(200, 230, 255)
+                },
+            );
+        }
+        if selected {
+            painter.circle_stroke(p, 14.0, Stroke::new(2.0, Color32::WHITE));
+        }
+    }
+}

@@ -1,0 +1,394 @@
+//! Background threads of the workbench: the pipeline, the simulated cell's renderer and the
+//! live cameras. The UI thread only sends requests and picks up results; it never waits.
+
+use crate::calib::StereoRig;
+use crate::camera::live::{CameraSpec, StereoCapture};
+use crate::params::Params;
+use crate::sim::cell::Cell;
+use crate::sim::scene::SpringTruth;
+use crate::vision::{Pipeline, PipelineOutput};
+use image::GrayImage;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+/// A stereo pair and where it came from.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Left image, 8-bit gray.
+    pub left: GrayImage,
+    /// Right image, 8-bit gray.
+    pub right: GrayImage,
+    /// Where it came from, for the status bar.
+    pub label: String,
+    /// The ground truth when the frame is a render of the simulated cell.
+    pub truth: Option<Vec<SpringTruth>>,
+}
+
+/// A result made ready for display on the pipeline thread.
+#[derive(Debug)]
+pub struct Prepared {
+    /// The full pipeline result.
+    pub output: Arc<PipelineOutput>,
+    /// Images to upload: left/right source, left/right binary, left/right class layer.
+    pub images: Vec<egui::ColorImage>,
+    /// Each spring's grasp point in the left and right rectified images, px.
+    pub grasp_px: Vec<[[f64; 2]; 2]>,
+}
+
+/// What the pipeline thread sends back.
+#[derive(Debug)]
+pub struct DetectOutcome {
+    /// The request this answers.
+    pub generation: u64,
+    /// The parameters it ran with.
+    pub params: Params,
+    /// The result, or the error text.
+    pub result: Result<Prepared, String>,
+    /// Wall time from the request to the result, ms (queueing included).
+    pub latency_ms: f64,
+}
+
+fn gray_image(img: &GrayImage) -> egui::ColorImage {
+    egui::ColorImage::from_gray([img.width() as usize, img.height() as usize], img.as_raw())
+}
+
+fn prepare(pipeline: &Pipeline, output: PipelineOutput) -> Result<Prepared, String> {
+    let size = [
+        output.left.image.width() as usize,
+        output.left.image.height() as usize,
+    ];
+    let mut images = Vec::with_capacity(6);
+    images.push(gray_image(&output.left.image));
+    images.push(gray_image(&output.right.image));
+    images.push(gray_image(&output.left.binary));
+    images.push(gray_image(&output.right.binary));
+    for side in [&output.left, &output.right] {
+        let rgba = crate::overlay::class_layer_rgba(side).map_err(|e| e.to_string())?;
+        images.push(egui::ColorImage::from_rgba_unmultiplied(size, &rgba));
+    }
+    let rig = pipeline.rig();
+    let grasp_px = output
+        .detections
+        .springs
+        .iter()
+        .map(|s| {
+            let g = nalgebra::Point3::new(s.grasp_mm[0], s.grasp_mm[1], s.grasp_mm[2]);
+            let (l, r) = (rig.project_left(&g), rig.project_right(&g));
+            [[l.x, l.y], [r.x, r.y]]
+        })
+        .collect();
+    Ok(Prepared {
+        output: Arc::new(output),
+        images,
+        grasp_px,
+    })
+}
+
+struct DetectRequest {
+    generation: u64,
+    rig: StereoRig,
+    params: Params,
+    frame: Arc<Frame>,
+    sent: Instant,
+}
+
+/// The pipeline on its own thread. Requests that pile up while it works are dropped but the
+/// newest, so dragging a slider never queues stale runs.
+pub struct DetectWorker {
+    tx: Option<Sender<DetectRequest>>,
+    rx: Receiver<DetectOutcome>,
+    handle: Option<JoinHandle<()>>,
+    next_generation: u64,
+}
+
+impl std::fmt::Debug for DetectWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DetectWorker")
+            .field("next_generation", &self.next_generation)
+            .finish_non_exhaustive()
+    }
+}
+
+fn detect_loop(
+    requests: &Receiver<DetectRequest>,
+    outcomes: &Sender<DetectOutcome>,
+    wake: &(dyn Fn() + Send),
+) {
+    let mut pipeline: Option<(StereoRig, Pipeline)> = None;
+    while let Ok(mut request) = requests.recv() {
+        // Only the newest request matters.
+        loop {
+            match requests.try_recv() {
+                Ok(newer) => request = newer,
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return,
+            }
+        }
+        let result = run_one(&mut pipeline, &request);
+        let outcome = DetectOutcome {
+            generation: request.generation,
+            params: request.params,
+            result,
+            latency_ms: request.sent.elapsed().as_secs_f64() * 1e3,
+        };
+        if outcomes.send(outcome).is_err() {
+            return;
+        }
+        wake();
+    }
+}
+
+fn run_one(
+    pipeline: &mut Option<(StereoRig, Pipeline)>,
+    request: &DetectRequest,
+) -> Result<Prepared, String> {
+    let stale = pipeline.as_ref().is_none_or(|(rig, _)| *rig != request.rig);
+    if stale {
+        let p = Pipeline::new(&request.rig, request.params.clone()).map_err(|e| e.to_string())?;
+        *pipeline = Some((request.rig.clone(), p));
+    }
+    let Some((_, p)) = pipeline.as_mut() else {
+        return Err("no pipeline".to_owned());
+    };
+    p.set_params(request.params.clone())
+        .map_err(|e| e.to_string())?;
+    let output = p
+        .run_full(&request.frame.left, &request.frame.right)
+        .map_err(|e| e.to_string())?;
+    prepare(p, output)
+}
+
+impl DetectWorker {
+    /// Starts the thread; `wake` is called after each result (the UI's repaint request).
+    #[must_use]
+    pub fn start(wake: impl Fn() + Send + 'static) -> Self {
+        let (tx, requests) = channel::<DetectRequest>();
+        let (outcomes, rx) = channel();
+        let handle = std::thread::Builder::new()
+            .name("coilpick-detect".to_owned())
+            .spawn(move || detect_loop(&requests, &outcomes, &wake))
+            .ok();
+        Self {
+            tx: Some(tx),
+            rx,
+            handle,
+            next_generation: 1,
+        }
+    }
+
+    /// Asks for a run; returns its generation number.
+    pub fn request(&mut self, rig: &StereoRig, params: &Params, frame: &Arc<Frame>) -> u64 {
+        let generation = self.next_generation;
+        self.next_generation += 1;
+        if let Some(tx) = &self.tx {
+            // A send fails only when the thread died; the UI then shows no new results.
+            let _ = tx.send(DetectRequest {
+                generation,
+                rig: rig.clone(),
+                params: params.clone(),
+                frame: Arc::clone(frame),
+                sent: Instant::now(),
+            });
+        }
+        generation
+    }
+
+    /// The newest result that arrived since the last call, if any.
+    pub fn poll(&mut self) -> Option<DetectOutcome> {
+        let mut newest = None;
+        while let Ok(outcome) = self.rx.try_recv() {
+            newest = Some(outcome);
+        }
+        newest
+    }
+}
+
+impl Drop for DetectWorker {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// A render of the simulated cell requested by the operator.
+#[derive(Debug, Clone)]
+pub struct RenderRequest {
+    /// The rig to render with.
+    pub rig: StereoRig,
+    /// The cell.
+    pub cell: Cell,
+    /// The spring type.
+    pub params: Params,
+    /// Springs in the pile.
+    pub springs: usize,
+    /// Seed of the pile.
+    pub seed: u64,
+}
+
+/// Renders piles on a thread of their own (seconds each).
+pub struct RenderWorker {
+    rx: Receiver<Result<(Frame, f64), String>>,
+    busy: Arc<AtomicBool>,
+}
+
+impl std::fmt::Debug for RenderWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RenderWorker")
+            .field("busy", &self.busy.load(Ordering::Relaxed))
+            .finish_non_exhaustive()
+    }
+}
+
+impl RenderWorker {
+    /// Starts rendering `request`; `wake` is called when it is done.
+    #[must_use]
+    pub fn start(request: RenderRequest, wake: impl Fn() + Send + 'static) -> Self {
+        let (tx, rx) = channel();
+        let busy = Arc::new(AtomicBool::new(true));
+        let flag = Arc::clone(&busy);
+        let spawned = std::thread::Builder::new()
+            .name("coilpick-render".to_owned())
+            .spawn(move || {
+                let start = Instant::now();
+                let r = &request;
+                let result = crate::sim::scene::render_pile(
+                    &r.rig,
+                    &r.cell,
+                    &r.params.spring,
+                    r.springs,
+                    r.seed,
+                )
+                .map(|(rendered, _)| {
+                    (
+                        Frame {
+                            left: rendered.left,
+                            right: rendered.right,
+                            label: format!(
+                                "simulated cell: {} springs, seed {}",
+                                r.springs, r.seed
+                            ),
+                            truth: Some(rendered.truth.springs),
+                        },
+                        start.elapsed().as_secs_f64(),
+                    )
+                })
+                .map_err(|e| e.to_string());
+                let _ = tx.send(result);
+                flag.store(false, Ordering::Relaxed);
+                wake();
+            });
+        if spawned.is_err() {
+            busy.store(false, Ordering::Relaxed);
+        }
+        Self { rx, busy }
+    }
+
+    /// Whether the render is still running.
+    #[must_use]
+    pub fn busy(&self) -> bool {
+        self.busy.load(Ordering::Relaxed)
+    }
+
+    /// The finished frame and the seconds it took, once.
+    pub fn poll(&self) -> Option<Result<(Frame, f64), String>> {
+        self.rx.try_recv().ok()
+    }
+}
+
+/// A message of the live-camera thread.
+#[derive(Debug)]
+pub enum LiveEvent {
+    /// A new pair and the frame rate so far.
+    Frame(Frame, f64),
+    /// The cameras failed; the thread has stopped.
+    Failed(String),
+}
+
+/// Grabs two cameras continuously on a thread; the UI takes the newest pair.
+pub struct LiveWorker {
+    rx: Receiver<LiveEvent>,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for LiveWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveWorker").finish_non_exhaustive()
+    }
+}
+
+impl LiveWorker {
+    /// Opens both cameras on the thread and starts grabbing; failures arrive as
+    /// [`LiveEvent::Failed`].
+    #[must_use]
+    pub fn start(left: String, right: String, wake: impl Fn() + Send + 'static) -> Self {
+        let (tx, rx) = channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let handle = std::thread::Builder::new()
+            .name("coilpick-live".to_owned())
+            .spawn(move || {
+                let label = format!("cameras {left} / {right}");
+                let mut cap = match StereoCapture::open(CameraSpec(left), CameraSpec(right)) {
+                    Ok(c) => c,
+                    Err(e) => {
+                        let _ = tx.send(LiveEvent::Failed(e.to_string()));
+                        wake();
+                        return;
+                    }
+                };
+                while !flag.load(Ordering::Relaxed) {
+                    let event = match cap.grab() {
+                        Ok((l, r)) => LiveEvent::Frame(
+                            Frame {
+                                left: l,
+                                right: r,
+                                label: label.clone(),
+                                truth: None,
+                            },
+                            cap.frame_rate_hz(),
+                        ),
+                        Err(e) => LiveEvent::Failed(e.to_string()),
+                    };
+                    let failed = matches!(event, LiveEvent::Failed(_));
+                    if tx.send(event).is_err() {
+                        return;
+                    }
+                    wake();
+                    if failed {
+                        return;
+                    }
+                }
+            })
+            .ok();
+        Self { rx, stop, handle }
+    }
+
+    /// Everything that arrived since the last call, newest frame only.
+    pub fn poll(&self) -> Vec<LiveEvent> {
+        let mut frame = None;
+        let mut out = Vec::new();
+        while let Ok(ev) = self.rx.try_recv() {
+            match ev {
+                LiveEvent::Frame(..) => frame = Some(ev),
+                LiveEvent::Failed(_) => out.push(ev),
+            }
+        }
+        out.splice(0..0, frame);
+        out
+    }
+}
+
+impl Drop for LiveWorker {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}

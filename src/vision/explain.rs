@@ -1,0 +1,645 @@
+//! Why a highlight, group or spring was (or was not) found: every grouping and correspondence
+//! condition of the paper evaluated for one object, with its value, its limit and the verdict.
+//! The workbench shows these so that a miss is explained by numbers, not guessed at.
+
+use super::PipelineOutput;
+use super::grouping::HighlightGroup;
+use super::highlights::{Highlight, HighlightClass};
+use crate::params::Params;
+use std::f64::consts::PI;
+
+/// Which image of the pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Side {
+    /// The left (reference) image.
+    Left,
+    /// The right image.
+    Right,
+}
+
+impl Side {
+    /// The other image.
+    #[must_use]
+    pub fn other(self) -> Self {
+        match self {
+            Self::Left => Self::Right,
+            Self::Right => Self::Left,
+        }
+    }
+
+    /// `"left"` or `"right"`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Left => "left",
+            Self::Right => "right",
+        }
+    }
+}
+
+/// How a limit applies to a value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limit {
+    /// The value must not exceed the limit.
+    AtMost,
+    /// The value must be at least the limit.
+    AtLeast,
+}
+
+/// One condition evaluated for one object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Condition {
+    /// The paper's name of the condition (e.g. `1-2 g_dis`) or what it checks.
+    pub name: String,
+    /// The preset field that sets the limit, `section.field`.
+    pub field: &'static str,
+    /// The measured value.
+    pub value: f64,
+    /// The limit from the preset.
+    pub limit: f64,
+    /// How the limit applies.
+    pub kind: Limit,
+}
+
+impl Condition {
+    fn new(name: &str, field: &'static str, value: f64, kind: Limit, limit: f64) -> Self {
+        Self {
+            name: name.to_owned(),
+            field,
+            value,
+            limit,
+            kind,
+        }
+    }
+
+    /// Whether the value satisfies the limit.
+    #[must_use]
+    pub fn passed(&self) -> bool {
+        match self.kind {
+            Limit::AtMost => self.value <= self.limit,
+            Limit::AtLeast => self.value >= self.limit,
+        }
+    }
+}
+
+/// A titled list of conditions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Section {
+    /// What the conditions are about.
+    pub title: String,
+    /// The conditions.
+    pub conditions: Vec<Condition>,
+    /// Remarks that are not numbers (the verdict, the method used, ...).
+    pub notes: Vec<String>,
+}
+
+impl Section {
+    fn new(title: impl Into<String>) -> Self {
+        Self {
+            title: title.into(),
+            conditions: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+
+    /// Whether every condition passed.
+    #[must_use]
+    pub fn all_passed(&self) -> bool {
+        self.conditions.iter().all(Condition::passed)
+    }
+}
+
+fn wrap_half_turn(a: f64) -> f64 {
+    let mut a = a % PI;
+    if a > PI / 2.0 {
+        a -= PI;
+    } else if a < -PI / 2.0 {
+        a += PI;
+    }
+    a
+}
+
+fn ratio(a: f64, b: f64) -> f64 {
+    if a.min(b) > 0.0 {
+        a.max(b) / a.min(b)
+    } else {
+        f64::INFINITY
+    }
+}
+
+fn side_of(out: &PipelineOutput, side: Side) -> &super::SideResult {
+    match side {
+        Side::Left => &out.left,
+        Side::Right => &out.right,
+    }
+}
+
+/// The group of `side` that holds highlight `id`, if any.
+#[must_use]
+pub fn group_of_highlight(out: &PipelineOutput, side: Side, id: usize) -> Option<usize> {
+    side_of(out, side)
+        .groups
+        .iter()
+        .find(|g| g.members.contains(&id))
+        .map(|g| g.id)
+}
+
+/// Classification of one highlight and how it relates to its neighbours (why it is or is not
+/// part of a group).
+#[must_use]
+pub fn highlight(out: &PipelineOutput, params: &Params, side: Side, id: usize) -> Vec<Section> {
+    let s = side_of(out, side);
+    let Some(h) = s.highlights.items.get(id) else {
+        return Vec::new();
+    };
+    let hc = &params.highlights;
+    let mut class = Section::new(format!("{} highlight {id}: {:?}", side.name(), h.class));
+    class.conditions.push(Condition::new(
+        "h_area above noise",
+        "highlights.min_area_px",
+        h.area_px,
+        Limit::AtLeast,
+        hc.min_area_px,
+    ));
+    match h.class {
+        HighlightClass::EndFace => class.conditions.push(Condition::new(
+            "h_area of an end face",
+            "highlights.min_end_face_area_px",
+            h.area_px,
+            Limit::AtLeast,
+            hc.min_end_face_area_px,
+        )),
+        _ => class.conditions.push(Condition::new(
+            "h_area of a side highlight",
+            "highlights.max_side_area_px",
+            h.area_px,
+            Limit::AtMost,
+            hc.max_side_area_px,
+        )),
+    }
+    class.notes.push(format!(
+        "h_area {:.0} px, h_laxis {:.1} deg, h_cm {:.3}, centroid ({:.1}, {:.1}) px",
+        h.area_px,
+        h.long_axis_rad.to_degrees(),
+        h.curvature,
+        h.centroid_px[0],
+        h.centroid_px[1]
+    ));
+    match group_of_highlight(out, side, id) {
+        Some(g) => class.notes.push(format!("member of group {g}")),
+        None => class.notes.push("in no group".to_owned()),
+    }
+    let mut sections = vec![class];
+    if h.class != HighlightClass::Side {
+        return sections;
+    }
+    // The nearest side highlights within the grouping reach: would they pair with this one?
+    let g = &params.grouping;
+    let mut near: Vec<(&Highlight, f64)> = s
+        .highlights
+        .items
+        .iter()
+        .filter(|o| o.id != id && o.class == HighlightClass::Side)
+        .map(|o| {
+            let d =
+                (o.centroid_px[0] - h.centroid_px[0]).hypot(o.centroid_px[1] - h.centroid_px[1]);
+            (o, d)
+        })
+        .filter(|(_, d)| *d <= g.max_spacing_px * f64::from(g.max_gap_multiple.max(1)))
+        .collect();
+    near.sort_by(|a, b| a.1.total_cmp(&b.1));
+    for (o, d) in near.into_iter().take(3) {
+        let mut sec = Section::new(format!("with neighbour {} at {d:.1} px", o.id));
+        sec.conditions = vec![
+            Condition::new(
+                "spacing",
+                "grouping.min_spacing_px",
+                d,
+                Limit::AtLeast,
+                g.min_spacing_px,
+            ),
+            Condition::new(
+                "spacing",
+                "grouping.max_spacing_px",
+                d,
+                Limit::AtMost,
+                g.max_spacing_px,
+            ),
+            Condition::new(
+                "area ratio of neighbours",
+                "grouping.max_step_area_ratio",
+                ratio(h.area_px, o.area_px),
+                Limit::AtMost,
+                g.max_step_area_ratio,
+            ),
+            Condition::new(
+                "h_laxis difference of neighbours",
+                "grouping.max_step_axis_diff_deg",
+                wrap_half_turn(h.long_axis_rad - o.long_axis_rad)
+                    .abs()
+                    .to_degrees(),
+                Limit::AtMost,
+                g.max_step_axis_diff_deg,
+            ),
+            Condition::new(
+                "h_cm difference",
+                "grouping.max_curvature_diff",
+                (h.curvature - o.curvature).abs(),
+                Limit::AtMost,
+                g.max_curvature_diff,
+            ),
+        ];
+        sections.push(sec);
+    }
+    sections
+}
+
+/// The grouping conditions of an adopted group, measured over its members.
+fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &Params) -> Section {
+    let g = &params.grouping;
+    let members: Vec<&Highlight> = group.members.iter().map(|&m| &items[m]).collect();
+    let mut sec = Section::new(format!(
+        "grouping: {} highlights, spacing {:.1} px, direction {:.1} deg",
+        members.len(),
+        group.spacing_px,
+        group.direction_rad.to_degrees()
+    ));
+    let steps: Vec<f64> = group.positions_px.windows(2).map(|w| w[1] - w[0]).collect();
+    let (min_step, max_step) = steps.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &s| {
+        (lo.min(s), hi.max(s))
+    });
+    // Similarity is judged against the reference the group was grown from (the paper's
+    // grouping parameters); neighbours against each other.
+    let reference = group
+        .reference
+        .and_then(|r| items.get(r))
+        .unwrap_or(members[0]);
+    let (mut worst_area, mut worst_axis, mut worst_curv) = (1.0_f64, 0.0_f64, 0.0_f64);
+    let (mut max_step_area, mut max_step_axis) = (1.0_f64, 0.0_f64);
+    for (i, m) in members.iter().enumerate() {
+        worst_area = worst_area.max(ratio(reference.area_px, m.area_px));
+        worst_axis = worst_axis.max(
+            wrap_half_turn(m.long_axis_rad - reference.long_axis_rad)
+                .abs()
+                .to_degrees(),
+        );
+        worst_curv = worst_curv.max((m.curvature - reference.curvature).abs());
+        if i > 0 {
+            let p = members[i - 1];
+            max_step_area = max_step_area.max(ratio(p.area_px, m.area_px));
+            max_step_axis = max_step_axis.max(
+                wrap_half_turn(p.long_axis_rad - m.long_axis_rad)
+                    .abs()
+                    .to_degrees(),
+            );
+        }
+    }
+    let (sn, cs) = group.direction_rad.sin_cos();
+    let max_offset = members
+        .iter()
+        .map(|m| {
+            let (dx, dy) = (
+                m.centroid_px[0] - group.centroid_px[0],
+                m.centroid_px[1] - group.centroid_px[1],
+            );
+            (-sn * dx + cs * dy).abs()
+        })
+        .fold(0.0_f64, f64::max);
+    let worst_interval = steps
+        .iter()
+        .map(|s| {
+            let k = (s / group.spacing_px).round().max(1.0);
+            (s / k - group.spacing_px).abs() / group.spacing_px
+        })
+        .fold(0.0_f64, f64::max);
+    sec.conditions = vec![
+        Condition::new(
+            "highlights in the group",
+            "grouping.min_highlights",
+            members.len() as f64,
+            Limit::AtLeast,
+            g.min_highlights as f64,
+        ),
+        Condition::new(
+            "highlights in the group",
+            "grouping.max_highlights",
+            members.len() as f64,
+            Limit::AtMost,
+            g.max_highlights as f64,
+        ),
+        Condition::new(
+            "h_area ratio to the reference",
+            "grouping.max_area_ratio",
+            worst_area,
+            Limit::AtMost,
+            g.max_area_ratio,
+        ),
+        Condition::new(
+            "h_laxis difference to the reference, deg",
+            "grouping.max_axis_diff_deg",
+            worst_axis,
+            Limit::AtMost,
+            g.max_axis_diff_deg,
+        ),
+        Condition::new(
+            "h_cm difference to the reference",
+            "grouping.max_curvature_diff",
+            worst_curv,
+            Limit::AtMost,
+            g.max_curvature_diff,
+        ),
+        Condition::new(
+            "neighbour area ratio",
+            "grouping.max_step_area_ratio",
+            max_step_area,
+            Limit::AtMost,
+            g.max_step_area_ratio,
+        ),
+        Condition::new(
+            "neighbour h_laxis difference, deg",
+            "grouping.max_step_axis_diff_deg",
+            max_step_axis,
+            Limit::AtMost,
+            g.max_step_axis_diff_deg,
+        ),
+        Condition::new(
+            "in line: largest offset, px",
+            "grouping.max_line_offset_px",
+            max_offset,
+            Limit::AtMost,
+            g.max_line_offset_px,
+        ),
+    ];
+    if min_step.is_finite() {
+        sec.conditions.push(Condition::new(
+            "smallest step, px",
+            "grouping.min_spacing_px",
+            min_step,
+            Limit::AtLeast,
+            g.min_spacing_px,
+        ));
+        sec.conditions.push(Condition::new(
+            "largest step / gaps allowed, px",
+            "grouping.max_spacing_px",
+            max_step / f64::from(g.max_gap_multiple.max(1)),
+            Limit::AtMost,
+            g.max_spacing_px,
+        ));
+    }
+    sec.notes.push(format!(
+        "reference highlight {}; {} missing turns bridged; steps {:.1} to {:.1} px, worst deviation \
+         from the typical spacing {:.0} % (each step is judged against the spacing while the \
+         chain grows, tolerance {:.0} %; closed end turns sit closer)",
+        reference.id,
+        group.gaps(),
+        min_step,
+        max_step,
+        worst_interval * 100.0,
+        g.spacing_tolerance * 100.0
+    ));
+    sec
+}
+
+/// Conditions 1-1 to 2-2 of the paper between one group and a candidate of the other image.
+fn correspondence_section(
+    out: &PipelineOutput,
+    params: &Params,
+    left: &HighlightGroup,
+    right: &HighlightGroup,
+) -> Section {
+    let st = &params.stereo;
+    let g_dis = (left.centroid_px[0] - out.expected_disparity_px - right.centroid_px[0]).abs();
+    let matched = out
+        .group_matches
+        .iter()
+        .find(|m| m.left_group == left.id && m.right_group == right.id);
+    let mut sec = Section::new(format!(
+        "left group {} with right group {}",
+        left.id, right.id
+    ));
+    sec.conditions = vec![
+        Condition::new(
+            "1-1 mean area ratio",
+            "stereo.max_mean_area_ratio",
+            ratio(left.mean_area_px, right.mean_area_px),
+            Limit::AtMost,
+            st.max_mean_area_ratio,
+        ),
+        Condition::new(
+            "1-2 g_dis, px",
+            "stereo.max_group_distance_px",
+            g_dis,
+            Limit::AtMost,
+            st.max_group_distance_px,
+        ),
+        Condition::new(
+            "1-3 direction difference, deg",
+            "stereo.max_direction_diff_deg",
+            wrap_half_turn(left.direction_rad - right.direction_rad)
+                .abs()
+                .to_degrees(),
+            Limit::AtMost,
+            st.max_direction_diff_deg,
+        ),
+        Condition::new(
+            "2-1 highlight count difference (whole-group match)",
+            "stereo.max_count_diff",
+            left.members.len().abs_diff(right.members.len()) as f64,
+            Limit::AtMost,
+            st.max_count_diff as f64,
+        ),
+        Condition::new(
+            "2-2 row difference, px (whole-group match)",
+            "stereo.max_row_diff_px",
+            (left.centroid_px[1] - right.centroid_px[1]).abs(),
+            Limit::AtMost,
+            st.max_row_diff_px,
+        ),
+    ];
+    match matched {
+        Some(m) => {
+            sec.notes.push(format!(
+                "corresponding ({:?}): {} highlight pairs, parallax {:.2} px{}",
+                m.method,
+                m.pairs.len(),
+                m.disparity_px(),
+                m.template_score
+                    .map(|s| format!(", template score {s:.2}"))
+                    .unwrap_or_default()
+            ));
+            sec.conditions.push(Condition::new(
+                "corresponding highlight pairs",
+                "stereo.min_pairs",
+                m.pairs.len() as f64,
+                Limit::AtLeast,
+                st.min_pairs as f64,
+            ));
+        }
+        None => {
+            let taken_left = out.group_matches.iter().find(|m| m.left_group == left.id);
+            let taken_right = out.group_matches.iter().find(|m| m.right_group == right.id);
+            let why = match (taken_left, taken_right) {
+                (Some(m), _) => format!(
+                    "not corresponding: left group matched right {}",
+                    m.right_group
+                ),
+                (_, Some(m)) => format!(
+                    "not corresponding: right group matched left {}",
+                    m.left_group
+                ),
+                _ if !sec.conditions[..3].iter().all(Condition::passed) => {
+                    "not corresponding: a condition 1-x fails".to_owned()
+                }
+                _ => {
+                    "not corresponding: too few highlight pairs survived (III-B / III-C)".to_owned()
+                }
+            };
+            sec.notes.push(why);
+        }
+    }
+    sec
+}
+
+/// Everything about one group: its grouping conditions, then the correspondence conditions
+/// against the nearest candidates of the other image (the partner first, if it has one).
+#[must_use]
+pub fn group(out: &PipelineOutput, params: &Params, side: Side, id: usize) -> Vec<Section> {
+    let this = side_of(out, side);
+    let Some(g) = this.groups.get(id) else {
+        return Vec::new();
+    };
+    let mut sections = vec![grouping_section(g, &this.highlights.items, params)];
+    let other = side_of(out, side.other());
+    let shift = match side {
+        Side::Left => -out.expected_disparity_px,
+        Side::Right => out.expected_disparity_px,
+    };
+    let partner = out.group_matches.iter().find_map(|m| match side {
+        Side::Left => (m.left_group == id).then_some(m.right_group),
+        Side::Right => (m.right_group == id).then_some(m.left_group),
+    });
+    let mut candidates: Vec<(f64, &HighlightGroup)> = other
+        .groups
+        .iter()
+        .map(|o| {
+            let d = (g.centroid_px[0] + shift - o.centroid_px[0])
+                .hypot(g.centroid_px[1] - o.centroid_px[1]);
+            (if Some(o.id) == partner { -1.0 } else { d }, o)
+        })
+        .collect();
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, o) in candidates.into_iter().take(3) {
+        let (l, r) = match side {
+            Side::Left => (g, o),
+            Side::Right => (o, g),
+        };
+        sections.push(correspondence_section(out, params, l, r));
+    }
+    if partner.is_none() {
+        sections[0]
+            .notes
+            .push("no partner in the other image: no spring from this group".to_owned());
+    }
+    sections
+}
+
+/// Everything about one detected spring: how it was seen in both images and the pose numbers.
+#[must_use]
+pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Section> {
+    let Some(s) = out.detections.springs.get(index) else {
+        return Vec::new();
+    };
+    let mut pose = Section::new(format!(
+        "spring #{} ({:?}, {}): height {:.1} mm, theta {:.1} deg, phi {:.1} deg",
+        s.id + 1,
+        s.kind,
+        s.method,
+        s.height_mm,
+        s.theta_deg,
+        s.phi_deg
+    ));
+    pose.notes = vec![
+        format!(
+            "centre ({:.1}, {:.1}, {:.1}) mm, axis ({:.3}, {:.3}, {:.3}){}",
+            s.center_mm[0],
+            s.center_mm[1],
+            s.center_mm[2],
+            s.axis[0],
+            s.axis[1],
+            s.axis[2],
+            if s.axis_sign_known {
+                ""
+            } else {
+                " (which end is higher is not known)"
+            }
+        ),
+        format!(
+            "parallax {:.2} px, after eq. (8) {:.2} px, surface depth {:.1} mm",
+            s.disparity_px, s.corrected_disparity_px, s.surface_depth_mm
+        ),
+        format!(
+            "theta from the image {}, from stereo {}",
+            s.theta_acos_deg
+                .map_or("-".to_owned(), |t| format!("{t:.1} deg")),
+            s.theta_stereo_deg
+                .map_or("-".to_owned(), |t| format!("{t:.1} deg"))
+        ),
+        format!(
+            "grasp ({:.1}, {:.1}, {:.1}) mm, {:?}, confidence {:.2}",
+            s.grasp_mm[0], s.grasp_mm[1], s.grasp_mm[2], s.grasp_mode, s.confidence
+        ),
+    ];
+    let mut sections = vec![pose];
+    if s.kind == super::SpringKind::Side {
+        let mut more = group(out, params, Side::Left, s.left.source_id);
+        // Keep the grouping of the left group and its own correspondence only.
+        more.retain(|sec| {
+            !sec.title.starts_with("left group")
+                || sec
+                    .title
+                    .ends_with(&format!("right group {}", s.right.source_id))
+        });
+        sections.extend(more);
+    } else {
+        let e = &params.stereo;
+        let (Some(l), Some(r)) = (
+            out.left.end_faces.get(s.left.source_id),
+            out.right.end_faces.get(s.right.source_id),
+        ) else {
+            return sections;
+        };
+        let mut sec = Section::new(format!("end faces: left {} with right {}", l.id, r.id));
+        sec.conditions = vec![
+            Condition::new(
+                "area ratio",
+                "stereo.max_end_face_area_ratio",
+                ratio(l.area_px, r.area_px),
+                Limit::AtMost,
+                e.max_end_face_area_ratio,
+            ),
+            Condition::new(
+                "row difference, px",
+                "stereo.max_end_face_row_diff_px",
+                (l.center_px[1] - r.center_px[1]).abs(),
+                Limit::AtMost,
+                e.max_end_face_row_diff_px,
+            ),
+            Condition::new(
+                "distance after expected parallax, px",
+                "stereo.max_end_face_distance_px",
+                (l.center_px[0] - out.expected_disparity_px - r.center_px[0]).abs(),
+                Limit::AtMost,
+                e.max_end_face_distance_px,
+            ),
+            Condition::new(
+                "ellipse residual, px",
+                "ellipse.max_residual_px",
+                l.residual_px.max(r.residual_px),
+                Limit::AtMost,
+                params.ellipse.max_residual_px,
+            ),
+        ];
+        sections.push(sec);
+    }
+    sections
+}

@@ -1,0 +1,290 @@
+//! The workbench driven through its real UI with egui_kittest: loading a pair, tuning, layers,
+//! selection and details, presets through the (scripted) file dialogs, snapshots.
+
+#![cfg(feature = "gui")]
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use coilpick::gui::dialogs::{Ask, ScriptedDialogs};
+use coilpick::gui::view::Selection;
+use coilpick::gui::{StartSource, Startup, WorkbenchApp};
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn repo(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn sample_startup() -> Startup {
+    let mut s = Startup::embedded();
+    s.source = StartSource::Pair(
+        repo("assets/sample/left.png"),
+        repo("assets/sample/right.png"),
+    );
+    s
+}
+
+fn harness(startup: Startup) -> Harness<'static, WorkbenchApp> {
+    Harness::builder()
+        .with_size([1600.0, 900.0])
+        .wgpu()
+        .build_eframe(move |cc| {
+            let mut app = WorkbenchApp::new(&cc.egui_ctx, startup);
+            app.set_stable_for_snapshots(true);
+            app
+        })
+}
+
+/// Steps the UI until the background work is done and the result is on screen.
+fn settle(h: &mut Harness<'static, WorkbenchApp>) {
+    let start = Instant::now();
+    loop {
+        h.step();
+        if !h.state().busy() {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the workbench never became idle"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    h.run_steps(3);
+}
+
+fn spring_count(h: &Harness<'static, WorkbenchApp>) -> usize {
+    h.state().result().map_or(0, |r| r.detections.springs.len())
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("coilpick-workbench-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn moving_the_threshold_changes_the_springs_found_and_undo_restores_them() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    let before = spring_count(&h);
+    assert!(before >= 10, "{before} springs on the sample pile");
+    assert!(!h.state().unsaved());
+
+    // The binarization threshold, edited in the tuning panel like an operator would.
+    h.get_by_role_and_label(egui::accesskit::Role::SpinButton, "threshold")
+        .set_value_accesskit(252.0);
+    settle(&mut h);
+    let after = spring_count(&h);
+    assert_eq!(h.state().params().binarize.threshold, 252);
+    assert!(
+        after < before,
+        "threshold 252: {after} springs, threshold 200: {before}"
+    );
+    assert!(h.state().unsaved());
+    assert!(
+        h.query_by_label_contains("(unsaved)").is_some(),
+        "no unsaved mark"
+    );
+
+    h.get_by_label("Undo").click();
+    settle(&mut h);
+    assert_eq!(h.state().params().binarize.threshold, 200);
+    assert_eq!(spring_count(&h), before);
+    h.get_by_label("Redo").click();
+    settle(&mut h);
+    assert_eq!(h.state().params().binarize.threshold, 252);
+}
+
+#[test]
+fn invalid_values_are_reported_and_not_run() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    let before = spring_count(&h);
+    h.get_by_role_and_label(egui::accesskit::Role::SpinButton, "max_side_area_px")
+        .set_value_accesskit(3.0);
+    settle(&mut h);
+    // max_side_area_px below min_area_px is refused with the field named; the old result stays.
+    assert!(
+        h.query_by_label_contains("invalid parameters").is_some(),
+        "no error shown"
+    );
+    assert_eq!(spring_count(&h), before);
+}
+
+#[test]
+fn layers_toggle_and_a_selected_spring_explains_itself() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    assert!(!h.state().layers().binary);
+    h.get_by_label("binary").click();
+    h.run_steps(2);
+    assert!(h.state().layers().binary);
+    h.get_by_label("correspondences").click();
+    h.run_steps(2);
+    assert!(h.state().layers().correspondences);
+
+    // Click the first spring in the image: its left-image point, mapped to the screen.
+    let r = h.state().result().unwrap();
+    let at = r.detections.springs[0].left.centroid_px;
+    let pos = h.state().image_to_screen(0, at).expect("view laid out");
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.step();
+    }
+    h.run_steps(2);
+    let (selection, sections) = h.state().selection();
+    assert_eq!(selection, Some(Selection::Spring(0)), "{sections:?}");
+    assert!(sections.len() >= 2, "{sections:?}");
+    // The detail panel names the conditions with their limits.
+    for text in ["1-2 g_dis", "highlights in the group", "height"] {
+        assert!(
+            h.query_all_by_label_contains(text).next().is_some(),
+            "the detail panel does not show {text:?}"
+        );
+    }
+}
+
+#[test]
+fn presets_save_and_load_through_the_dialogs() {
+    let dir = temp_dir("preset");
+    let path = dir.join("tuned.json");
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.state_mut().params_mut().grouping.min_highlights = 4;
+    let mut d = ScriptedDialogs::default();
+    d.answer(Ask::SavePreset, &path);
+    d.answer(Ask::OpenPreset, &path);
+    h.state_mut().set_dialogs(Box::new(d));
+    h.run_steps(1); // the unsaved mark widens the preset label: lay the bar out again
+    h.get_by_label("Save as…").click();
+    h.run_steps(2);
+    assert!(path.is_file(), "{:?}", h.state().log_lines());
+    assert!(!h.state().unsaved());
+    let saved = coilpick::Params::load(&path).unwrap();
+    assert_eq!(saved.grouping.min_highlights, 4);
+
+    h.state_mut().params_mut().grouping.min_highlights = 7;
+    h.run_steps(2);
+    assert!(h.state().unsaved());
+    h.get_by_label("Load…").click();
+    settle(&mut h);
+    assert_eq!(h.state().params().grouping.min_highlights, 4);
+    assert!(!h.state().unsaved());
+
+    // A malformed preset is refused with the file named; the preset in use stays.
+    std::fs::write(&path, "{ not json").unwrap();
+    let mut d = ScriptedDialogs::default();
+    d.answer(Ask::OpenPreset, &path);
+    h.state_mut().set_dialogs(Box::new(d));
+    h.get_by_label("Load…").click();
+    h.run_steps(2);
+    let log = h.state().log_lines();
+    assert!(
+        log.iter().any(|(err, l)| *err && l.contains("tuned.json")),
+        "{log:?}"
+    );
+    assert_eq!(h.state().params().grouping.min_highlights, 4);
+}
+
+#[test]
+fn a_folder_of_pairs_steps_and_a_bad_pair_is_logged() {
+    let dir = temp_dir("folder");
+    for scene in ["a", "b"] {
+        std::fs::create_dir_all(dir.join(scene)).unwrap();
+        for side in ["left", "right"] {
+            std::fs::copy(
+                repo(&format!("assets/scenes/single-flat/{side}.png")),
+                dir.join(scene).join(format!("{side}.png")),
+            )
+            .unwrap();
+        }
+    }
+    let mut startup = Startup::embedded();
+    startup.source = StartSource::Folder(dir.clone());
+    let mut h = harness(startup);
+    settle(&mut h);
+    assert!(h.query_by_label_contains("(1/2)").is_some());
+    assert_eq!(spring_count(&h), 1);
+    h.get_by_label("Next >").click();
+    settle(&mut h);
+    assert!(h.query_by_label_contains("(2/2)").is_some());
+
+    std::fs::write(dir.join("b/right.png"), b"garbage").unwrap();
+    h.get_by_label("< Prev").click();
+    h.run_steps(1);
+    h.get_by_label("Next >").click();
+    h.run_steps(2);
+    let log = h.state().log_lines();
+    assert!(
+        log.iter().any(|(err, l)| *err && l.contains("right.png")),
+        "{log:?}"
+    );
+}
+
+#[test]
+fn live_cameras_from_video_files_feed_the_pipeline() {
+    use opencv::core::{Mat, Scalar, Size};
+    use opencv::prelude::*;
+    use opencv::videoio::VideoWriter;
+    let dir = temp_dir("live");
+    let left = coilpick::camera::load_gray(&repo("assets/scenes/single-flat/left.png")).unwrap();
+    let right = coilpick::camera::load_gray(&repo("assets/scenes/single-flat/right.png")).unwrap();
+    for (name, img) in [("left.avi", &left.image), ("right.avi", &right.image)] {
+        let (w, hgt) = (img.width() as i32, img.height() as i32);
+        let mut writer = VideoWriter::new(
+            dir.join(name).to_str().unwrap(),
+            VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap(),
+            5.0,
+            Size::new(w, hgt),
+            false,
+        )
+        .unwrap();
+        let mut m =
+            Mat::new_rows_cols_with_default(hgt, w, opencv::core::CV_8UC1, Scalar::all(0.0))
+                .unwrap();
+        m.data_bytes_mut().unwrap().copy_from_slice(img.as_raw());
+        for _ in 0..3 {
+            writer.write(&m).unwrap();
+        }
+        writer.release().unwrap();
+    }
+    let mut h = harness(Startup::embedded());
+    settle(&mut h);
+    h.state_mut().start_cameras(
+        &dir.join("left.avi").display().to_string(),
+        &dir.join("right.avi").display().to_string(),
+    );
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(30) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+        if h.state().log_lines().iter().any(|(err, _)| *err) {
+            break;
+        }
+    }
+    settle(&mut h);
+    // The single flat spring was found in the video frames, and the end of the files is
+    // reported as a camera that dropped out.
+    assert_eq!(spring_count(&h), 1);
+    let log = h.state().log_lines();
+    assert!(
+        log.iter().any(|(err, l)| *err && l.contains("dropped out")),
+        "{log:?}"
+    );
+}
+
+#[test]
+fn snapshots_of_the_main_screen_and_the_detail_panel() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.snapshot("main_screen");
+    h.state_mut().select(Some(Selection::Spring(0)));
+    h.run_steps(3);
+    h.snapshot("detail_panel");
+}
