@@ -6,6 +6,7 @@
 
 pub mod calib;
 pub mod camera;
+pub mod csvfile;
 pub mod cv;
 pub mod eval;
 pub mod fit;
