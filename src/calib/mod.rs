@@ -6,13 +6,16 @@
 //! rectification everything is expressed in the *left rectified frame*, which is the left camera
 //! frame rotated by `R1` of OpenCV's `stereoRectify` (the identity for an ideal rig).
 
+pub mod chessboard;
 mod file;
+pub mod hand_eye;
 mod rectify;
 mod yaml;
 
 pub use file::{load_rig, save_rig};
+pub use hand_eye::RobotFromCamera;
 pub use rectify::RectifiedRig;
-pub use yaml::{ImportOptions, import_opencv_yaml};
+pub use yaml::{ImportOptions, export_opencv_yaml, import_opencv_yaml};
 
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -122,6 +125,33 @@ impl CameraIntrinsics {
             self.fy_px * yd + self.cy_px,
         ))
     }
+
+    /// The undistorted normalised image coordinates `(x / z, y / z)` of a pixel: the inverse of
+    /// [`Self::project`], by fixed-point iteration as OpenCV's `undistortPoints` (but iterated
+    /// to convergence, not a fixed five steps).
+    #[must_use]
+    pub fn undistort_normalized(&self, px: &Point2<f64>) -> Point2<f64> {
+        let xd = (px.x - self.cx_px) / self.fx_px;
+        let yd = (px.y - self.cy_px) / self.fy_px;
+        if self.is_undistorted() {
+            return Point2::new(xd, yd);
+        }
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..100 {
+            let r2 = x * x + y * y;
+            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+            let dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+            let (nx, ny) = ((xd - dx) / radial, (yd - dy) / radial);
+            let step = (nx - x).abs().max((ny - y).abs());
+            (x, y) = (nx, ny);
+            if step < 1e-15 {
+                break;
+            }
+        }
+        Point2::new(x, y)
+    }
 }
 
 /// Rigid transform taking points of the left camera frame into the right camera frame
@@ -227,6 +257,11 @@ pub struct StereoRig {
     pub right_from_left: RightFromLeft,
     /// The bin floor in the left camera frame; the paper's `L0` is its distance.
     pub reference_plane: Plane,
+    /// Where the robot is: maps points of the left rectified camera frame (the frame of
+    /// detections) into the robot's base frame. Absent until `coilpick calib robot` is run;
+    /// files without it load as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_from_camera: Option<RobotFromCamera>,
 }
 
 impl StereoRig {
@@ -262,6 +297,7 @@ impl StereoRig {
                 normal: [0.0, 0.0, 1.0],
                 distance_mm: floor_distance_mm,
             },
+            robot_from_camera: None,
         }
     }
 
@@ -369,6 +405,28 @@ impl StereoRig {
                 "reference_plane.distance_mm",
                 "must be a positive number",
             ));
+        }
+        if let Some(robot) = &self.robot_from_camera {
+            let r = robot.rotation_matrix();
+            if r.iter().any(|v| !v.is_finite()) {
+                return Err(bad("robot_from_camera.rotation", "must be finite numbers"));
+            }
+            let deviation = (r.transpose() * r - Matrix3::identity()).abs().max();
+            if deviation > 1e-4 || r.determinant() < 0.0 {
+                return Err(bad(
+                    "robot_from_camera.rotation",
+                    &format!(
+                        "is not a rotation matrix (R^T R must be I within 1e-4, det R = 1; \
+                         R^T R is off by {deviation:.2e})"
+                    ),
+                ));
+            }
+            if robot.translation_mm.iter().any(|v| !v.is_finite()) {
+                return Err(bad(
+                    "robot_from_camera.translation_mm",
+                    "must be finite numbers",
+                ));
+            }
         }
         Ok(())
     }

@@ -1,6 +1,6 @@
 //! Rectification: the geometry of the rectified pair, and remapping images into it.
 
-use super::{CalibError, Plane, StereoRig};
+use super::{CalibError, CameraIntrinsics, Plane, StereoRig};
 use image::GrayImage;
 use nalgebra::{Matrix3, Point2, Point3};
 use opencv::core::{Mat, Rect, Size};
@@ -35,7 +35,85 @@ pub struct RectifiedRig {
     pub reference_plane: Plane,
     /// Rotation from the left camera frame to the left rectified frame (OpenCV's `R1`).
     pub rect_from_left: Matrix3<f64>,
+    /// Rotation from the right camera frame to the right rectified frame (OpenCV's `R2`).
+    pub rect_from_right: Matrix3<f64>,
+    left_raw: CameraIntrinsics,
+    right_raw: CameraIntrinsics,
     tables: Option<RemapTables>,
+}
+
+/// The matrices of OpenCV's `stereoRectify` (zero disparity, `alpha = 0`) and the inputs it
+/// was given, as OpenCV `Mat`s (64-bit float).
+pub(super) struct RectifyMats {
+    pub k1: Mat,
+    pub d1: Mat,
+    pub k2: Mat,
+    pub d2: Mat,
+    pub r: Mat,
+    pub t: Mat,
+    pub r1: Mat,
+    pub r2: Mat,
+    pub p1: Mat,
+    pub p2: Mat,
+    pub q: Mat,
+}
+
+fn image_size(rig: &StereoRig) -> Size {
+    Size::new(
+        i32::try_from(rig.image_size[0]).unwrap_or(i32::MAX),
+        i32::try_from(rig.image_size[1]).unwrap_or(i32::MAX),
+    )
+}
+
+/// Runs OpenCV's `stereoRectify` on `rig` as [`RectifiedRig`] does.
+pub(super) fn stereo_rectify(rig: &StereoRig) -> opencv::Result<RectifyMats> {
+    let size = image_size(rig);
+    let mut m = RectifyMats {
+        k1: mat3(&rig.left.matrix())?,
+        k2: mat3(&rig.right.matrix())?,
+        d1: Mat::from_slice(&rig.left.distortion)?.try_clone()?,
+        d2: Mat::from_slice(&rig.right.distortion)?.try_clone()?,
+        r: mat3(&rig.right_from_left.rotation_matrix())?,
+        t: Mat::from_slice(&rig.right_from_left.translation_mm)?
+            .t()?
+            .to_mat()?,
+        r1: Mat::default(),
+        r2: Mat::default(),
+        p1: Mat::default(),
+        p2: Mat::default(),
+        q: Mat::default(),
+    };
+    let (mut roi1, mut roi2) = (Rect::default(), Rect::default());
+    opencv::calib3d::stereo_rectify(
+        &m.k1,
+        &m.d1,
+        &m.k2,
+        &m.d2,
+        size,
+        &m.r,
+        &m.t,
+        &mut m.r1,
+        &mut m.r2,
+        &mut m.p1,
+        &mut m.p2,
+        &mut m.q,
+        opencv::calib3d::CALIB_ZERO_DISPARITY,
+        0.0,
+        size,
+        Some(&mut roi1),
+        Some(&mut roi2),
+    )?;
+    Ok(m)
+}
+
+fn matrix3_of(mat: &Mat) -> opencv::Result<Matrix3<f64>> {
+    let mut m = Matrix3::identity();
+    for row in 0..3_usize {
+        for col in 0..3_usize {
+            m[(row, col)] = read_f64(mat, row as i32, col as i32)?;
+        }
+    }
+    Ok(m)
 }
 
 impl std::fmt::Debug for RectifiedRig {
@@ -59,7 +137,7 @@ fn cv_err(context: &str) -> impl FnOnce(opencv::Error) -> CalibError + '_ {
     }
 }
 
-fn mat3(m: &Matrix3<f64>) -> opencv::Result<Mat> {
+pub(super) fn mat3(m: &Matrix3<f64>) -> opencv::Result<Mat> {
     Mat::from_slice_2d(&[
         [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
         [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
@@ -87,6 +165,9 @@ impl RectifiedRig {
                 baseline_mm: -rig.right_from_left.translation_mm[0],
                 reference_plane: rig.reference_plane,
                 rect_from_left: Matrix3::identity(),
+                rect_from_right: Matrix3::identity(),
+                left_raw: rig.left.clone(),
+                right_raw: rig.right.clone(),
                 tables: None,
             });
         }
@@ -94,45 +175,18 @@ impl RectifiedRig {
     }
 
     fn with_opencv(rig: &StereoRig) -> opencv::Result<Self> {
-        let size = Size::new(
-            i32::try_from(rig.image_size[0]).unwrap_or(i32::MAX),
-            i32::try_from(rig.image_size[1]).unwrap_or(i32::MAX),
-        );
-        let k1 = mat3(&rig.left.matrix())?;
-        let k2 = mat3(&rig.right.matrix())?;
-        let d1 = Mat::from_slice(&rig.left.distortion)?.try_clone()?;
-        let d2 = Mat::from_slice(&rig.right.distortion)?.try_clone()?;
-        let r = mat3(&rig.right_from_left.rotation_matrix())?;
-        let t = Mat::from_slice(&rig.right_from_left.translation_mm)?
-            .t()?
-            .to_mat()?;
-        let (mut r1, mut r2, mut p1, mut p2, mut q) = (
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-            Mat::default(),
-        );
-        let (mut roi1, mut roi2) = (Rect::default(), Rect::default());
-        opencv::calib3d::stereo_rectify(
-            &k1,
-            &d1,
-            &k2,
-            &d2,
-            size,
-            &r,
-            &t,
-            &mut r1,
-            &mut r2,
-            &mut p1,
-            &mut p2,
-            &mut q,
-            opencv::calib3d::CALIB_ZERO_DISPARITY,
-            0.0,
-            size,
-            Some(&mut roi1),
-            Some(&mut roi2),
-        )?;
+        let size = image_size(rig);
+        let RectifyMats {
+            k1,
+            d1,
+            k2,
+            d2,
+            r1,
+            r2,
+            p1,
+            p2,
+            ..
+        } = stereo_rectify(rig)?;
         let mut tables = RemapTables {
             left_x: Mat::default(),
             left_y: Mat::default(),
@@ -161,12 +215,8 @@ impl RectifiedRig {
         )?;
         let focal_px = read_f64(&p1, 0, 0)?;
         let baseline_mm = -read_f64(&p2, 0, 3)? / focal_px;
-        let mut rect_from_left = Matrix3::identity();
-        for row in 0..3_usize {
-            for col in 0..3_usize {
-                rect_from_left[(row, col)] = read_f64(&r1, row as i32, col as i32)?;
-            }
-        }
+        let rect_from_left = matrix3_of(&r1)?;
+        let rect_from_right = matrix3_of(&r2)?;
         Ok(Self {
             image_size: rig.image_size,
             focal_px,
@@ -176,6 +226,9 @@ impl RectifiedRig {
             baseline_mm,
             reference_plane: rig.reference_plane.rotated(&rect_from_left),
             rect_from_left,
+            rect_from_right,
+            left_raw: rig.left.clone(),
+            right_raw: rig.right.clone(),
             tables: Some(tables),
         })
     }
@@ -232,6 +285,29 @@ impl RectifiedRig {
             Cow::Owned(l.map_err(cv_err(context))?),
             Cow::Owned(r.map_err(cv_err(context))?),
         ))
+    }
+
+    /// Maps a pixel of the raw (unrectified, distorted) left image to the left rectified image,
+    /// as OpenCV's `undistortPoints` with `R1`, `P1`. The identity for an ideal rig.
+    #[must_use]
+    pub fn rectify_left_px(&self, raw_px: Point2<f64>) -> Point2<f64> {
+        let n = self.left_raw.undistort_normalized(&raw_px);
+        let ray = self.rect_from_left * nalgebra::Vector3::new(n.x, n.y, 1.0);
+        Point2::new(
+            self.focal_px * ray.x / ray.z + self.cx_px,
+            self.focal_px * ray.y / ray.z + self.cy_px,
+        )
+    }
+
+    /// Maps a pixel of the raw right image to the right rectified image (`R2`, `P2`).
+    #[must_use]
+    pub fn rectify_right_px(&self, raw_px: Point2<f64>) -> Point2<f64> {
+        let n = self.right_raw.undistort_normalized(&raw_px);
+        let ray = self.rect_from_right * nalgebra::Vector3::new(n.x, n.y, 1.0);
+        Point2::new(
+            self.focal_px * ray.x / ray.z + self.right_cx_px,
+            self.focal_px * ray.y / ray.z + self.cy_px,
+        )
     }
 
     /// Depth (z in the rectified frame) of a point seen with disparity `x_left - x_right`,
@@ -328,6 +404,35 @@ mod tests {
         assert!((left.y - right.y).abs() < 1e-9);
         let back = rect.triangulate(left, right).unwrap();
         assert!((back - p_rect).norm() < 1e-6);
+        // Raw (distorted) pixels of the point map onto the same rectified pixels.
+        let raw_left = rig.left.project(&p).unwrap();
+        let raw_right = rig.right.project(&rig.right_from_left.apply(&p)).unwrap();
+        assert!((rect.rectify_left_px(raw_left) - left).norm() < 1e-6);
+        assert!((rect.rectify_right_px(raw_right) - right).norm() < 1e-6);
+        // Against OpenCV's own undistortPoints with R2, P2.
+        let mats = stereo_rectify(&rig).unwrap();
+        let src =
+            opencv::core::Vector::<opencv::core::Point2d>::from_iter([opencv::core::Point2d::new(
+                raw_right.x,
+                raw_right.y,
+            )]);
+        let mut dst = opencv::core::Vector::<opencv::core::Point2d>::new();
+        opencv::calib3d::undistort_points_iter(
+            &src,
+            &mut dst,
+            &mats.k2,
+            &mats.d2,
+            &mats.r2,
+            &mats.p2,
+            opencv::core::TermCriteria::new(3, 100, 1e-15).unwrap(),
+        )
+        .unwrap();
+        let cv = dst.get(0).unwrap();
+        let ours = rect.rectify_right_px(raw_right);
+        assert!(
+            (ours.x - cv.x).abs() < 1e-6 && (ours.y - cv.y).abs() < 1e-6,
+            "{ours} {cv:?}"
+        );
         let img = GrayImage::new(1296, 964);
         let (l, r) = rect.rectify_pair(&img, &img).unwrap();
         assert_eq!(l.dimensions(), (1296, 964));

@@ -1,5 +1,6 @@
-//! Import of OpenCV FileStorage calibration files as written by OpenCV's `stereo_calib` sample:
-//! `intrinsics.yml` (`M1`, `D1`, `M2`, `D2`) and `extrinsics.yml` (`R`, `T`).
+//! Import and export of OpenCV FileStorage calibration files in the layout of OpenCV's
+//! `stereo_calib` sample: `intrinsics.yml` (`M1`, `D1`, `M2`, `D2`) and `extrinsics.yml` (`R`,
+//! `T`, and on export also `R1`, `R2`, `P1`, `P2`, `Q` of `stereoRectify`).
 
 use super::{CalibError, CameraIntrinsics, Plane, RightFromLeft, StereoRig};
 use opencv::core::{FileStorage, FileStorage_Mode, Mat};
@@ -163,9 +164,87 @@ pub fn import_opencv_yaml(
             normal: [0.0, 0.0, 1.0],
             distance_mm: options.floor_distance_mm,
         },
+        robot_from_camera: None,
     };
     rig.validate(extrinsics_path)?;
     Ok(rig)
+}
+
+fn mat_of(values: &[f64], rows: i32) -> opencv::Result<Mat> {
+    Mat::from_slice(values)?.reshape(1, rows)?.try_clone()
+}
+
+fn write_storage(path: &Path, mats: &[(&str, &Mat)]) -> Result<(), CalibError> {
+    let build = || -> opencv::Result<String> {
+        let mode = FileStorage_Mode::WRITE as i32
+            | FileStorage_Mode::MEMORY as i32
+            | FileStorage_Mode::FORMAT_YAML as i32;
+        let mut fs = FileStorage::new_def(".yml", mode)?;
+        for (name, mat) in mats {
+            fs.write_mat(name, *mat)?;
+        }
+        fs.release_and_get_string()
+    };
+    let text = build().map_err(|source| CalibError::OpenCv {
+        context: format!("{}: writing OpenCV FileStorage", path.display()),
+        source,
+    })?;
+    crate::fsutil::write_atomically(path, text.as_bytes()).map_err(|source| CalibError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// Writes a rig as OpenCV's `stereo_calib` would: `intrinsics.yml` with `M1 D1 M2 D2` and
+/// `extrinsics.yml` with `R T R1 R2 P1 P2 Q` (`T` in millimetres, so import it with
+/// `mm_per_unit = 1`). Each file is written atomically. The image size, the reference plane,
+/// the name and `robot_from_camera` are not part of these files.
+///
+/// # Errors
+/// [`CalibError`] naming the file that could not be written, or OpenCV's error.
+pub fn export_opencv_yaml(
+    rig: &StereoRig,
+    intrinsics_path: &Path,
+    extrinsics_path: &Path,
+) -> Result<(), CalibError> {
+    rig.validate(Path::new(&rig.name))?;
+    let m = super::rectify::stereo_rectify(rig).map_err(|source| CalibError::OpenCv {
+        context: "rectifying the stereo rig for export".to_owned(),
+        source,
+    })?;
+    let dist = |d: &[f64; 5]| mat_of(d, 1);
+    let (d1, d2) = (dist(&rig.left.distortion), dist(&rig.right.distortion));
+    let t = mat_of(&rig.right_from_left.translation_mm, 3);
+    // The rotation as stored (not re-orthonormalised), so that import gives it back exactly.
+    let r = super::rectify::mat3(&rig.right_from_left.stored_rotation());
+    let (d1, d2, t, r) = match (d1, d2, t, r) {
+        (Ok(d1), Ok(d2), Ok(t), Ok(r)) => (d1, d2, t, r),
+        (Err(source), _, _, _)
+        | (_, Err(source), _, _)
+        | (_, _, Err(source), _)
+        | (_, _, _, Err(source)) => {
+            return Err(CalibError::OpenCv {
+                context: "building matrices for export".to_owned(),
+                source,
+            });
+        }
+    };
+    write_storage(
+        intrinsics_path,
+        &[("M1", &m.k1), ("D1", &d1), ("M2", &m.k2), ("D2", &d2)],
+    )?;
+    write_storage(
+        extrinsics_path,
+        &[
+            ("R", &r),
+            ("T", &t),
+            ("R1", &m.r1),
+            ("R2", &m.r2),
+            ("P1", &m.p1),
+            ("P2", &m.p2),
+            ("Q", &m.q),
+        ],
+    )
 }
 
 #[cfg(test)]
@@ -202,5 +281,37 @@ mod tests {
             msg.contains("extrinsics.yml") && msg.contains("`T`"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn export_then_import_gives_the_rig_back() {
+        let dir = crate::fsutil::test_dir("yaml-export");
+        let (i, e) = (dir.join("intrinsics.yml"), dir.join("extrinsics.yml"));
+        let mut rig = crate::calib::StereoRig::paper_env_a();
+        let angle: f64 = 0.013;
+        rig.right_from_left.rotation = [
+            [angle.cos(), 0.0, angle.sin()],
+            [0.0, 1.0, 0.0],
+            [-angle.sin(), 0.0, angle.cos()],
+        ];
+        rig.right_from_left.translation_mm = [-50.7, 0.31, -0.12];
+        rig.left.distortion = [-0.21, 0.13, 1.1e-3, -4e-4, -0.02];
+        rig.right.fx_px += 3.25;
+        rig.right.cy_px -= 1.5;
+        export_opencv_yaml(&rig, &i, &e).unwrap();
+        let text = std::fs::read_to_string(&e).unwrap();
+        for key in ["R:", "T:", "R1:", "R2:", "P1:", "P2:", "Q:"] {
+            assert!(text.contains(key), "{key} missing: {text}");
+        }
+        let options = ImportOptions {
+            name: rig.name.clone(),
+            image_size: rig.image_size,
+            mm_per_unit: 1.0,
+            floor_distance_mm: rig.reference_plane.distance_mm,
+        };
+        let mut back = import_opencv_yaml(&i, &e, &options).unwrap();
+        back.description.clone_from(&rig.description);
+        back.pixel_size_um = rig.pixel_size_um;
+        assert_eq!(back, rig);
     }
 }

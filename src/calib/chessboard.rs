@@ -1,0 +1,941 @@
+//! Stereo calibration from chessboard pairs: find the pairs in a folder, find the inner corners
+//! in each image (`findChessboardCorners`, `cornerSubPix`), calibrate each camera
+//! (`calibrateCamera`), then the pair with those intrinsics as the starting guess
+//! (`stereoCalibrate`), and check the result: per-pair reprojection errors, the rows of
+//! corresponding corners after rectification (epipolar error), and the square size of the
+//! triangulated board.
+//!
+//! Pair naming: in the folder, `left<ID>.<ext>` and `right<ID>.<ext>` with the same `<ID>` are
+//! a pair (`left01.jpg` / `right01.jpg`); `left`/`right` and the extension (`png`, `jpg`,
+//! `jpeg`) are matched without regard to case. Pairs are ordered by ID (numerically when both
+//! IDs are numbers). Other files are ignored; an image without its partner is listed as
+//! unpaired.
+
+use super::{CalibError, CameraIntrinsics, Plane, RectifiedRig, RightFromLeft, StereoRig};
+use crate::camera::{ImageLoadError, load_gray};
+use image::GrayImage;
+use nalgebra::{Point2, Point3};
+use opencv::core::{Mat, Point2f, Point3f, Size, TermCriteria, TermCriteria_Type, Vector};
+use opencv::prelude::*;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// The fewest pairs with the board found in both images that a calibration accepts.
+pub const MIN_PAIRS: usize = 3;
+
+/// Errors of chessboard calibration.
+#[derive(Debug, thiserror::Error)]
+pub enum ChessboardError {
+    /// The folder could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The folder.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// No `leftNN` / `rightNN` pairs in the folder.
+    #[error(
+        "{dir}: no image pairs found (expected leftNN.png/jpg and rightNN.png/jpg with the same NN)"
+    )]
+    NoPairs {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// Two images claim the same side of one pair.
+    #[error("{first} and {second}: two images for the same side of pair `{id}`")]
+    Ambiguous {
+        /// Pair ID.
+        id: String,
+        /// One file.
+        first: PathBuf,
+        /// The other.
+        second: PathBuf,
+    },
+    /// A name given to exclude is not an image of any pair.
+    #[error("{dir}: cannot exclude `{name}`: no such image of a pair in this folder")]
+    UnknownExclude {
+        /// The folder.
+        dir: PathBuf,
+        /// The name given.
+        name: String,
+    },
+    /// An image could not be read or decoded.
+    #[error(transparent)]
+    Image(#[from] ImageLoadError),
+    /// An image differs in size from the first one.
+    #[error("{path}: image is {width}x{height} but {first} is {first_width}x{first_height}")]
+    ImageSize {
+        /// The image.
+        path: PathBuf,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+        /// The first image of the set.
+        first: PathBuf,
+        /// Its width.
+        first_width: u32,
+        /// Its height.
+        first_height: u32,
+    },
+    /// The board description cannot be used.
+    #[error("board: {0}")]
+    Board(String),
+    /// Too few pairs show the board in both images.
+    #[error(
+        "{dir}: the board was found in both images of only {usable} pair(s), need at least \
+         {MIN_PAIRS}{skipped}"
+    )]
+    TooFewPairs {
+        /// The folder.
+        dir: PathBuf,
+        /// Pairs usable.
+        usable: usize,
+        /// The pairs skipped and why, as text.
+        skipped: String,
+    },
+    /// OpenCV failed.
+    #[error("{context}: {source}")]
+    OpenCv {
+        /// What was being done.
+        context: String,
+        /// OpenCV's error.
+        source: opencv::Error,
+    },
+    /// The calibrated rig is not usable (for example a non-finite value).
+    #[error(transparent)]
+    Rig(#[from] CalibError),
+}
+
+fn cv(context: impl Into<String>) -> impl FnOnce(opencv::Error) -> ChessboardError {
+    let context = context.into();
+    move |source| ChessboardError::OpenCv { context, source }
+}
+
+/// The calibration target: a chessboard counted by its **inner** corners.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Board {
+    /// Inner corners along a row (OpenCV's pattern width), e.g. 9.
+    pub columns: u32,
+    /// Inner corners along a column, e.g. 6.
+    pub rows: u32,
+    /// Side of one square, mm.
+    pub square_mm: f64,
+}
+
+impl Board {
+    /// Checks the board: at least 2x2 inner corners, a positive square size.
+    ///
+    /// # Errors
+    /// [`ChessboardError::Board`] saying what is wrong.
+    pub fn validate(&self) -> Result<(), ChessboardError> {
+        if self.columns < 2 || self.rows < 2 || self.columns > 1000 || self.rows > 1000 {
+            return Err(ChessboardError::Board(format!(
+                "{}x{} inner corners: need at least 2x2 (and at most 1000x1000)",
+                self.columns, self.rows
+            )));
+        }
+        if !(self.square_mm.is_finite() && self.square_mm > 0.0) {
+            return Err(ChessboardError::Board(format!(
+                "square size {} mm must be a positive number",
+                self.square_mm
+            )));
+        }
+        Ok(())
+    }
+
+    fn pattern(&self) -> Size {
+        // Validated: both fit in i32.
+        Size::new(self.columns as i32, self.rows as i32)
+    }
+
+    /// Number of inner corners.
+    #[must_use]
+    pub fn corner_count(&self) -> usize {
+        self.columns as usize * self.rows as usize
+    }
+
+    /// The corners on the board, mm, in OpenCV's order (row by row), z = 0.
+    #[must_use]
+    pub fn object_points_mm(&self) -> Vec<Point3<f64>> {
+        (0..self.rows)
+            .flat_map(|r| {
+                (0..self.columns).map(move |c| {
+                    Point3::new(
+                        f64::from(c) * self.square_mm,
+                        f64::from(r) * self.square_mm,
+                        0.0,
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// Index pairs of neighbouring corners (along rows and columns), one square apart.
+    #[must_use]
+    pub fn neighbours(&self) -> Vec<(usize, usize)> {
+        let (cols, rows) = (self.columns as usize, self.rows as usize);
+        let mut out = Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                let i = r * cols + c;
+                if c + 1 < cols {
+                    out.push((i, i + 1));
+                }
+                if r + 1 < rows {
+                    out.push((i, i + cols));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// One stereo pair of files.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct PairFiles {
+    /// The pair ID: the file name between `left`/`right` and the extension.
+    pub id: String,
+    /// Left image.
+    pub left: PathBuf,
+    /// Right image.
+    pub right: PathBuf,
+}
+
+/// The pairs of a folder.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PairScan {
+    /// Complete pairs not excluded, ordered by ID.
+    pub pairs: Vec<PairFiles>,
+    /// Images without their partner.
+    pub unpaired: Vec<PathBuf>,
+    /// Pairs left out on request.
+    pub excluded: Vec<PairFiles>,
+}
+
+const EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+
+fn side_and_id(path: &Path) -> Option<(bool, String)> {
+    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+    if !EXTENSIONS.contains(&ext.as_str()) {
+        return None;
+    }
+    let stem = path.file_stem()?.to_str()?;
+    let lower = stem.to_ascii_lowercase();
+    if lower.starts_with("left") {
+        Some((false, stem[4..].to_owned()))
+    } else if lower.starts_with("right") {
+        Some((true, stem[5..].to_owned()))
+    } else {
+        None
+    }
+}
+
+fn compare_ids(a: &str, b: &str) -> std::cmp::Ordering {
+    match (a.parse::<u64>(), b.parse::<u64>()) {
+        (Ok(x), Ok(y)) => x.cmp(&y).then_with(|| a.cmp(b)),
+        _ => a.cmp(b),
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+}
+
+/// Finds the `leftNN` / `rightNN` pairs in `dir` (see the module doc for the rule). `exclude`
+/// lists file names (`left03.jpg`); excluding either image leaves out its pair.
+///
+/// # Errors
+/// [`ChessboardError`] when the folder cannot be read, holds no pair, holds two images for one
+/// side of a pair, or a name to exclude is not an image of a pair.
+pub fn scan_pairs(dir: &Path, exclude: &[String]) -> Result<PairScan, ChessboardError> {
+    let io = |source| ChessboardError::Io {
+        path: dir.to_owned(),
+        source,
+    };
+    let mut sides: std::collections::BTreeMap<String, [Option<PathBuf>; 2]> =
+        std::collections::BTreeMap::new();
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let path = entry.map_err(io)?.path();
+        if !path.is_file() {
+            continue;
+        }
+        let Some((right, id)) = side_and_id(&path) else {
+            continue;
+        };
+        let slot = &mut sides.entry(id.clone()).or_default()[usize::from(right)];
+        if let Some(first) = slot.replace(path.clone()) {
+            let (first, second) = if first < path {
+                (first, path)
+            } else {
+                (path, first)
+            };
+            return Err(ChessboardError::Ambiguous { id, first, second });
+        }
+    }
+    let mut scan = PairScan::default();
+    let mut ids: Vec<&String> = sides.keys().collect();
+    ids.sort_by(|a, b| compare_ids(a, b));
+    for name in exclude {
+        let known = sides
+            .values()
+            .flatten()
+            .flatten()
+            .any(|p| file_name(p) == *name);
+        if !known {
+            return Err(ChessboardError::UnknownExclude {
+                dir: dir.to_owned(),
+                name: name.clone(),
+            });
+        }
+    }
+    for id in ids {
+        match &sides[id] {
+            [Some(left), Some(right)] => {
+                let pair = PairFiles {
+                    id: id.clone(),
+                    left: left.clone(),
+                    right: right.clone(),
+                };
+                if exclude
+                    .iter()
+                    .any(|n| *n == file_name(left) || *n == file_name(right))
+                {
+                    scan.excluded.push(pair);
+                } else {
+                    scan.pairs.push(pair);
+                }
+            }
+            [Some(one), None] | [None, Some(one)] => scan.unpaired.push(one.clone()),
+            [None, None] => {}
+        }
+    }
+    if scan.pairs.is_empty() && scan.excluded.is_empty() {
+        return Err(ChessboardError::NoPairs {
+            dir: dir.to_owned(),
+        });
+    }
+    Ok(scan)
+}
+
+/// Finds the board's inner corners in an image to sub-pixel accuracy, in OpenCV's order (row
+/// by row); `None` when the board is not found.
+///
+/// # Errors
+/// OpenCV's error when a call fails (not when the board is missing).
+pub fn find_corners(
+    image: &GrayImage,
+    board: &Board,
+) -> Result<Option<Vec<Point2<f64>>>, opencv::Error> {
+    let mat = crate::cv::gray_as_mat(image)?;
+    let mut corners = Vector::<Point2f>::new();
+    let flags =
+        opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE;
+    if !opencv::calib3d::find_chessboard_corners(&mat, board.pattern(), &mut corners, flags)? {
+        return Ok(None);
+    }
+    if corners.len() != board.corner_count() {
+        return Ok(None);
+    }
+    let criteria = TermCriteria::new(
+        TermCriteria_Type::COUNT as i32 | TermCriteria_Type::EPS as i32,
+        30,
+        0.01,
+    )?;
+    opencv::imgproc::corner_sub_pix(
+        &mat,
+        &mut corners,
+        Size::new(11, 11),
+        Size::new(-1, -1),
+        criteria,
+    )?;
+    Ok(Some(
+        corners
+            .iter()
+            .map(|p| Point2::new(f64::from(p.x), f64::from(p.y)))
+            .collect(),
+    ))
+}
+
+/// The corners found in both images of one pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairCorners {
+    /// The pair.
+    pub files: PairFiles,
+    /// Corners in the raw left image, px, in the board's order.
+    pub left_px: Vec<Point2<f64>>,
+    /// The same corners in the raw right image, px.
+    pub right_px: Vec<Point2<f64>>,
+}
+
+/// A pair left out of the calibration, and why.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct SkippedPair {
+    /// Pair ID.
+    pub id: String,
+    /// Left image file name.
+    pub left: String,
+    /// Right image file name.
+    pub right: String,
+    /// Why: the board was not found in the left, right or both images.
+    pub reason: String,
+}
+
+/// What a calibration run is told beyond the images.
+#[derive(Debug, Clone)]
+pub struct CalibrationOptions {
+    /// The board.
+    pub board: Board,
+    /// Name of the rig written.
+    pub name: String,
+    /// Distance of the bin floor from the left camera, mm; `None`: the mean depth of the
+    /// farthest board (see [`CalibrationReport::floor_source`]).
+    pub floor_distance_mm: Option<f64>,
+}
+
+/// Per-pair figures of a calibration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairReport {
+    /// Pair ID.
+    pub id: String,
+    /// Left image file name.
+    pub left: String,
+    /// Right image file name.
+    pub right: String,
+    /// RMS reprojection error of this pair's left corners after `stereoCalibrate`, px.
+    pub rms_left_px: f64,
+    /// The same for the right corners, px.
+    pub rms_right_px: f64,
+    /// Mean |row difference| of corresponding corners after rectification, px.
+    pub epipolar_px: f64,
+    /// Mean distance of neighbouring triangulated corners, mm (the square size measured).
+    pub square_mm: f64,
+    /// Mean depth of the board's corners in the left camera frame, mm.
+    pub board_depth_mm: f64,
+}
+
+/// The figures of a calibration run (the CLI prints them; `--json` prints this).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibrationReport {
+    /// The folder of the pairs.
+    pub pairs_dir: PathBuf,
+    /// The board.
+    pub board: Board,
+    /// Image width and height, px.
+    pub image_size: [u32; 2],
+    /// Complete pairs found (not counting excluded ones).
+    pub pairs_found: usize,
+    /// Pairs used (board found in both images).
+    pub pairs_used: usize,
+    /// RMS reprojection error of `stereoCalibrate` over both cameras and all pairs used, px.
+    pub rms_px: f64,
+    /// RMS reprojection error of the left camera's own `calibrateCamera`, px.
+    pub mono_rms_left_px: f64,
+    /// RMS reprojection error of the right camera's own `calibrateCamera`, px.
+    pub mono_rms_right_px: f64,
+    /// Mean |row difference| of all corresponding corners after rectification, px.
+    pub mean_epipolar_px: f64,
+    /// Largest |row difference| of corresponding corners after rectification, px.
+    pub max_epipolar_px: f64,
+    /// Distance between the optical centres (|T|), mm.
+    pub baseline_mm: f64,
+    /// Focal length of the rectified pair, px.
+    pub rectified_focal_px: f64,
+    /// Mean distance of neighbouring triangulated corners over all pairs used, mm.
+    pub mean_square_mm: f64,
+    /// RMS deviation of those distances from the board's square size, mm.
+    pub square_rms_error_mm: f64,
+    /// Distance of the reference plane written into the rig, mm.
+    pub floor_distance_mm: f64,
+    /// Where that distance comes from.
+    pub floor_source: String,
+    /// Each pair used.
+    pub pairs: Vec<PairReport>,
+    /// Pairs skipped because the board was not found.
+    pub skipped: Vec<SkippedPair>,
+    /// Images without a partner.
+    pub unpaired: Vec<String>,
+    /// Pairs left out on request.
+    pub excluded: Vec<String>,
+    /// Conversions done while loading images (colour to gray, ...).
+    pub notes: Vec<String>,
+}
+
+/// The result of [`calibrate_pairs`].
+#[derive(Debug, Clone)]
+pub struct StereoCalibration {
+    /// The calibrated rig.
+    pub rig: StereoRig,
+    /// The figures.
+    pub report: CalibrationReport,
+    /// The corners of each pair used, raw image pixels.
+    pub corners: Vec<PairCorners>,
+}
+
+enum Found {
+    Both(PairCorners),
+    Skipped(SkippedPair),
+}
+
+/// Loads both images of every pair and finds the board in them.
+fn detect_all(
+    pairs: &[PairFiles],
+    board: &Board,
+) -> Result<(Vec<Found>, [u32; 2], Vec<String>), ChessboardError> {
+    let loaded: Vec<(PairFiles, GrayImage, GrayImage, Vec<String>)> = pairs
+        .par_iter()
+        .map(|p| -> Result<_, ChessboardError> {
+            let l = load_gray(&p.left)?;
+            let r = load_gray(&p.right)?;
+            let notes = l.conversions.into_iter().chain(r.conversions).collect();
+            Ok((p.clone(), l.image, r.image, notes))
+        })
+        .collect::<Result<_, _>>()?;
+    let Some((first_pair, first_image, _, _)) = loaded.first() else {
+        return Ok((Vec::new(), [0, 0], Vec::new()));
+    };
+    let size = first_image.dimensions();
+    for (pair, l, r, _) in &loaded {
+        for (path, image) in [(&pair.left, l), (&pair.right, r)] {
+            if image.dimensions() != size {
+                return Err(ChessboardError::ImageSize {
+                    path: path.clone(),
+                    width: image.width(),
+                    height: image.height(),
+                    first: first_pair.left.clone(),
+                    first_width: size.0,
+                    first_height: size.1,
+                });
+            }
+        }
+    }
+    let found: Vec<Found> = loaded
+        .par_iter()
+        .map(|(pair, l, r, _)| -> Result<Found, ChessboardError> {
+            let left = find_corners(l, board).map_err(cv(format!("{}", pair.left.display())))?;
+            let right = find_corners(r, board).map_err(cv(format!("{}", pair.right.display())))?;
+            let skip = |reason: &str| {
+                Found::Skipped(SkippedPair {
+                    id: pair.id.clone(),
+                    left: file_name(&pair.left),
+                    right: file_name(&pair.right),
+                    reason: reason.to_owned(),
+                })
+            };
+            Ok(match (left, right) {
+                (Some(left_px), Some(mut right_px)) => {
+                    // OpenCV may start a board from either end; both views must agree.
+                    let span = |c: &[Point2<f64>]| c[c.len() - 1] - c[0];
+                    if span(&left_px).dot(&span(&right_px)) < 0.0 {
+                        right_px.reverse();
+                    }
+                    Found::Both(PairCorners {
+                        files: pair.clone(),
+                        left_px,
+                        right_px,
+                    })
+                }
+                (None, Some(_)) => skip("board not found in the left image"),
+                (Some(_), None) => skip("board not found in the right image"),
+                (None, None) => skip("board not found in either image"),
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let notes = loaded.into_iter().flat_map(|(_, _, _, n)| n).collect();
+    Ok((found, [size.0, size.1], notes))
+}
+
+fn points2f(points: &[Point2<f64>]) -> Vector<Point2f> {
+    points
+        .iter()
+        .map(|p| Point2f::new(p.x as f32, p.y as f32))
+        .collect()
+}
+
+fn mat_values(mat: &Mat) -> opencv::Result<Vec<f64>> {
+    let mut as_f64 = Mat::default();
+    mat.convert_to(&mut as_f64, opencv::core::CV_64F, 1.0, 0.0)?;
+    let continuous = as_f64.try_clone()?;
+    Ok(continuous.data_typed::<f64>()?.to_vec())
+}
+
+fn intrinsics_of(k: &Mat, d: &Mat) -> opencv::Result<CameraIntrinsics> {
+    let k = mat_values(k)?;
+    let d = mat_values(d)?;
+    let mut distortion = [0.0; 5];
+    for (dst, src) in distortion.iter_mut().zip(&d) {
+        *dst = *src;
+    }
+    Ok(CameraIntrinsics {
+        fx_px: k[0],
+        fy_px: k[4],
+        cx_px: k[2],
+        cy_px: k[5],
+        distortion,
+    })
+}
+
+struct CvCalibration {
+    left: CameraIntrinsics,
+    right: CameraIntrinsics,
+    right_from_left: RightFromLeft,
+    rms_px: f64,
+    mono_rms: [f64; 2],
+    per_pair_px: Vec<[f64; 2]>,
+}
+
+fn run_opencv(
+    corners: &[PairCorners],
+    board: &Board,
+    image_size: [u32; 2],
+) -> opencv::Result<CvCalibration> {
+    let object: Vector<Point3f> = board
+        .object_points_mm()
+        .iter()
+        .map(|p| Point3f::new(p.x as f32, p.y as f32, 0.0))
+        .collect();
+    let objects: Vector<Vector<Point3f>> = corners.iter().map(|_| object.clone()).collect();
+    let left: Vector<Vector<Point2f>> = corners.iter().map(|c| points2f(&c.left_px)).collect();
+    let right: Vector<Vector<Point2f>> = corners.iter().map(|c| points2f(&c.right_px)).collect();
+    let size = Size::new(
+        i32::try_from(image_size[0]).unwrap_or(i32::MAX),
+        i32::try_from(image_size[1]).unwrap_or(i32::MAX),
+    );
+    let criteria = TermCriteria::new(
+        TermCriteria_Type::COUNT as i32 | TermCriteria_Type::EPS as i32,
+        100,
+        1e-10,
+    )?;
+    // Each camera alone first: a good start for the joint fit.
+    let mono = |points: &Vector<Vector<Point2f>>| -> opencv::Result<(Mat, Mat, f64)> {
+        let (mut k, mut d) = (Mat::default(), Mat::default());
+        let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
+        let rms = opencv::calib3d::calibrate_camera(
+            &objects, points, size, &mut k, &mut d, &mut rvecs, &mut tvecs, 0, criteria,
+        )?;
+        Ok((k, d, rms))
+    };
+    let (mut k1, mut d1, rms1) = mono(&left)?;
+    let (mut k2, mut d2, rms2) = mono(&right)?;
+    let (mut r, mut t, mut e, mut f, mut per_view) = (
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+        Mat::default(),
+    );
+    let rms = opencv::calib3d::stereo_calibrate_extended(
+        &objects,
+        &left,
+        &right,
+        &mut k1,
+        &mut d1,
+        &mut k2,
+        &mut d2,
+        size,
+        &mut r,
+        &mut t,
+        &mut e,
+        &mut f,
+        &mut per_view,
+        opencv::calib3d::CALIB_USE_INTRINSIC_GUESS,
+        criteria,
+    )?;
+    let r = mat_values(&r)?;
+    let t = mat_values(&t)?;
+    let per_view = mat_values(&per_view)?;
+    Ok(CvCalibration {
+        left: intrinsics_of(&k1, &d1)?,
+        right: intrinsics_of(&k2, &d2)?,
+        right_from_left: RightFromLeft {
+            rotation: [[r[0], r[1], r[2]], [r[3], r[4], r[5]], [r[6], r[7], r[8]]],
+            translation_mm: [t[0], t[1], t[2]],
+        },
+        rms_px: rms,
+        mono_rms: [rms1, rms2],
+        per_pair_px: per_view.chunks(2).map(|c| [c[0], c[1]]).collect(),
+    })
+}
+
+/// Figures of one pair measured through a rectified rig: row differences after
+/// rectification, triangulated corners, neighbour distances.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairGeometry {
+    /// |row difference| of each corner after rectification, px.
+    pub row_diff_px: Vec<f64>,
+    /// Triangulated corners in the left camera frame, mm (`None` where the disparity is not
+    /// positive).
+    pub points_mm: Vec<Option<Point3<f64>>>,
+    /// Distances of neighbouring triangulated corners ([`Board::neighbours`]), mm.
+    pub neighbour_mm: Vec<f64>,
+}
+
+/// Rectifies and triangulates one pair's corners with `rect`.
+#[must_use]
+pub fn pair_geometry(rect: &RectifiedRig, board: &Board, corners: &PairCorners) -> PairGeometry {
+    let (mut row_diff_px, mut points_mm) = (Vec::new(), Vec::new());
+    let left_from_rect = rect.rect_from_left.transpose();
+    for (l, r) in corners.left_px.iter().zip(&corners.right_px) {
+        let (l, r) = (rect.rectify_left_px(*l), rect.rectify_right_px(*r));
+        row_diff_px.push((l.y - r.y).abs());
+        points_mm.push(
+            rect.triangulate(l, r)
+                .map(|p| Point3::from(left_from_rect * p.coords)),
+        );
+    }
+    let neighbour_mm = board
+        .neighbours()
+        .into_iter()
+        .filter_map(|(i, j)| match (points_mm.get(i)?, points_mm.get(j)?) {
+            (Some(a), Some(b)) => Some((a - b).norm()),
+            _ => None,
+        })
+        .collect();
+    PairGeometry {
+        row_diff_px,
+        points_mm,
+        neighbour_mm,
+    }
+}
+
+fn mean(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        0.0
+    } else {
+        values.iter().sum::<f64>() / values.len() as f64
+    }
+}
+
+/// Calibrates a stereo rig from the chessboard pairs in `dir` (leaving out `exclude`).
+///
+/// Pairs where the board is not found in both images are skipped and listed in the report.
+/// The reference plane is `z = floor_distance_mm` in the left camera frame; when no distance
+/// is given, the mean depth of the farthest board (lay the board on the bin floor for one of
+/// the pairs; the others held nearer the cameras).
+///
+/// # Errors
+/// [`ChessboardError`]: an unreadable folder or image (naming the file), images of different
+/// sizes, fewer than [`MIN_PAIRS`] usable pairs, or an OpenCV failure.
+pub fn calibrate_pairs(
+    dir: &Path,
+    exclude: &[String],
+    options: &CalibrationOptions,
+) -> Result<StereoCalibration, ChessboardError> {
+    options.board.validate()?;
+    if let Some(d) = options.floor_distance_mm
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(ChessboardError::Board(format!(
+            "floor distance {d} mm must be a positive number"
+        )));
+    }
+    let scan = scan_pairs(dir, exclude)?;
+    let (found, image_size, notes) = detect_all(&scan.pairs, &options.board)?;
+    let mut corners = Vec::new();
+    let mut skipped = Vec::new();
+    for f in found {
+        match f {
+            Found::Both(c) => corners.push(c),
+            Found::Skipped(s) => skipped.push(s),
+        }
+    }
+    if corners.len() < MIN_PAIRS {
+        let list: Vec<String> = skipped
+            .iter()
+            .map(|s| format!("{} ({})", s.id, s.reason))
+            .collect();
+        return Err(ChessboardError::TooFewPairs {
+            dir: dir.to_owned(),
+            usable: corners.len(),
+            skipped: if list.is_empty() {
+                String::new()
+            } else {
+                format!("; skipped: {}", list.join(", "))
+            },
+        });
+    }
+    let cal = run_opencv(&corners, &options.board, image_size)
+        .map_err(cv(format!("{}: calibrating", dir.display())))?;
+    let mut rig = StereoRig {
+        name: options.name.clone(),
+        description: format!(
+            "chessboard calibration ({}x{} inner corners, {} mm squares) from {} pairs in {}",
+            options.board.columns,
+            options.board.rows,
+            options.board.square_mm,
+            corners.len(),
+            dir.display()
+        ),
+        image_size,
+        pixel_size_um: None,
+        left: cal.left,
+        right: cal.right,
+        right_from_left: cal.right_from_left,
+        // Replaced below, once the boards' depths are known.
+        reference_plane: Plane {
+            normal: [0.0, 0.0, 1.0],
+            distance_mm: 1000.0,
+        },
+        robot_from_camera: None,
+    };
+    rig.validate(dir)?;
+    let rect = RectifiedRig::new(&rig)?;
+    let mut pairs = Vec::new();
+    let (mut all_rows, mut all_squares) = (Vec::new(), Vec::new());
+    for (c, errors) in corners.iter().zip(&cal.per_pair_px) {
+        let g = pair_geometry(&rect, &options.board, c);
+        let depths: Vec<f64> = g.points_mm.iter().flatten().map(|p| p.z).collect();
+        pairs.push(PairReport {
+            id: c.files.id.clone(),
+            left: file_name(&c.files.left),
+            right: file_name(&c.files.right),
+            rms_left_px: errors[0],
+            rms_right_px: errors[1],
+            epipolar_px: mean(&g.row_diff_px),
+            square_mm: mean(&g.neighbour_mm),
+            board_depth_mm: mean(&depths),
+        });
+        all_rows.extend(g.row_diff_px);
+        all_squares.extend(g.neighbour_mm);
+    }
+    let (floor_distance_mm, floor_source) = match options.floor_distance_mm {
+        Some(d) => (d, "given".to_owned()),
+        None => {
+            let farthest = pairs
+                .iter()
+                .max_by(|a, b| a.board_depth_mm.total_cmp(&b.board_depth_mm))
+                .map_or((1000.0, String::new()), |p| {
+                    (p.board_depth_mm, p.id.clone())
+                });
+            (
+                farthest.0,
+                format!("mean depth of the farthest board (pair {})", farthest.1),
+            )
+        }
+    };
+    rig.reference_plane.distance_mm = floor_distance_mm;
+    rig.validate(dir)?;
+    let t = rig.right_from_left.translation();
+    let square = options.board.square_mm;
+    let report = CalibrationReport {
+        pairs_dir: dir.to_owned(),
+        board: options.board,
+        image_size,
+        pairs_found: scan.pairs.len(),
+        pairs_used: corners.len(),
+        rms_px: cal.rms_px,
+        mono_rms_left_px: cal.mono_rms[0],
+        mono_rms_right_px: cal.mono_rms[1],
+        mean_epipolar_px: mean(&all_rows),
+        max_epipolar_px: all_rows.iter().copied().fold(0.0, f64::max),
+        baseline_mm: t.norm(),
+        rectified_focal_px: rect.focal_px,
+        mean_square_mm: mean(&all_squares),
+        square_rms_error_mm: (all_squares
+            .iter()
+            .map(|s| (s - square).powi(2))
+            .sum::<f64>()
+            / all_squares.len().max(1) as f64)
+            .sqrt(),
+        floor_distance_mm,
+        floor_source,
+        pairs,
+        skipped,
+        unpaired: scan.unpaired.iter().map(|p| file_name(p)).collect(),
+        excluded: scan
+            .excluded
+            .iter()
+            .map(|p| {
+                format!(
+                    "{} ({} / {})",
+                    p.id,
+                    file_name(&p.left),
+                    file_name(&p.right)
+                )
+            })
+            .collect(),
+        notes,
+    };
+    Ok(StereoCalibration {
+        rig,
+        report,
+        corners,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pairs_are_found_by_name_ordered_and_excluded() {
+        let dir = crate::fsutil::test_dir("chessboard-scan");
+        for name in [
+            "left2.png",
+            "right2.png",
+            "Left10.JPG",
+            "RIGHT10.jpg",
+            "left1.jpeg",
+            "right1.jpeg",
+            "left7.png",
+            "notes.txt",
+            "leftover.xml",
+        ] {
+            std::fs::write(dir.join(name), b"x").unwrap();
+        }
+        let scan = scan_pairs(&dir, &[]).unwrap();
+        let ids: Vec<&str> = scan.pairs.iter().map(|p| p.id.as_str()).collect();
+        assert_eq!(ids, ["1", "2", "10"]);
+        assert_eq!(scan.unpaired, vec![dir.join("left7.png")]);
+        assert_eq!(scan.pairs[2].right, dir.join("RIGHT10.jpg"));
+
+        let scan = scan_pairs(&dir, &["right2.png".to_owned()]).unwrap();
+        assert_eq!(scan.pairs.len(), 2);
+        assert_eq!(scan.excluded[0].id, "2");
+        let msg = scan_pairs(&dir, &["left99.png".to_owned()])
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("left99.png"), "{msg}");
+
+        std::fs::write(dir.join("left2.jpg"), b"x").unwrap();
+        let msg = scan_pairs(&dir, &[]).unwrap_err().to_string();
+        assert!(
+            msg.contains("left2.jpg") && msg.contains("left2.png"),
+            "{msg}"
+        );
+
+        let empty = crate::fsutil::test_dir("chessboard-empty");
+        let msg = scan_pairs(&empty, &[]).unwrap_err().to_string();
+        assert!(msg.contains("no image pairs"), "{msg}");
+    }
+
+    #[test]
+    fn board_geometry() {
+        let board = Board {
+            columns: 3,
+            rows: 2,
+            square_mm: 30.0,
+        };
+        board.validate().unwrap();
+        let pts = board.object_points_mm();
+        assert_eq!(pts[1], Point3::new(30.0, 0.0, 0.0));
+        assert_eq!(pts[3], Point3::new(0.0, 30.0, 0.0));
+        let n = board.neighbours();
+        assert_eq!(n.len(), 2 * 2 + 3);
+        for (i, j) in n {
+            assert!(((pts[i] - pts[j]).norm() - 30.0).abs() < 1e-12);
+        }
+        assert!(
+            Board {
+                square_mm: 0.0,
+                ..board
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(Board { rows: 1, ..board }.validate().is_err());
+    }
+}
