@@ -78,6 +78,20 @@ pub enum CsvError {
         /// The text found.
         text: String,
     },
+    /// A field is a number, but not one the table allows.
+    #[error("{path}: line {line}, column {column} (`{name}`): {problem}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Line of the row.
+        line: usize,
+        /// Column number, 1-based.
+        column: usize,
+        /// Column name from the header.
+        name: String,
+        /// What is wrong with the value.
+        problem: String,
+    },
     /// A header but no data rows.
     #[error("{path}: no data rows after the header")]
     NoRows {
@@ -98,6 +112,36 @@ pub struct CsvRow {
     pub optional: Vec<Option<f64>>,
 }
 
+/// A table read by [`read_numeric`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CsvTable {
+    /// The file.
+    pub path: PathBuf,
+    /// The header's column names, in file order.
+    pub header: Vec<String>,
+    /// The data rows.
+    pub rows: Vec<CsvRow>,
+}
+
+impl CsvTable {
+    /// An error about the value in column `name` of the row at `line`, for checks beyond
+    /// "is a number" (ranges, consistency).
+    #[must_use]
+    pub fn invalid(&self, line: usize, name: &str, problem: impl Into<String>) -> CsvError {
+        CsvError::Invalid {
+            path: self.path.clone(),
+            line,
+            column: self
+                .header
+                .iter()
+                .position(|h| h == name)
+                .map_or(0, |i| i + 1),
+            name: name.to_owned(),
+            problem: problem.into(),
+        }
+    }
+}
+
 fn fields(line: &str) -> Vec<&str> {
     line.split(',').map(str::trim).collect()
 }
@@ -111,7 +155,7 @@ pub fn read_numeric(
     path: &Path,
     required: &[&str],
     optional: &[&str],
-) -> Result<Vec<CsvRow>, CsvError> {
+) -> Result<CsvTable, CsvError> {
     let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
         path: path.to_owned(),
         source,
@@ -194,7 +238,11 @@ pub fn read_numeric(
             path: path.to_owned(),
         });
     }
-    Ok(rows)
+    Ok(CsvTable {
+        path: path.to_owned(),
+        header: names.iter().map(|n| (*n).to_owned()).collect(),
+        rows,
+    })
 }
 
 /// Writes a numeric table atomically (`fsutil::write_atomically`): the header, then one line
@@ -230,7 +278,13 @@ mod tests {
             "# a comment\n\u{feff}b, note, a\n\n2.5, 7, -1e-3\r\n# mid comment\n3,8,0.1\n",
         )
         .unwrap();
-        let rows = read_numeric(&path, &["a", "b"], &["c", "note"]).unwrap();
+        let table = read_numeric(&path, &["a", "b"], &["c", "note"]).unwrap();
+        let msg = table.invalid(4, "a", "must be positive").to_string();
+        assert!(
+            msg.contains("line 4, column 3 (`a`): must be positive"),
+            "{msg}"
+        );
+        let rows = table.rows;
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].line, 4);
         assert_eq!(rows[0].required, vec![-1e-3, 2.5]);
@@ -239,7 +293,7 @@ mod tests {
 
         let values = vec![vec![0.1 + 0.2, -1.0 / 3.0], vec![1e-300, 12345.678]];
         write_numeric(&path, &["x", "y"], &values).unwrap();
-        let rows = read_numeric(&path, &["x", "y"], &[]).unwrap();
+        let rows = read_numeric(&path, &["x", "y"], &[]).unwrap().rows;
         let back: Vec<Vec<f64>> = rows.into_iter().map(|r| r.required).collect();
         assert_eq!(back, values);
     }

@@ -10,6 +10,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod cmd_calib;
+
 /// Stereo-vision recognition and picking of coil springs (see README.md).
 #[derive(Parser)]
 #[command(name = "coilpick", version, about)]
@@ -22,9 +24,11 @@ struct Cli {
 enum Command {
     /// Detect springs in a stereo pair and print the detection JSON on stdout.
     Detect(DetectArgs),
-    /// Calibration files: import from OpenCV, show.
+    /// Calibration files: import from OpenCV, show, fit the robot's pose.
     #[command(subcommand)]
     Calib(CalibCommand),
+    /// Calibrate the stereo rig from chessboard pairs (leftNN / rightNN images).
+    Calibrate(cmd_calib::CalibrateArgs),
     /// Draw a schematic scene of springs at known poses (for tests; not the physical renderer).
     Sketch(SketchArgs),
     /// Render a scene of the simulated cell: left.png, right.png and truth.json.
@@ -87,6 +91,8 @@ enum CalibCommand {
         /// The calibration file.
         file: PathBuf,
     },
+    /// Fit robot_from_camera to points measured in both frames and store it in the file.
+    Robot(cmd_calib::RobotArgs),
 }
 
 #[derive(Args)]
@@ -192,8 +198,14 @@ struct EvalArgs {
 #[derive(Args)]
 struct FitArgs {
     /// Number of isolated springs to render (random heights, angles and positions).
-    #[arg(long)]
-    sim: usize,
+    #[arg(long, required_unless_present = "samples", conflicts_with = "samples")]
+    sim: Option<usize>,
+    /// Fit measured samples from a CSV file instead (docs/formats.md).
+    #[arg(long, value_name = "FILE.csv")]
+    samples: Option<PathBuf>,
+    /// Write the simulated samples to a CSV file (readable by --samples).
+    #[arg(long, value_name = "FILE.csv", requires = "sim")]
+    save_samples: Option<PathBuf>,
     /// Seed of the first spring.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -658,7 +670,7 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
 }
 
 fn fit_command(args: &FitArgs) -> Result<()> {
-    use coilpick::fit::{ParallaxSample, fit_parallax};
+    use coilpick::fit::{MeasuredSample, fit_parallax};
     use coilpick::sim::{Cell, scene};
     use rand::{Rng, SeedableRng};
     let (rig, params) = load_rig_and_params(&args.rig)?;
@@ -672,8 +684,12 @@ fn fit_command(args: &FitArgs) -> Result<()> {
     let rect = pipeline.rig();
     let focal_baseline = rect.focal_px * rect.baseline_mm;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-    let mut samples = Vec::new();
-    for k in 0..args.sim {
+    let mut samples = match &args.samples {
+        Some(path) => coilpick::fit::load_samples(path, focal_baseline)?,
+        None => Vec::new(),
+    };
+    let sim_count = args.sim.unwrap_or(0);
+    for k in 0..sim_count {
         let theta: f64 = if k % 2 == 0 {
             rng.random_range(0.0..8.0)
         } else {
@@ -716,16 +732,22 @@ fn fit_command(args: &FitArgs) -> Result<()> {
             .filter(|(d, _)| *d <= coilpick::eval::MATCH_RADIUS_MM)
             .min_by(|a, b| a.0.total_cmp(&b.0));
         let Some((_, s)) = nearest else { continue };
-        // The depth that puts the axis centre at its true depth.
-        let target_depth = s.surface_depth_mm + (truth.center_mm[2] - s.center_mm[2]);
-        samples.push(ParallaxSample {
+        samples.push(MeasuredSample {
             disparity_px: s.disparity_px,
             phi_deg: s.phi_deg,
-            target_disparity_px: rect.disparity_px(target_depth),
+            height_mm: s.height_mm,
+            true_height_mm: truth.height_mm,
             focal_baseline_px_mm: focal_baseline,
         });
     }
-    let fit = fit_parallax(&samples, args.with_e)?;
+    if let Some(path) = &args.save_samples {
+        coilpick::fit::save_samples(path, &samples)?;
+    }
+    let parallax: Vec<_> = samples
+        .iter()
+        .map(MeasuredSample::parallax_sample)
+        .collect();
+    let fit = fit_parallax(&parallax, args.with_e)?;
     if let Some(path) = &args.apply {
         let mut preset = if path.is_file() {
             Params::load(path)?
@@ -743,15 +765,17 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         return write_stdout(&serde_json::to_string_pretty(&fit)?);
     }
     write_stdout(&format!(
-        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px, e = {:.3} px from {} of {} springs\n\
+        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px, e = {:.3} px from {}\n\
          depth error RMS: {:.2} mm uncorrected, {:.2} mm fitted, {:.2} mm held out (leave-one-out)\n\
          mean |depth error|: {:.2} mm uncorrected, {:.2} mm fitted{}",
         fit.a_px_per_deg,
         fit.b,
         fit.c_px,
         fit.e_px,
-        fit.samples,
-        args.sim,
+        match &args.samples {
+            Some(path) => format!("{} samples in {}", fit.samples, path.display()),
+            None => format!("{} of {sim_count} springs", fit.samples),
+        },
         fit.rms_uncorrected_mm,
         fit.rms_fitted_mm,
         fit.rms_leave_one_out_mm,
@@ -810,6 +834,7 @@ fn calib_command(cmd: &CalibCommand) -> Result<()> {
                 }
             ))
         }
+        CalibCommand::Robot(a) => cmd_calib::robot(a),
     }
 }
 
@@ -834,6 +859,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Some(Command::Detect(args)) => detect(args),
         Some(Command::Calib(cmd)) => calib_command(cmd),
+        Some(Command::Calibrate(args)) => cmd_calib::calibrate(args),
         Some(Command::Sketch(args)) => sketch_scene(args),
         Some(Command::Sim(args)) => simulate(args),
         Some(Command::Eval(args)) => evaluate(args),

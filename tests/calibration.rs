@@ -180,3 +180,340 @@ fn a_corrupt_image_is_an_error_naming_the_file() {
         .to_string();
     assert!(msg.contains("right02.jpg"), "{msg}");
 }
+
+// ---- The command line: `coilpick calibrate`, `coilpick calib robot`, `coilpick fit --samples`.
+
+fn coilpick(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_one_line_error(o: &std::process::Output, needles: &[&str]) {
+    assert_eq!(o.status.code(), Some(2), "stderr: {}", stderr(o));
+    let err = stderr(o);
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.starts_with("coilpick: error: "), "{err}");
+    for needle in needles {
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn calibrate_command_writes_json_and_yaml_that_import_reads_back() {
+    let dir = scratch("cli-calibrate");
+    let out = dir.join("calib/sample.json");
+    let prefix = dir.join("yaml/sample-");
+    std::fs::create_dir_all(dir.join("yaml")).unwrap();
+    let o = coilpick(&[
+        "calibrate",
+        "--pairs",
+        s(&data_dir()),
+        "--board",
+        "9x6",
+        "--square",
+        "30",
+        "--out",
+        s(&out),
+        "--yaml",
+        s(&prefix),
+        "--exclude",
+        "left03.jpg,right11.jpg",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pairs_used"], 11);
+    assert_eq!(v["excluded"].as_array().unwrap().len(), 2);
+    assert!(v["rms_px"].as_f64().unwrap() < 1.0, "{v}");
+    assert!(v["mean_epipolar_px"].as_f64().unwrap() < 0.3, "{v}");
+    assert!(
+        (v["mean_square_mm"].as_f64().unwrap() - 30.0).abs() < 0.5,
+        "{v}"
+    );
+    assert!(v["baseline_mm"].as_f64().unwrap() > 90.0, "{v}");
+    let pairs = v["pairs"].as_array().unwrap();
+    assert_eq!(pairs.len(), 11);
+    assert!(pairs.iter().all(|p| p["id"] != "03" && p["id"] != "11"));
+    assert!(pairs[0]["rms_left_px"].is_f64() && pairs[0]["rms_right_px"].is_f64());
+    let rig = load_rig(&out).unwrap();
+    assert_eq!(rig.name, "sample");
+
+    // The exported YAML, imported with the CLI, is the same rig.
+    let imported = dir.join("imported.json");
+    let floor = format!("{}", rig.reference_plane.distance_mm);
+    let o = coilpick(&[
+        "calib",
+        "import",
+        "--intrinsics",
+        &format!("{}intrinsics.yml", s(&prefix)),
+        "--extrinsics",
+        &format!("{}extrinsics.yml", s(&prefix)),
+        "--image-size",
+        "640x480",
+        "--floor-mm",
+        &floor,
+        "--name",
+        "sample",
+        "--out",
+        s(&imported),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut back = load_rig(&imported).unwrap();
+    back.description.clone_from(&rig.description);
+    assert_eq!(back, rig);
+
+    // The text report lists every pair and the figures.
+    let o = coilpick(&[
+        "calibrate",
+        "--pairs",
+        s(&data_dir()),
+        "--board",
+        "9x6",
+        "--square",
+        "30",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "RMS reprojection error",
+        "epipolar",
+        "baseline",
+        "left14.jpg",
+    ] {
+        assert!(text.contains(needle), "{needle} not in {text}");
+    }
+
+    // Bad input: one-line errors naming the problem.
+    let o = coilpick(&[
+        "calibrate",
+        "--pairs",
+        s(&dir),
+        "--board",
+        "9x6",
+        "--square",
+        "30",
+        "--out",
+        s(&out),
+    ]);
+    assert_one_line_error(&o, &["no image pairs", s(&dir)]);
+    let o = coilpick(&[
+        "calibrate",
+        "--pairs",
+        s(&data_dir()),
+        "--board",
+        "9by6",
+        "--square",
+        "30",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("9by6"), "{}", stderr(&o));
+}
+
+/// Points of a calibration target in the camera frame and where a robot would see them.
+fn robot_points(
+    path: &Path,
+    camera: &[[f64; 3]],
+) -> (nalgebra::Rotation3<f64>, nalgebra::Vector3<f64>) {
+    let r = nalgebra::Rotation3::from_euler_angles(3.1, -0.05, 1.2);
+    let t = nalgebra::Vector3::new(450.0, -120.0, 880.0);
+    let mut text = "cam_x_mm,cam_y_mm,cam_z_mm,robot_x_mm,robot_y_mm,robot_z_mm\n".to_owned();
+    for (k, c) in camera.iter().enumerate() {
+        let p = r * nalgebra::Vector3::from(*c) + t;
+        // A deterministic +-0.1 mm measurement error.
+        let e = 0.1 * if k % 2 == 0 { 1.0 } else { -1.0 };
+        text.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            c[0],
+            c[1],
+            c[2],
+            p.x + e,
+            p.y - e,
+            p.z + 0.5 * e
+        ));
+    }
+    std::fs::write(path, text).unwrap();
+    (r, t)
+}
+
+#[test]
+fn calib_robot_fits_and_stores_robot_from_camera() {
+    let dir = scratch("cli-robot");
+    let calib = dir.join("rig.json");
+    save_rig(&coilpick::StereoRig::paper_env_a(), &calib).unwrap();
+    let points = dir.join("points.csv");
+    let camera = [
+        [-120.0, -80.0, 760.0],
+        [130.0, -90.0, 770.0],
+        [110.0, 95.0, 740.0],
+        [-100.0, 85.0, 700.0],
+        [0.0, 0.0, 720.0],
+        [40.0, -30.0, 680.0],
+    ];
+    let (r, t) = robot_points(&points, &camera);
+    let o = coilpick(&[
+        "calib",
+        "robot",
+        "--points",
+        s(&points),
+        "--calib",
+        s(&calib),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("residual_mm") && text.contains("RMS"),
+        "{text}"
+    );
+    assert_eq!(text.lines().count(), 1 + 6 + 3, "{text}");
+    let rig = load_rig(&calib).unwrap();
+    let robot = rig.robot_from_camera.as_ref().unwrap();
+    let fit = robot.fit.as_ref().unwrap();
+    assert_eq!(fit.points, 6);
+    assert!(fit.rms_mm < 0.3 && fit.max_mm >= fit.rms_mm, "{fit:?}");
+    let p = nalgebra::Point3::new(10.0, 20.0, 730.0);
+    let truth = r * p.coords + t;
+    assert!((robot.apply(&p).coords - truth).norm() < 0.3);
+    // Everything else of the rig is unchanged, and the file still serves detection.
+    let mut without = rig.clone();
+    without.robot_from_camera = None;
+    assert_eq!(without, coilpick::StereoRig::paper_env_a());
+    let o = coilpick(&["calib", "show", s(&calib)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // --out leaves the input alone.
+    let other = dir.join("other.json");
+    save_rig(&coilpick::StereoRig::paper_env_a(), &calib).unwrap();
+    let o = coilpick(&[
+        "calib",
+        "robot",
+        "--points",
+        s(&points),
+        "--calib",
+        s(&calib),
+        "--out",
+        s(&other),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["robot_from_camera"]["fit"]["points"], 6);
+    assert!(load_rig(&calib).unwrap().robot_from_camera.is_none());
+    assert!(load_rig(&other).unwrap().robot_from_camera.is_some());
+
+    // Collinear points and too few points are refused, naming the file.
+    let line: Vec<[f64; 3]> = (0..5).map(|k| [f64::from(k) * 40.0, 10.0, 700.0]).collect();
+    robot_points(&points, &line);
+    let o = coilpick(&[
+        "calib",
+        "robot",
+        "--points",
+        s(&points),
+        "--calib",
+        s(&calib),
+    ]);
+    assert_one_line_error(&o, &["points.csv", "collinear"]);
+    robot_points(&points, &camera[..2]);
+    let o = coilpick(&[
+        "calib",
+        "robot",
+        "--points",
+        s(&points),
+        "--calib",
+        s(&calib),
+    ]);
+    assert_one_line_error(&o, &["points.csv", "at least 3"]);
+    std::fs::write(
+        &points,
+        "cam_x_mm,cam_y_mm,cam_z_mm,robot_x_mm,robot_y_mm\n1,2,3,4,5\n",
+    )
+    .unwrap();
+    let o = coilpick(&[
+        "calib",
+        "robot",
+        "--points",
+        s(&points),
+        "--calib",
+        s(&calib),
+    ]);
+    assert_one_line_error(&o, &["points.csv", "robot_z_mm"]);
+}
+
+#[test]
+fn fit_samples_round_trip_through_save_samples() {
+    let dir = scratch("cli-fit");
+    let samples = dir.join("samples.csv");
+    let o = coilpick(&[
+        "fit",
+        "--sim",
+        "10",
+        "--seed",
+        "100",
+        "--save-samples",
+        s(&samples),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let simulated: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let text = std::fs::read_to_string(&samples).unwrap();
+    let rows = text.lines().count() - 1;
+    assert_eq!(simulated["samples"], rows, "{text}");
+    assert!(rows >= 5, "{text}");
+    assert!(text.starts_with("disparity_px,phi_deg,height_mm,true_height_mm"));
+
+    let preset = dir.join("preset.json");
+    let o = coilpick(&[
+        "fit",
+        "--samples",
+        s(&samples),
+        "--json",
+        "--apply",
+        s(&preset),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let measured: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(measured, simulated);
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&preset).unwrap()).unwrap();
+    assert_eq!(p["pose"]["parallax_c_px"], simulated["c_px"]);
+
+    // The text report names the file.
+    let o = coilpick(&["fit", "--samples", s(&samples), "--with-e"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("samples in") && out.contains("held out"),
+        "{out}"
+    );
+
+    // A malformed row: the file, the line and the column.
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let mut fields: Vec<String> = lines[3].split(',').map(str::to_owned).collect();
+    fields[2] = "12.x".to_owned();
+    lines[3] = fields.join(",");
+    std::fs::write(&samples, lines.join("\n")).unwrap();
+    let o = coilpick(&["fit", "--samples", s(&samples)]);
+    assert_one_line_error(
+        &o,
+        &["samples.csv", "line 4, column 3 (`height_mm`)", "12.x"],
+    );
+    // --sim and --samples exclude each other; one of them is needed.
+    let o = coilpick(&["fit"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = coilpick(&["fit", "--sim", "3", "--samples", s(&samples)]);
+    assert_eq!(o.status.code(), Some(2));
+}

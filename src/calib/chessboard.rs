@@ -321,6 +321,26 @@ pub fn scan_pairs(dir: &Path, exclude: &[String]) -> Result<PairScan, Chessboard
     Ok(scan)
 }
 
+/// Half-size of `cornerSubPix`'s search window: 0.3 of the smallest distance between
+/// neighbouring corners, within [2, 11] px, so the window never reaches the next corner. (A
+/// fixed 11 px, OpenCV's sample, doubles the reprojection error on 640x480 images of this
+/// board, whose squares are 20-40 px: 0.44 px against 0.22 px RMS.)
+fn sub_pix_half_window_px(corners: &Vector<Point2f>, board: &Board) -> i32 {
+    let spacing = board
+        .neighbours()
+        .into_iter()
+        .filter_map(|(i, j)| {
+            let (a, b) = (corners.get(i).ok()?, corners.get(j).ok()?);
+            Some(f64::from((a.x - b.x).hypot(a.y - b.y)))
+        })
+        .fold(f64::MAX, f64::min);
+    if spacing == f64::MAX {
+        return 5;
+    }
+    // Clamped to [2, 11] first, so the cast is exact.
+    (0.3 * spacing).floor().clamp(2.0, 11.0) as i32
+}
+
 /// Finds the board's inner corners in an image to sub-pixel accuracy, in OpenCV's order (row
 /// by row); `None` when the board is not found.
 ///
@@ -345,10 +365,11 @@ pub fn find_corners(
         30,
         0.01,
     )?;
+    let half = sub_pix_half_window_px(&corners, board);
     opencv::imgproc::corner_sub_pix(
         &mat,
         &mut corners,
-        Size::new(11, 11),
+        Size::new(half, half),
         Size::new(-1, -1),
         criteria,
     )?;
@@ -480,11 +501,15 @@ enum Found {
     Skipped(SkippedPair),
 }
 
+/// What [`detect_all`] finds: per pair, the image size, the loading notes.
+struct Detected {
+    found: Vec<Found>,
+    image_size: [u32; 2],
+    notes: Vec<String>,
+}
+
 /// Loads both images of every pair and finds the board in them.
-fn detect_all(
-    pairs: &[PairFiles],
-    board: &Board,
-) -> Result<(Vec<Found>, [u32; 2], Vec<String>), ChessboardError> {
+fn detect_all(pairs: &[PairFiles], board: &Board) -> Result<Detected, ChessboardError> {
     let loaded: Vec<(PairFiles, GrayImage, GrayImage, Vec<String>)> = pairs
         .par_iter()
         .map(|p| -> Result<_, ChessboardError> {
@@ -495,7 +520,11 @@ fn detect_all(
         })
         .collect::<Result<_, _>>()?;
     let Some((first_pair, first_image, _, _)) = loaded.first() else {
-        return Ok((Vec::new(), [0, 0], Vec::new()));
+        return Ok(Detected {
+            found: Vec::new(),
+            image_size: [0, 0],
+            notes: Vec::new(),
+        });
     };
     let size = first_image.dimensions();
     for (pair, l, r, _) in &loaded {
@@ -545,7 +574,11 @@ fn detect_all(
         })
         .collect::<Result<_, _>>()?;
     let notes = loaded.into_iter().flat_map(|(_, _, _, n)| n).collect();
-    Ok((found, [size.0, size.1], notes))
+    Ok(Detected {
+        found,
+        image_size: [size.0, size.1],
+        notes,
+    })
 }
 
 fn points2f(points: &[Point2<f64>]) -> Vector<Point2f> {
@@ -609,12 +642,22 @@ fn run_opencv(
         100,
         1e-10,
     )?;
-    // Each camera alone first: a good start for the joint fit.
+    // Each camera alone first: a good start for the joint fit. k3 stays 0: a handful of
+    // boards does not pin down a sixth-order term (fitted, it came out 0.24 in one camera and
+    // -0.01 in the other on the OpenCV sample pairs, for the same RMS).
     let mono = |points: &Vector<Vector<Point2f>>| -> opencv::Result<(Mat, Mat, f64)> {
         let (mut k, mut d) = (Mat::default(), Mat::default());
         let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
         let rms = opencv::calib3d::calibrate_camera(
-            &objects, points, size, &mut k, &mut d, &mut rvecs, &mut tvecs, 0, criteria,
+            &objects,
+            points,
+            size,
+            &mut k,
+            &mut d,
+            &mut rvecs,
+            &mut tvecs,
+            opencv::calib3d::CALIB_FIX_K3,
+            criteria,
         )?;
         Ok((k, d, rms))
     };
@@ -641,7 +684,7 @@ fn run_opencv(
         &mut e,
         &mut f,
         &mut per_view,
-        opencv::calib3d::CALIB_USE_INTRINSIC_GUESS,
+        opencv::calib3d::CALIB_USE_INTRINSIC_GUESS | opencv::calib3d::CALIB_FIX_K3,
         criteria,
     )?;
     let r = mat_values(&r)?;
@@ -733,7 +776,11 @@ pub fn calibrate_pairs(
         )));
     }
     let scan = scan_pairs(dir, exclude)?;
-    let (found, image_size, notes) = detect_all(&scan.pairs, &options.board)?;
+    let Detected {
+        found,
+        image_size,
+        notes,
+    } = detect_all(&scan.pairs, &options.board)?;
     let mut corners = Vec::new();
     let mut skipped = Vec::new();
     for f in found {

@@ -219,8 +219,9 @@ pub const POINT_COLUMNS: [&str; 6] = [
 /// # Errors
 /// [`crate::csvfile::CsvError`] naming the file, line and column of a bad value.
 pub fn load_point_pairs(path: &Path) -> Result<Vec<PointPair>, crate::csvfile::CsvError> {
-    let rows = crate::csvfile::read_numeric(path, &POINT_COLUMNS, &[])?;
-    Ok(rows
+    let table = crate::csvfile::read_numeric(path, &POINT_COLUMNS, &[])?;
+    Ok(table
+        .rows
         .into_iter()
         .map(|row| {
             let v = row.required;

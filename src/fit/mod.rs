@@ -6,6 +6,12 @@
 //! `a phi + b d_p + c`, so the fit solves `target - d_p = a phi + b d_p + c`; optionally also
 //! `e sin^2 phi` (beyond the paper, see `PoseConfig::parallax_e_px`).
 
+mod samples;
+
+pub use samples::{
+    FOCAL_BASELINE_COLUMN, MeasuredSample, SAMPLE_COLUMNS, load_samples, save_samples,
+};
+
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
