@@ -470,5 +470,43 @@ mod tests {
         rig.right_from_left.rotation[0][1] = 0.5;
         let err = rig.validate(std::path::Path::new("rig.json")).unwrap_err();
         assert!(err.to_string().contains("right_from_left.rotation"));
+
+        let mut rig = StereoRig::paper_env_a();
+        rig.robot_from_camera = Some(RobotFromCamera {
+            rotation: [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            translation_mm: [0.0; 3],
+            fit: None,
+        });
+        let err = rig.validate(std::path::Path::new("rig.json")).unwrap_err();
+        assert!(
+            err.to_string().contains("robot_from_camera.rotation"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn robot_from_camera_is_optional_in_the_file() {
+        // A file written before the field existed.
+        let mut value = serde_json::to_value(StereoRig::paper_env_a()).unwrap();
+        value.as_object_mut().unwrap().remove("robot_from_camera");
+        let rig: StereoRig = serde_json::from_value(value).unwrap();
+        assert!(rig.robot_from_camera.is_none());
+        // Without a fit the field is not written at all; with one it round-trips.
+        let text = serde_json::to_string(&rig).unwrap();
+        assert!(!text.contains("robot_from_camera"));
+        let mut with = rig.clone();
+        with.robot_from_camera = Some(RobotFromCamera {
+            rotation: [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            translation_mm: [400.0, 10.0, 900.0],
+            fit: Some(hand_eye::RigidFitResiduals {
+                points: 3,
+                rms_mm: 0.2,
+                max_mm: 0.3,
+                residuals_mm: vec![0.1, 0.3, 0.15],
+            }),
+        });
+        with.validate(std::path::Path::new("x")).unwrap();
+        let back: StereoRig = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+        assert_eq!(back, with);
     }
 }
