@@ -147,8 +147,10 @@ impl Board {
     }
 
     fn pattern(&self) -> Size {
-        // Validated: both fit in i32.
-        Size::new(self.columns as i32, self.rows as i32)
+        Size::new(
+            i32::try_from(self.columns).unwrap_or(i32::MAX),
+            i32::try_from(self.rows).unwrap_or(i32::MAX),
+        )
     }
 
     /// Number of inner corners.
