@@ -84,6 +84,9 @@ struct GuiArgs {
     /// With --screenshot: select this spring (1 = first in pick order) before the screenshot.
     #[arg(long, requires = "screenshot")]
     select: Option<usize>,
+    /// With --screenshot: show the plots tab.
+    #[arg(long, requires = "screenshot")]
+    plots: bool,
     /// Measure frame time (all layers on) and slider-to-overlay latency, write them as JSON
     /// here, then quit.
     #[arg(long, conflicts_with = "screenshot")]
@@ -930,6 +933,7 @@ fn gui(args: &GuiArgs) -> Result<()> {
         .map(|path| coilpick::gui::ScreenshotPlan {
             path,
             select: args.select.map(|k| k.saturating_sub(1)),
+            plots: args.plots,
         });
     coilpick::gui::run(startup, shot, args.measure.clone())?;
     if let Some(path) = &args.measure {

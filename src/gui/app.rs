@@ -79,6 +79,8 @@ pub struct ScreenshotPlan {
     pub path: PathBuf,
     /// Spring to select first (index in pick order).
     pub select: Option<usize>,
+    /// Show the plots instead of the details on the right.
+    pub plots: bool,
 }
 
 /// Measurements the workbench makes of itself (frame time, slider-to-overlay latency).
@@ -92,6 +94,9 @@ pub struct PerfReport {
     pub p95_frame_interval_ms: f64,
     /// Mean time spent building the UI (inside `App::ui`), ms.
     pub mean_ui_ms: f64,
+    /// Mean CPU time of a whole frame as eframe reports it (UI, tessellation, rendering
+    /// commands; no vsync wait), ms.
+    pub mean_frame_cpu_ms: f64,
     /// Parameter changes measured.
     pub changes: usize,
     /// Mean latency from a parameter change to the frame that shows its result, ms.
@@ -109,6 +114,7 @@ struct MeasureState {
     path: PathBuf,
     intervals_ms: Vec<f64>,
     ui_ms: Vec<f64>,
+    cpu_ms: Vec<f64>,
     latencies_ms: Vec<f64>,
     change_at: Option<Instant>,
     frames_left: usize,
@@ -327,10 +333,13 @@ impl WorkbenchApp {
             return;
         }
         shot.settled_frames += 1;
-        if shot.settled_frames == 2
-            && let Some(k) = shot.plan.select
-        {
-            self.select(Some(Selection::Spring(k)));
+        if shot.settled_frames == 2 {
+            if shot.plan.plots {
+                self.right_tab = RightTab::Plots;
+            }
+            if let Some(k) = shot.plan.select {
+                self.select(Some(Selection::Spring(k)));
+            }
         }
         let Some(shot) = &mut self.screenshot else {
             return;
@@ -363,13 +372,20 @@ impl WorkbenchApp {
             path,
             intervals_ms: Vec::new(),
             ui_ms: Vec::new(),
+            cpu_ms: Vec::new(),
             latencies_ms: Vec::new(),
             change_at: None,
             frames_left: 200,
         });
     }
 
-    fn measure_step(&mut self, ctx: &egui::Context, frame_start: Instant, got_result: bool) {
+    fn measure_step(
+        &mut self,
+        ctx: &egui::Context,
+        frame_start: Instant,
+        got_result: bool,
+        cpu_s: Option<f32>,
+    ) {
         let Some(m) = &mut self.measure else {
             return;
         };
@@ -383,6 +399,7 @@ impl WorkbenchApp {
                     .push((frame_start - last).as_secs_f64() * 1e3);
             }
             m.ui_ms.push(frame_start.elapsed().as_secs_f64() * 1e3);
+            m.cpu_ms.extend(cpu_s.map(|s| f64::from(s) * 1e3));
             m.frames_left -= 1;
             return;
         }
@@ -432,6 +449,7 @@ impl WorkbenchApp {
             mean_frame_interval_ms: mean(&m.intervals_ms),
             p95_frame_interval_ms: p95,
             mean_ui_ms: mean(&m.ui_ms),
+            mean_frame_cpu_ms: mean(&m.cpu_ms),
             changes: m.latencies_ms.len(),
             mean_change_latency_ms: mean(&m.latencies_ms),
             max_change_latency_ms: m.latencies_ms.iter().copied().fold(0.0, f64::max),
@@ -881,6 +899,7 @@ impl WorkbenchApp {
                     .suffix(" springs"),
             );
             ui.add(egui::DragValue::new(&mut self.sim_seed).prefix("seed "));
+            ui.menu_button("Cell", |ui| self.cell_ui(ui));
             if rendering {
                 ui.spinner();
             }
@@ -1018,6 +1037,65 @@ impl WorkbenchApp {
                 self.load_calib(&p);
             }
         });
+    }
+
+    /// The simulated cell's light and sensor, used by the next "New pile".
+    fn cell_ui(&mut self, ui: &mut egui::Ui) {
+        ui.label(format!("{} (applies to the next new pile)", self.cell.name));
+        let intensity_speed = self.cell.light.intensity * 0.01;
+        let exposure_speed = self.cell.sensor.exposure * 0.01;
+        egui::Grid::new("cell-grid").num_columns(2).show(ui, |ui| {
+            let l = &mut self.cell.light;
+            ui.label("light intensity");
+            ui.add(
+                egui::DragValue::new(&mut l.intensity)
+                    .speed(intensity_speed)
+                    .range(0.0..=f64::MAX),
+            );
+            ui.end_row();
+            ui.label("ambient");
+            ui.add(
+                egui::DragValue::new(&mut l.ambient)
+                    .speed(0.001)
+                    .range(0.0..=f64::MAX),
+            );
+            ui.end_row();
+            ui.label("cone half angle");
+            ui.add(
+                egui::DragValue::new(&mut l.cone_half_angle_deg)
+                    .speed(0.2)
+                    .range(1.0..=89.0)
+                    .suffix(" deg"),
+            );
+            ui.end_row();
+            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                ui.label(format!("light {axis}"));
+                ui.add(
+                    egui::DragValue::new(&mut l.position_mm[i])
+                        .speed(1.0)
+                        .suffix(" mm"),
+                );
+                ui.end_row();
+            }
+            ui.label("exposure");
+            let e = &mut self.cell.sensor.exposure;
+            ui.add(
+                egui::DragValue::new(e)
+                    .speed(exposure_speed)
+                    .range(0.0..=f64::MAX),
+            );
+            ui.end_row();
+            ui.label("steel roughness");
+            ui.add(
+                egui::DragValue::new(&mut self.cell.steel.roughness)
+                    .speed(0.005)
+                    .range(0.01..=1.0),
+            );
+            ui.end_row();
+        });
+        if ui.button("Back to the paper's cell").clicked() {
+            self.cell = Cell::paper();
+        }
     }
 
     fn layers_ui(&mut self, ui: &mut egui::Ui) {
@@ -1297,7 +1375,7 @@ fn load_truth_beside(left: &Path) -> Option<Vec<crate::sim::scene::SpringTruth>>
 }
 
 impl eframe::App for WorkbenchApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let now = Instant::now();
         if let Some(last) = self.last_frame {
             let ms = (now - last).as_secs_f32() * 1e3;
@@ -1355,7 +1433,7 @@ impl eframe::App for WorkbenchApp {
             ctx.request_repaint_after(std::time::Duration::from_millis(50));
         }
         self.screenshot_step(&ctx);
-        self.measure_step(&ctx, now, got_result);
+        self.measure_step(&ctx, now, got_result, frame.info().cpu_usage);
         self.last_frame = Some(now);
     }
 }

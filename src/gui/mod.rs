@@ -53,13 +53,17 @@ pub fn run(
     if !display_available() {
         return Err(GuiError::NoDisplay);
     }
-    let options = eframe::NativeOptions {
+    let mut options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("coilpick workbench")
             .with_inner_size([1600.0, 900.0])
             .with_drag_and_drop(true),
         ..Default::default()
     };
+    if measure_to.is_some() {
+        // Measure our work, not the display's refresh: no waiting for vsync.
+        options.wgpu_options.surface.present_mode = eframe::wgpu::PresentMode::AutoNoVsync;
+    }
     eframe::run_native(
         "coilpick",
         options,
