@@ -463,10 +463,16 @@ fn draw_side(
             painter.text(
                 p + vec2(8.0, 4.0),
                 egui::Align2::LEFT_TOP,
-                format!(
-                    "{:.1} mm\nθ {:.0}° φ {:.0}°",
-                    s.height_mm, s.theta_deg, s.phi_deg
-                ),
+                // Zoomed out, the height alone keeps a pile readable; theta and phi appear
+                // when zoomed in and on the selected spring.
+                if pane.zoom >= 0.75 || selected {
+                    format!(
+                        "{:.1} mm\nθ {:.0}° φ {:.0}°",
+                        s.height_mm, s.theta_deg, s.phi_deg
+                    )
+                } else {
+                    format!("{:.0}", s.height_mm)
+                },
                 egui::FontId::monospace(11.0),
                 if selected {
                     Color32::WHITE
