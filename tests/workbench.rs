@@ -288,3 +288,81 @@ fn snapshots_of_the_main_screen_and_the_detail_panel() {
     h.run_steps(3);
     h.snapshot("detail_panel");
 }
+
+#[test]
+fn the_parallax_fit_window_collects_fits_and_applies_a_b_c() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.get_by_label("Fit a, b, c…").click();
+    h.run_steps(2);
+    h.get_by_label("Add from truth").click();
+    h.run_steps(2);
+    let n = h.state_mut().fit_panel_mut().samples.len();
+    assert!(n >= 8, "{n} samples from the sample pile's truth");
+    h.get_by_label("Run fit").click();
+    h.run_steps(2);
+    let fit = h.state_mut().fit_panel_mut().fit.clone().expect("fitted");
+    assert_eq!(fit.samples, n);
+    assert!(fit.rms_fitted_mm <= fit.rms_uncorrected_mm, "{fit:?}");
+    h.get_by_label("Apply to the preset").click();
+    settle(&mut h);
+    let pose = &h.state().params().pose;
+    assert_eq!(pose.parallax_a_px_per_deg, fit.a_px_per_deg);
+    assert_eq!(pose.parallax_c_px, fit.c_px);
+    assert!(h.state().unsaved());
+
+    // The samples round-trip through a CSV file.
+    let path = temp_dir("fit").join("samples.csv");
+    let mut d = ScriptedDialogs::default();
+    d.answer(Ask::SaveSamples, &path);
+    d.answer(Ask::OpenSamples, &path);
+    h.state_mut().set_dialogs(Box::new(d));
+    h.get_by_label("Save CSV…").click();
+    h.run_steps(2);
+    h.get_by_label("Clear").click();
+    h.run_steps(2);
+    assert!(h.state_mut().fit_panel_mut().samples.is_empty());
+    h.get_by_label("Load CSV…").click();
+    h.run_steps(2);
+    assert_eq!(h.state_mut().fit_panel_mut().samples.len(), n);
+}
+
+#[test]
+fn the_calibration_window_calibrates_drops_a_pair_and_recalibrates() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    let mut d = ScriptedDialogs::default();
+    d.answer(
+        Ask::OpenChessboards,
+        repo("tests/data/opencv-stereo-chessboard"),
+    );
+    h.state_mut().set_dialogs(Box::new(d));
+    h.get_by_label("Calibrate…").click();
+    h.run_steps(2);
+    h.get_by_label("Pairs folder…").click();
+    h.run_steps(2);
+    h.get_by_label("Calibrate").click();
+    settle(&mut h);
+    let msg = h.state_mut().calib_panel_mut().message.clone();
+    assert!(msg.starts_with("13 of 13 pairs"), "{msg}");
+    let rms = h
+        .state_mut()
+        .calib_panel_mut()
+        .result
+        .as_ref()
+        .unwrap()
+        .report
+        .rms_px;
+    assert!(rms < 1.0, "{rms}");
+    // Corners of the first pair are drawn; drop it and recalibrate.
+    assert!(h.query_by_label_contains("54 corners found").is_some());
+    h.get_all_by_label("drop").next().unwrap().click();
+    h.run_steps(2);
+    h.get_by_label("Recalibrate").click();
+    settle(&mut h);
+    let msg = h.state_mut().calib_panel_mut().message.clone();
+    assert!(
+        msg.starts_with("12 of 13 pairs") || msg.starts_with("12 of 12 pairs"),
+        "{msg}"
+    );
+}

@@ -27,6 +27,27 @@ pub struct MeasuredSample {
 }
 
 impl MeasuredSample {
+    /// A sample from a detected side-highlight spring and its true height (a jig, a robot
+    /// touch-off or the simulator's truth). The detection may have been made with the
+    /// correction on: its height is taken back to the uncorrected parallax along the depth
+    /// (`height` falls by as much as the depth of the corresponding point grows).
+    #[must_use]
+    pub fn from_spring(
+        spring: &crate::vision::Spring,
+        focal_baseline_px_mm: f64,
+        true_height_mm: f64,
+    ) -> Self {
+        let ft = focal_baseline_px_mm;
+        let depth_shift_mm = ft / spring.disparity_px - ft / spring.corrected_disparity_px;
+        Self {
+            disparity_px: spring.disparity_px,
+            phi_deg: spring.phi_deg,
+            height_mm: spring.height_mm - depth_shift_mm,
+            true_height_mm,
+            focal_baseline_px_mm: ft,
+        }
+    }
+
     /// The sample the fit uses: the parallax that would have given the true height.
     #[must_use]
     pub fn parallax_sample(&self) -> ParallaxSample {
@@ -116,6 +137,46 @@ pub fn save_samples(path: &Path, samples: &[MeasuredSample]) -> Result<(), CsvEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_corrected_detection_gives_back_its_uncorrected_measurement() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let params =
+            crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
+        assert!(params.pose.apply_parallax_correction);
+        let rig = crate::calib::StereoRig::paper_env_a();
+        let (l, r) = crate::camera::load_pair(
+            &root.join("assets/scenes/single-inclined/left.png"),
+            &root.join("assets/scenes/single-inclined/right.png"),
+        )
+        .unwrap();
+        let pipeline = crate::vision::Pipeline::new(&rig, params.clone()).unwrap();
+        let ft = pipeline.rig().focal_px * pipeline.rig().baseline_mm;
+        let corrected = &pipeline.run(&l.image, &r.image).unwrap().springs[0];
+        assert!((corrected.corrected_disparity_px - corrected.disparity_px).abs() > 0.1);
+        // The same scene without the correction: the height from_spring recovers.
+        let mut off = params;
+        off.pose.apply_parallax_correction = false;
+        let raw = &crate::vision::Pipeline::new(&rig, off)
+            .unwrap()
+            .run(&l.image, &r.image)
+            .unwrap()
+            .springs[0];
+        let sample = MeasuredSample::from_spring(corrected, ft, corrected.height_mm);
+        assert!((sample.disparity_px - raw.disparity_px).abs() < 1e-9);
+        assert!(
+            (sample.height_mm - raw.height_mm).abs() < 0.3,
+            "{} vs {}",
+            sample.height_mm,
+            raw.height_mm
+        );
+        // Taking the corrected height as the truth asks for the corrected parallax.
+        let target = sample.parallax_sample().target_disparity_px;
+        assert!(
+            (target - corrected.corrected_disparity_px).abs() < 1e-6,
+            "{target}"
+        );
+    }
 
     #[test]
     fn target_parallax_gives_the_true_height() {

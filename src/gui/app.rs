@@ -2,6 +2,7 @@
 
 use super::detail::{detail_ui, sections_for};
 use super::dialogs::{Ask, FileDialogs, NativeDialogs};
+use super::panels::{CalibAction, CalibPanel, FitAction, FitPanel, calib_window_ui, fit_window_ui};
 use super::params_ui::params_ui;
 use super::plots::{area_histogram_ui, direction_curvature_ui, springs_views_ui};
 use super::view::{Layers, ResultTextures, Selection, ViewState, stereo_view_ui};
@@ -198,6 +199,9 @@ pub struct WorkbenchApp {
     stable: bool,
     ctx: egui::Context,
     measure: Option<MeasureState>,
+    focal_baseline_px_mm: f64,
+    fit_panel: FitPanel,
+    calib_panel: CalibPanel,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -273,6 +277,9 @@ impl WorkbenchApp {
             stable: false,
             ctx: ctx.clone(),
             measure: None,
+            focal_baseline_px_mm: 0.0,
+            fit_panel: FitPanel::default(),
+            calib_panel: CalibPanel::default(),
         };
         match startup.source {
             StartSource::Sample => app.load_sample(),
@@ -502,10 +509,22 @@ impl WorkbenchApp {
         self.dialogs = dialogs;
     }
 
-    /// Whether a detection or render is still running.
+    /// Whether a detection, render or calibration is still running.
     #[must_use]
     pub fn busy(&self) -> bool {
-        self.received < self.requested || self.render.as_ref().is_some_and(RenderWorker::busy)
+        self.received < self.requested
+            || self.render.as_ref().is_some_and(RenderWorker::busy)
+            || self.calib_panel.busy()
+    }
+
+    /// The parallax-correction window's state.
+    pub fn fit_panel_mut(&mut self) -> &mut FitPanel {
+        &mut self.fit_panel
+    }
+
+    /// The stereo-calibration window's state.
+    pub fn calib_panel_mut(&mut self) -> &mut CalibPanel {
+        &mut self.calib_panel
     }
 
     /// The current result.
@@ -796,6 +815,7 @@ impl WorkbenchApp {
                         });
                     }
                     self.grasp_px = prepared.grasp_px;
+                    self.focal_baseline_px_mm = prepared.focal_baseline_px_mm;
                     self.result = Some(prepared.output);
                     self.result_params = Some(outcome.params);
                     self.run_error = None;
@@ -1036,6 +1056,21 @@ impl WorkbenchApp {
             {
                 self.load_calib(&p);
             }
+            ui.separator();
+            if ui
+                .button("Calibrate…")
+                .on_hover_text("stereo calibration from chessboard pairs")
+                .clicked()
+            {
+                self.calib_panel.open = true;
+            }
+            if ui
+                .button("Fit a, b, c…")
+                .on_hover_text("the parallax correction of equation (8)")
+                .clicked()
+            {
+                self.fit_panel.open = true;
+            }
         });
     }
 
@@ -1095,6 +1130,102 @@ impl WorkbenchApp {
         });
         if ui.button("Back to the paper's cell").clicked() {
             self.cell = Cell::paper();
+        }
+    }
+
+    fn calibration_windows(&mut self, ctx: &egui::Context) {
+        if self.fit_panel.open {
+            let selected = match self.selection {
+                Some(Selection::Spring(k)) => Some(k),
+                _ => None,
+            };
+            let truth = self.frame.as_ref().and_then(|f| f.truth.clone());
+            let action = fit_window_ui(
+                ctx,
+                &mut self.fit_panel,
+                self.result.as_deref(),
+                truth.as_deref(),
+                selected,
+                self.focal_baseline_px_mm,
+                &self.params,
+            );
+            match action {
+                Some(FitAction::Apply {
+                    a_px_per_deg,
+                    b,
+                    c_px,
+                    e_px,
+                }) => {
+                    let before = self.params.clone();
+                    self.push_undo(before);
+                    let p = &mut self.params.pose;
+                    p.parallax_a_px_per_deg = a_px_per_deg;
+                    p.parallax_b = b;
+                    p.parallax_c_px = c_px;
+                    p.parallax_e_px = e_px;
+                    p.apply_parallax_correction = true;
+                    self.info("fitted a, b, c applied to the preset (save it to keep them)");
+                    self.request_detection();
+                }
+                Some(FitAction::Save) => {
+                    if let Some(path) = self.dialogs.ask(Ask::SaveSamples) {
+                        match crate::fit::save_samples(&path, &self.fit_panel.samples) {
+                            Ok(()) => self.info(format!("samples saved to {}", path.display())),
+                            Err(e) => self.error(e.to_string()),
+                        }
+                    }
+                }
+                Some(FitAction::Load) => {
+                    if let Some(path) = self.dialogs.ask(Ask::OpenSamples) {
+                        match crate::fit::load_samples(&path, self.focal_baseline_px_mm) {
+                            Ok(s) => {
+                                self.info(format!("{} samples from {}", s.len(), path.display()));
+                                self.fit_panel.samples = s;
+                                self.fit_panel.fit = None;
+                            }
+                            Err(e) => self.error(e.to_string()),
+                        }
+                    }
+                }
+                None => {}
+            }
+        }
+        if self.calib_panel.open {
+            match calib_window_ui(ctx, &mut self.calib_panel) {
+                Some(CalibAction::ChooseFolder) => {
+                    if let Some(d) = self.dialogs.ask(Ask::OpenChessboards) {
+                        self.calib_panel.dir = Some(d);
+                        self.calib_panel.excluded.clear();
+                        self.calib_panel.result = None;
+                    }
+                }
+                Some(CalibAction::Save) => {
+                    let rig = self.calib_panel.result.as_ref().map(|c| c.rig.clone());
+                    if let Some(rig) = rig
+                        && let Some(path) = self.dialogs.ask(Ask::SaveCalib)
+                    {
+                        match crate::calib::save_rig(&rig, &path) {
+                            Ok(()) => {
+                                self.info(format!("calibration saved to {}", path.display()));
+                                self.calib_path = Some(path);
+                            }
+                            Err(e) => self.error(e.to_string()),
+                        }
+                    }
+                }
+                Some(CalibAction::Use) => {
+                    if let Some(c) = &self.calib_panel.result {
+                        self.rig = c.rig.clone();
+                        self.calib_path = None;
+                        self.info(format!("using the new calibration {}", self.rig.name));
+                        self.request_detection();
+                    }
+                }
+                None => {}
+            }
+            if self.calib_panel.busy() {
+                ctx.request_repaint_after(std::time::Duration::from_millis(100));
+            }
         }
     }
 
@@ -1432,6 +1563,7 @@ impl eframe::App for WorkbenchApp {
         if self.busy() || self.live.worker.is_some() {
             ctx.request_repaint_after(std::time::Duration::from_millis(50));
         }
+        self.calibration_windows(&ctx);
         self.screenshot_step(&ctx);
         self.measure_step(&ctx, now, got_result, frame.info().cpu_usage);
         self.last_frame = Some(now);

@@ -18,6 +18,14 @@ pub enum Ask {
     OpenRight,
     /// A folder of pairs.
     OpenFolder,
+    /// A folder of chessboard pairs to calibrate from.
+    OpenChessboards,
+    /// Where to save a calibrated rig (JSON).
+    SaveCalib,
+    /// A parallax samples file to load (CSV).
+    OpenSamples,
+    /// Where to save the parallax samples (CSV).
+    SaveSamples,
 }
 
 /// Answers the workbench's questions for files.
@@ -62,6 +70,19 @@ impl FileDialogs for NativeDialogs {
                 .add_filter("image", &images)
                 .pick_file(),
             Ask::OpenFolder => d.set_title("Folder of stereo pairs").pick_folder(),
+            Ask::OpenChessboards => d.set_title("Folder of chessboard pairs").pick_folder(),
+            Ask::SaveCalib => d
+                .set_title("Save calibration")
+                .add_filter("calibration", &json)
+                .save_file(),
+            Ask::OpenSamples => d
+                .set_title("Load parallax samples")
+                .add_filter("samples", &["csv"])
+                .pick_file(),
+            Ask::SaveSamples => d
+                .set_title("Save parallax samples")
+                .add_filter("samples", &["csv"])
+                .save_file(),
         }?;
         self.last_dir = path.parent().map(PathBuf::from);
         Some(path)

@@ -5,6 +5,7 @@
 pub mod app;
 pub mod detail;
 pub mod dialogs;
+pub mod panels;
 pub mod params_ui;
 pub mod plots;
 pub mod view;

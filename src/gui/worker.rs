@@ -36,6 +36,8 @@ pub struct Prepared {
     pub images: Vec<egui::ColorImage>,
     /// Each spring's grasp point in the left and right rectified images, px.
     pub grasp_px: Vec<[[f64; 2]; 2]>,
+    /// `f T` of the rectified rig, px mm (depth = f T / parallax).
+    pub focal_baseline_px_mm: f64,
 }
 
 /// What the pipeline thread sends back.
@@ -84,6 +86,7 @@ fn prepare(pipeline: &Pipeline, output: PipelineOutput) -> Result<Prepared, Stri
         output: Arc::new(output),
         images,
         grasp_px,
+        focal_baseline_px_mm: rig.focal_px * rig.baseline_mm,
     })
 }
 
