@@ -3,14 +3,25 @@
 
 CARGO ?= cargo
 
-.PHONY: setup run test lint bench clean
+.PHONY: setup run test lint bench clean screenshot measure-gui
 
 setup:
 	@bash scripts/setup.sh
 
-## The main job: the workbench once it exists; for now detection on the bundled sample pair.
+## The main job: the workbench on the built-in simulated cell. Without a display it says so
+## and runs the headless CLI demo instead.
 run: setup
-	$(CARGO) run --quiet -- demo
+	$(CARGO) run --quiet
+
+## The README's screenshot, made by the workbench itself (under Xvfb when there is no display).
+screenshot: setup
+	$(CARGO) build --quiet
+	xvfb-run -a -s "-screen 0 1600x900x24" $(CARGO) run --quiet -- gui --screenshot docs/workbench.png --select 1
+
+## The workbench's frame time and slider-to-overlay latency (release, under Xvfb).
+measure-gui: setup
+	$(CARGO) build --release --quiet
+	xvfb-run -a -s "-screen 0 1600x900x24" target/release/coilpick gui --measure target/gui-perf.json
 
 ## Everything CI checks: formatting, lints, and the whole test suite.
 test: setup lint
