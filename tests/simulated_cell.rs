@@ -232,15 +232,17 @@ fn highlight_parallax_differs_from_the_surface_as_convex_mirror_optics_predict()
 
 #[test]
 fn clearance_between_springs_is_measured_right() {
-    // Two lying springs side by side: 1 mm apart when their axes are OD + 1 mm apart, crossing
-    // when closer. (The pile itself does not pass this yet: see the issue.)
+    // Two lying springs side by side: 1 mm apart when their axes are OD + 1 mm apart (a little
+    // more where the rendered polyline's chords cut inside the helix), crossing when closer.
     let spec = Params::paper().spring;
+    let segments = Cell::paper().render.segments_per_turn;
     let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
     let at = |y: f64| SpringPose {
         center_mm: Point3::new(0.0, y, 700.0),
         rotation: q,
     };
-    let apart = min_clearance_mm(&spec, &[at(0.0), at(19.0)]);
+    let apart = min_clearance_mm(&spec, segments, &[at(0.0), at(19.0)]);
     assert!((apart - 1.0).abs() < 0.3, "{apart}");
-    assert!(min_clearance_mm(&spec, &[at(0.0), at(15.0)]) < -1.0);
+    // Where the cut ends overlap the depth reads at most a wire radius.
+    assert!(min_clearance_mm(&spec, segments, &[at(0.0), at(15.0)]) < -0.9);
 }

@@ -9,5 +9,6 @@ pub mod render;
 pub mod scene;
 pub mod sketch;
 pub mod spring;
+pub mod wire;
 
 pub use cell::Cell;

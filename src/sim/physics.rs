@@ -8,9 +8,10 @@
 use super::cell::Cell;
 use super::render::{CellFrame, SpringPose};
 use super::spring::Centreline;
+use super::wire::{self, Wire};
 use crate::calib::StereoRig;
 use crate::params::SpringSpec;
-use nalgebra::{Matrix3, Point3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Point3, Quaternion, Rotation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
 
@@ -218,77 +219,24 @@ pub fn pour(
     )
 }
 
-/// The smallest distance between the wire surfaces of two different springs, mm (negative when
-/// they interpenetrate).
+/// The smallest clearance between the wires of two different springs at `poses`, mm: the gap
+/// between the closest wire surfaces, negative where two springs interpenetrate. The wire is the
+/// rendered one: `segments_per_turn` pieces per turn (the cell's `render.segments_per_turn`),
+/// the tube cut by the ground end planes; see [`wire::clearance_mm`]. `f64::MAX` for fewer
+/// than two springs.
 #[must_use]
-pub fn min_clearance_mm(spec: &SpringSpec, poses: &[SpringPose]) -> f64 {
-    let line = Centreline::new(spec, 8);
-    let r = line.wire_radius_mm;
-    let world: Vec<Vec<Point3<f64>>> = poses
-        .iter()
-        .map(|p| {
-            let rot = p.rotation.to_rotation_matrix();
-            line.points
-                .iter()
-                .map(|q| p.center_mm + rot * q.coords)
-                .collect()
-        })
-        .collect();
+pub fn min_clearance_mm(spec: &SpringSpec, segments_per_turn: usize, poses: &[SpringPose]) -> f64 {
+    let wire = Wire::new(spec, segments_per_turn);
     let mut best = f64::MAX;
     for i in 0..poses.len() {
         for j in i + 1..poses.len() {
             if (poses[i].center_mm - poses[j].center_mm).norm()
-                > spec.free_length_mm + spec.outer_diameter_mm
+                > spec.free_length_mm.hypot(spec.outer_diameter_mm) + spec.wire_diameter_mm
             {
                 continue;
             }
-            for a in world[i].windows(2) {
-                for b in world[j].windows(2) {
-                    best = best.min(segment_segment(&a[0], &a[1], &b[0], &b[1]) - 2.0 * r);
-                }
-            }
+            best = best.min(wire::clearance_mm(&wire, &poses[i], &poses[j]));
         }
     }
     best
-}
-
-/// Distance between two segments.
-fn segment_segment(p1: &Point3<f64>, q1: &Point3<f64>, p2: &Point3<f64>, q2: &Point3<f64>) -> f64 {
-    let d1: Vector3<f64> = q1 - p1;
-    let d2: Vector3<f64> = q2 - p2;
-    let r = p1 - p2;
-    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
-    let (s, t);
-    if a <= 1e-12 && e <= 1e-12 {
-        return r.norm();
-    }
-    if a <= 1e-12 {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = d1.dot(&r);
-        if e <= 1e-12 {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s0 = if denom > 1e-12 {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t0 = 0.0;
-                s0 = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t0 = 1.0;
-                s0 = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            s = s0;
-            t = t0;
-        }
-    }
-    ((p1 + d1 * s) - (p2 + d2 * t)).norm()
 }
