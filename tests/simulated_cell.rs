@@ -246,3 +246,25 @@ fn clearance_between_springs_is_measured_right() {
     // Where the cut ends overlap the depth reads at most a wire radius.
     assert!(min_clearance_mm(&spec, segments, &[at(0.0), at(15.0)]) < -0.9);
 }
+
+#[test]
+fn no_two_settled_springs_interpenetrate() {
+    // A 45-spring pile, five layers poured (-0.016 mm at worst over seeds 1 to 14; about 2 s in
+    // the dev profile), measured on the rendered wire. Tolerance 0.05 mm, a fortieth of the wire
+    // diameter: rapier's contacts are soft, and under the weight of the layers above a contact
+    // keeps a few hundredths of a millimetre of penetration (its allowed linear error is 0.05 mm
+    // here). Along the helix the colliders are the rendered capsules exactly; at the ground ends
+    // they are up to 0.04 mm larger, which can only widen the gap there. Before the physics ran
+    // in millimetres such piles reached -2 mm: wires crossed right through each other.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let spec = Params::paper().spring;
+    let (poses, stats) = pour(&rig, &cell, &spec, 45, 5, &PourSettings::default());
+    assert!(stats.settled, "{stats:?}");
+    let clearance = min_clearance_mm(&spec, cell.render.segments_per_turn, &poses);
+    assert!(
+        clearance >= -0.05,
+        "springs interpenetrate by {:.3} mm",
+        -clearance
+    );
+}

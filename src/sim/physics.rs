@@ -1,13 +1,21 @@
-//! Piles with rigid-body physics (rapier3d): springs as compounds of capsules along their helix,
+//! Piles with rigid-body physics (rapier3d): springs as compounds of pieces along their helix,
 //! so they can nest and lean like real ones, poured into the part box and settled.
 //! Deterministic for a given seed (rapier is deterministic on one machine and build).
 //!
-//! Physics runs in metres in the cell frame (z up from the box floor); poses are handed back
-//! in millimetres in the left camera frame.
+//! Each spring is one rigid body whose collider is the wire as the renderer draws it
+//! ([`super::wire`]): a capsule around every piece of the rendered polyline, and where the ground
+//! end planes cut the tube, a convex hull of the cut capsule.
+//!
+//! Physics runs in millimetres in the cell frame (z up from the box floor); poses are handed
+//! back in the left camera frame. Not in metres: parry3d 0.31 decides that two segments are
+//! parallel when `|d1|^2 |d2|^2 - (d1 . d2)^2` is below `f32::EPSILON`, an absolute threshold on
+//! a length^4. For wire pieces a few millimetres long expressed in metres that is always true,
+//! so every capsule pair was handled as parallel (closest points taken from one piece's end)
+//! and wires crossing mid-piece passed through each other: the piles interpenetrated by up to a
+//! wire diameter. In millimetres the test only catches truly parallel pieces.
 
 use super::cell::Cell;
 use super::render::{CellFrame, SpringPose};
-use super::spring::Centreline;
 use super::wire::{self, Wire};
 use crate::calib::StereoRig;
 use crate::params::SpringSpec;
@@ -35,13 +43,17 @@ pub struct PourSettings {
     pub dt_s: f64,
     /// Give up after this much simulated time, s.
     pub max_time_s: f64,
-    /// Capsules per turn of the physics model (coarser than the renderer's).
-    pub segments_per_turn: usize,
     /// Friction coefficient steel on steel and on the box.
     pub friction: f64,
     /// Linear and angular damping, 1/s: the springs sink into the box at under half a metre
-    /// per second, about a wire radius per step.
+    /// per second, about half a wire diameter per step.
     pub damping: f64,
+    /// Natural frequency of the contact constraints, Hz (contacts with the box: twice this).
+    /// rapier's default, 30 Hz, is soft enough that springs under the weight of the pile sink
+    /// up to 0.8 mm into each other; steel wire does not give.
+    pub contact_hz: f64,
+    /// Solver iterations (substeps) per step.
+    pub solver_iterations: usize,
 }
 
 impl Default for PourSettings {
@@ -49,20 +61,62 @@ impl Default for PourSettings {
         Self {
             dt_s: 1.0 / 480.0,
             max_time_s: 4.0,
-            segments_per_turn: 8,
             friction: 0.4,
             damping: 20.0,
+            contact_hz: 960.0,
+            solver_iterations: 4,
         }
     }
 }
 
-const MM: f32 = 1e-3;
+/// Gravity, mm/s^2.
+const GRAVITY_MM_S2: f32 = 9810.0;
+/// Steel, kg/mm^3.
+const STEEL_KG_MM3: f32 = 7.85e-6;
 
 fn v(x: f64, y: f64, z: f64) -> Vector {
-    Vector::new(x as f32 * MM, y as f32 * MM, z as f32 * MM)
+    Vector::new(x as f32, y as f32, z as f32)
+}
+
+/// The collider shape of one spring: capsules along the rendered polyline, convex hulls of the
+/// capsules cut by the ground end planes.
+fn spring_shape(wire: &Wire) -> SharedShape {
+    let r = wire.radius_mm as f32;
+    let parts: Vec<(Pose, SharedShape)> = (0..wire.pieces.len())
+        .map(|i| {
+            let piece = &wire.pieces[i];
+            let capsule = || {
+                // Fallback for a degenerate hull: the capsule with its centreline kept inside
+                // the end planes.
+                let limit = wire.half_length_mm - wire.radius_mm;
+                let clip = |p: &Point3<f64>| v(p.x, p.y, p.z.clamp(-limit, limit));
+                SharedShape::capsule(clip(&piece.a), clip(&piece.b), r)
+            };
+            let shape = if piece.cut {
+                let points: Vec<Vector> = wire
+                    .hull_points(i)
+                    .iter()
+                    .map(|p| v(p.x, p.y, p.z))
+                    .collect();
+                SharedShape::convex_hull(&points).unwrap_or_else(capsule)
+            } else {
+                SharedShape::capsule(
+                    v(piece.a.x, piece.a.y, piece.a.z),
+                    v(piece.b.x, piece.b.y, piece.b.z),
+                    r,
+                )
+            };
+            (Pose::IDENTITY, shape)
+        })
+        .collect();
+    SharedShape::compound(parts)
 }
 
 /// Pours `count` springs into the part box of `cell` and lets them settle.
+///
+/// The springs start above the box, one per cell of a grid spread over the box and in layers,
+/// far enough apart that no two can touch, randomly turned; they fall under gravity, damped,
+/// and the pour ends when all have come to rest.
 #[must_use]
 pub fn pour(
     rig: &StereoRig,
@@ -75,11 +129,36 @@ pub fn pour(
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
     let mut world = PhysicsWorld {
-        gravity: Vector::new(0.0, 0.0, -9.81),
+        gravity: Vector::new(0.0, 0.0, -GRAVITY_MM_S2),
         ..PhysicsWorld::default()
     };
-    world.integration_parameters.dt = settings.dt_s as f32;
-    world.integration_parameters.length_unit = 0.01;
+    {
+        let ip = &mut world.integration_parameters;
+        ip.dt = settings.dt_s as f32;
+        // Tolerances scaled to a 10 mm object, as before in metres: 0.05 mm slop.
+        ip.length_unit = 10.0;
+        ip.num_solver_iterations = settings.solver_iterations.max(1);
+        ip.contact_softness.natural_frequency = settings.contact_hz as f32;
+        ip.static_contact_softness.natural_frequency = 2.0 * settings.contact_hz as f32;
+        // Speculative contacts as far as a spring falls in one step at the damped terminal
+        // speed (g / damping dt = 1 mm, half the wire diameter; at most a diameter): falling
+        // wires meet before they overlap. With rapier's 0.2 mm, wires overlapped by up to
+        // 0.75 mm on impact before being pushed apart; with this, by 0.1 mm.
+        let travel_mm = (f64::from(GRAVITY_MM_S2) / settings.damping.max(1e-3) * settings.dt_s)
+            .min(spec.wire_diameter_mm);
+        ip.normalized_prediction_distance = ip
+            .normalized_prediction_distance
+            .max((travel_mm / f64::from(ip.length_unit)) as f32);
+        // No CCD, then: it has nothing left to catch, and rapier's CCD recomputes the mass
+        // properties of every convex piece of a moving body at each step (in a trial, 2.7 s
+        // instead of 1.0 s for 45 springs).
+        ip.max_ccd_substeps = 0;
+        // Contact clustering merges the sub-manifolds of two helices that share nearly one
+        // normal into at most four points; the points left out sink in. 45-spring piles, seeds
+        // 1 to 14: -0.04 to -0.16 mm with it (and 4 not at rest after 4 s), -0.002 to -0.016 mm
+        // without.
+        ip.contact_clustering = false;
+    }
 
     // The box: floor and walls, the walls taller than drawn so nothing is thrown out.
     let b = &cell.part_box;
@@ -113,37 +192,29 @@ pub fn pour(
         );
     }
 
-    // One compound shape for every spring.
-    let line = Centreline::new(spec, settings.segments_per_turn);
-    let r = line.wire_radius_mm as f32 * MM;
-    // Keep the capsules inside the end planes (the renderer clips the tube there).
-    let limit = line.half_length_mm - line.wire_radius_mm;
-    let clip = |p: Point3<f64>| Point3::new(p.x, p.y, p.z.clamp(-limit, limit));
-    let parts: Vec<(Pose, SharedShape)> = (0..line.segments())
-        .map(|i| {
-            let (a, c) = (clip(line.points[i]), clip(line.points[i + 1]));
-            (
-                Pose::IDENTITY,
-                SharedShape::capsule(v(a.x, a.y, a.z), v(c.x, c.y, c.z), r),
-            )
-        })
-        .collect();
-    let shape = SharedShape::compound(parts);
+    // One compound shape for every spring: the wire as rendered.
+    let wire = Wire::new(spec, cell.render.segments_per_turn);
+    let shape = spring_shape(&wire);
 
-    // Spawn on a grid of cells above the box, one spring per cell, random orientations.
+    // Spawn on a grid of cells spread over the box, one spring per cell, random orientations.
+    // The jitter keeps the bounding spheres of neighbours apart: springs that start entangled
+    // cannot be pulled apart by the solver.
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let reach = 0.5 * spec.free_length_mm.hypot(spec.outer_diameter_mm) + 1.0;
-    let cell_size = 2.0 * reach;
-    let nx = ((2.0 * hx) / cell_size).floor().max(1.0) as usize;
-    let ny = ((2.0 * hy) / cell_size).floor().max(1.0) as usize;
+    let nx = ((2.0 * hx) / (2.0 * reach)).floor().max(1.0) as usize;
+    let ny = ((2.0 * hy) / (2.0 * reach)).floor().max(1.0) as usize;
+    let (pitch_x, pitch_y) = (2.0 * hx / nx as f64, 2.0 * hy / ny as f64);
+    let (jitter_x, jitter_y) = (
+        (0.5 * pitch_x - reach).max(0.0),
+        (0.5 * pitch_y - reach).max(0.0),
+    );
     let mut handles = Vec::with_capacity(count);
     for k in 0..count {
         let layer = k / (nx * ny);
         let (ix, iy) = ((k % (nx * ny)) % nx, (k % (nx * ny)) / nx);
-        let jitter = 0.25 * cell_size;
-        let x = -hx + cell_size * (ix as f64 + 0.5) + rng.random_range(-jitter..jitter) * 0.5;
-        let y = -hy + cell_size * (iy as f64 + 0.5) + rng.random_range(-jitter..jitter) * 0.5;
-        let z = reach + 5.0 + layer as f64 * (cell_size + 2.0);
+        let x = -hx + pitch_x * (ix as f64 + 0.5) + jitter_x * rng.random_range(-1.0..1.0);
+        let y = -hy + pitch_y * (iy as f64 + 0.5) + jitter_y * rng.random_range(-1.0..1.0);
+        let z = reach + 5.0 + layer as f64 * (2.0 * reach + 2.0);
         // Uniform random orientation.
         let q = UnitQuaternion::from_quaternion(Quaternion::new(
             rng.random_range(-1.0..1.0),
@@ -155,10 +226,9 @@ pub fn pour(
         let body = RigidBodyBuilder::dynamic()
             .pose(Pose::from_parts(v(x, y, z), rot))
             .linear_damping(settings.damping as f32)
-            .angular_damping(settings.damping as f32)
-            .ccd_enabled(true);
+            .angular_damping(settings.damping as f32);
         let collider = ColliderBuilder::new(shape.clone())
-            .density(7850.0)
+            .density(STEEL_KG_MM3)
             .friction(settings.friction as f32)
             .restitution(0.05);
         handles.push(world.insert(body, collider).0);
@@ -175,7 +245,7 @@ pub fn pour(
             && handles.iter().all(|h| {
                 let body = &world.bodies[*h];
                 body.is_sleeping()
-                    || (body.linvel().length() < 2e-3 && body.angvel().length() < 0.05)
+                    || (body.linvel().length() < 2.0 && body.angvel().length() < 0.05)
             })
         {
             settled = true;
@@ -189,11 +259,7 @@ pub fn pour(
         .map(|h| {
             let p = world.bodies[*h].position();
             let (tr, q) = (p.translation, p.rotation);
-            let center_cell = Point3::new(
-                f64::from(tr.x) / 1e-3,
-                f64::from(tr.y) / 1e-3,
-                f64::from(tr.z) / 1e-3,
-            );
+            let center_cell = Point3::new(f64::from(tr.x), f64::from(tr.y), f64::from(tr.z));
             let q_cell = UnitQuaternion::from_quaternion(Quaternion::new(
                 f64::from(q.w),
                 f64::from(q.x),
@@ -239,4 +305,45 @@ pub fn min_clearance_mm(spec: &SpringSpec, segments_per_turn: usize, poses: &[Sp
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_collider_holds_the_rendered_wire_and_little_more() {
+        let spec = SpringSpec::paper();
+        let wire = Wire::new(&spec, 16);
+        let shape = spring_shape(&wire);
+        let parts = shape.as_compound().expect("a compound").shapes();
+        assert_eq!(parts.len(), wire.pieces.len());
+        for (i, (_, part)) in parts.iter().enumerate() {
+            let cut = wire.pieces[i].cut;
+            assert_eq!(part.as_capsule().is_none(), cut, "piece {i}");
+            if !cut {
+                continue;
+            }
+            for p in wire.surface_samples(i) {
+                // The wire's surface is inside the hull ...
+                let q = part.project_point(&Pose::IDENTITY, v(p.x, p.y, p.z), true);
+                let outside = if q.is_inside {
+                    0.0
+                } else {
+                    f64::from((q.point - v(p.x, p.y, p.z)).length())
+                };
+                assert!(
+                    outside < 1e-4,
+                    "piece {i}: {p:?} {outside} mm outside the hull"
+                );
+            }
+            // ... and the hull's vertices are near the wire.
+            let hull = part.as_convex_polyhedron().expect("a hull");
+            for p in hull.points() {
+                let p = Point3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
+                let d = wire.signed_distance(i, &p);
+                assert!(d < wire::HULL_EXCESS_MM, "piece {i}: vertex {d} mm out");
+            }
+        }
+    }
 }
