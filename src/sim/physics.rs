@@ -69,6 +69,9 @@ impl Default for PourSettings {
     }
 }
 
+/// Steps between checks whether the pile is at rest.
+const REST_WINDOW: usize = 24;
+
 /// Gravity, mm/s^2.
 const GRAVITY_MM_S2: f32 = 9810.0;
 /// Steel, kg/mm^3.
@@ -155,7 +158,7 @@ pub fn pour(
         ip.max_ccd_substeps = 0;
         // Contact clustering merges the sub-manifolds of two helices that share nearly one
         // normal into at most four points; the points left out sink in. 45-spring piles, seeds
-        // 1 to 14: -0.04 to -0.16 mm with it (and 4 not at rest after 4 s), -0.002 to -0.016 mm
+        // 1 to 14: down to -0.74 mm with it (and 7 not at rest after 4 s), -0.001 to -0.019 mm
         // without.
         ip.contact_clustering = false;
     }
@@ -237,17 +240,35 @@ pub fn pour(
     let max_steps = (settings.max_time_s / settings.dt_s).ceil() as usize;
     let mut steps = 0;
     let mut settled = false;
+    let mut last: Vec<Pose> = handles
+        .iter()
+        .map(|h| *world.bodies[*h].position())
+        .collect();
     while steps < max_steps {
         world.step();
         steps += 1;
-        // At rest: every spring asleep, or slower than 2 mm/s and 0.05 rad/s.
-        if steps % 24 == 0
-            && handles.iter().all(|h| {
-                let body = &world.bodies[*h];
-                body.is_sleeping()
-                    || (body.linvel().length() < 2.0 && body.angvel().length() < 0.05)
-            })
-        {
+        // At rest: over the last 24 steps (0.05 s) every spring moved less than 2 mm/s and
+        // 0.05 rad/s on average. Displacements, not velocities: a spring may keep rocking in
+        // place on a contact by a few micrometres, its velocity never dropping below the
+        // threshold while its pose no longer changes.
+        if steps % REST_WINDOW != 0 {
+            continue;
+        }
+        let now: Vec<Pose> = handles
+            .iter()
+            .map(|h| *world.bodies[*h].position())
+            .collect();
+        let window_s = REST_WINDOW as f64 * settings.dt_s;
+        let at_rest = now.iter().zip(&last).all(|(p, q)| {
+            let moved = f64::from((p.translation - q.translation).length());
+            // From the sine of the half angle: acos of the dot product is too coarse in f32.
+            let d = p.rotation * q.rotation.inverse();
+            let half_sin = f64::from(d.xyz().length()).min(1.0);
+            let turned = 2.0 * half_sin.asin();
+            moved < 2.0 * window_s && turned < 0.05 * window_s
+        });
+        last = now;
+        if at_rest {
             settled = true;
             break;
         }
@@ -342,7 +363,10 @@ mod tests {
             for p in hull.points() {
                 let p = Point3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
                 let d = wire.signed_distance(i, &p);
-                assert!(d < wire::HULL_EXCESS_MM, "piece {i}: vertex {d} mm out");
+                assert!(
+                    d < wire.hull_excess_mm() + 1e-6,
+                    "piece {i}: vertex {d} mm out"
+                );
             }
         }
     }

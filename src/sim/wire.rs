@@ -118,8 +118,16 @@ impl Wire {
         out
     }
 
+    /// The largest distance by which the polyhedron of [`Self::hull_points`] reaches outside
+    /// its piece, mm: at its vertices, r (1 / cos 16 deg - 1), 0.04 mm for a 2 mm wire (its
+    /// facets lie closer).
+    #[must_use]
+    pub fn hull_excess_mm(&self) -> f64 {
+        self.radius_mm * (1.0 / HULL_CAP_ANGLE_DEG.to_radians().cos() - 1.0)
+    }
+
     /// Vertices of a convex polyhedron containing piece `i` (for a cut piece: containing the
-    /// capsule cut by the end planes), at most [`HULL_EXCESS_MM`] larger than the piece.
+    /// capsule cut by the end planes), at most [`Self::hull_excess_mm`] larger than the piece.
     ///
     /// The capsule is circumscribed by a polyhedron of 16 meridians and 4 latitudes per cap;
     /// that polyhedron is then clipped exactly by the end planes (its vertices inside, and where
@@ -133,7 +141,7 @@ impl Wire {
         // Vertices on a sphere (or cylinder) of radius R: a facet whose corners lie within an
         // angle delta of its centre keeps at least R cos(delta) from the centre. The facets
         // span 22.5 by 22.5 degrees (16 meridians, latitudes 22.5 degrees apart), delta < 16.
-        let r_cap = r / 16f64.to_radians().cos();
+        let r_cap = r / HULL_CAP_ANGLE_DEG.to_radians().cos();
         let r_tube = r_cap;
         // Rings from the pole at `a` to the pole at `b`.
         let mut rings: Vec<Vec<Point3<f64>>> = Vec::new();
@@ -162,24 +170,16 @@ impl Wire {
             return all;
         }
         // Clip by the slab |z| <= h: the vertices inside, and every crossing of the planes by a
-        // segment between neighbouring vertices (these include all edges of the polyhedron;
-        // the other segments lie inside it, so their crossings are inside too).
+        // segment between two vertices (these include all edges of the polyhedron; the other
+        // segments lie inside it, so their crossings do too).
         let h = self.half_length_mm;
         let mut out: Vec<Point3<f64>> = all.iter().filter(|p| p.z.abs() <= h).copied().collect();
-        let mut cross = |p: &Point3<f64>, q: &Point3<f64>| {
-            for plane in [-h, h] {
-                if (p.z - plane) * (q.z - plane) < 0.0 {
-                    let s = (plane - p.z) / (q.z - p.z);
-                    out.push(p + (q - p) * s);
-                }
-            }
-        };
-        for (k, ring) in rings.iter().enumerate() {
-            for (j, p) in ring.iter().enumerate() {
-                cross(p, &ring[(j + 1) % ring.len()]);
-                if let Some(next) = rings.get(k + 1) {
-                    for q in next {
-                        cross(p, q);
+        for (k, p) in all.iter().enumerate() {
+            for q in &all[k + 1..] {
+                for plane in [-h, h] {
+                    if (p.z - plane) * (q.z - plane) < 0.0 {
+                        let s = (plane - p.z) / (q.z - p.z);
+                        out.push(p + (q - p) * s);
                     }
                 }
             }
@@ -188,9 +188,9 @@ impl Wire {
     }
 }
 
-/// The largest distance by which a collider hull ([`Wire::hull_points`]) lies outside the wire:
-/// its vertices, r (1 / cos 16 deg - 1) for the paper's 2 mm wire (facets lie closer).
-pub const HULL_EXCESS_MM: f64 = 0.041;
+/// The largest angle between a corner and the centre of a facet of the circumscribed capsule of
+/// [`Wire::hull_points`] (22.5 by 22.5 degree facets), degrees.
+const HULL_CAP_ANGLE_DEG: f64 = 16.0;
 
 /// An orthonormal frame `(u, w, t)` with `t` along `d`.
 fn frame(d: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
