@@ -249,8 +249,8 @@ fn clearance_between_springs_is_measured_right() {
 
 #[test]
 fn no_two_settled_springs_interpenetrate() {
-    // A 45-spring pile, five layers poured (-0.016 mm at worst over seeds 1 to 14; about 2 s in
-    // the dev profile), measured on the rendered wire. Tolerance 0.05 mm, a fortieth of the wire
+    // A 45-spring pile, five layers poured (this seed -0.003 mm, -0.038 mm at worst over seeds
+    // 1 to 30; about 2 s in the dev profile), measured on the rendered wire. Tolerance 0.05 mm, a fortieth of the wire
     // diameter: rapier's contacts are soft, and under the weight of the layers above a contact
     // keeps a few hundredths of a millimetre of penetration (its allowed linear error is 0.05 mm
     // here). Along the helix the colliders are the rendered capsules exactly; at the ground ends
