@@ -104,6 +104,9 @@ pub struct PerfReport {
     pub mean_change_latency_ms: f64,
     /// Largest such latency, ms.
     pub max_change_latency_ms: f64,
+    /// Mean latency from a parameter change to its result being ready for display (pipeline
+    /// run and textures prepared on the worker thread), ms.
+    pub mean_result_latency_ms: f64,
     /// Image size, px.
     pub image_size: [u32; 2],
     /// Springs in the result.
@@ -117,6 +120,7 @@ struct MeasureState {
     ui_ms: Vec<f64>,
     cpu_ms: Vec<f64>,
     latencies_ms: Vec<f64>,
+    result_latencies_ms: Vec<f64>,
     change_at: Option<Instant>,
     frames_left: usize,
 }
@@ -381,6 +385,7 @@ impl WorkbenchApp {
             ui_ms: Vec::new(),
             cpu_ms: Vec::new(),
             latencies_ms: Vec::new(),
+            result_latencies_ms: Vec::new(),
             change_at: None,
             frames_left: 200,
         });
@@ -415,6 +420,7 @@ impl WorkbenchApp {
             && self.received >= self.requested
         {
             m.latencies_ms.push(at.elapsed().as_secs_f64() * 1e3);
+            m.result_latencies_ms.push(self.last_latency_ms);
             m.change_at = None;
         }
         if m.change_at.is_none() {
@@ -460,6 +466,7 @@ impl WorkbenchApp {
             changes: m.latencies_ms.len(),
             mean_change_latency_ms: mean(&m.latencies_ms),
             max_change_latency_ms: m.latencies_ms.iter().copied().fold(0.0, f64::max),
+            mean_result_latency_ms: mean(&m.result_latencies_ms),
             image_size: self
                 .frame
                 .as_ref()
