@@ -137,6 +137,15 @@ struct Pane {
     center: Vec2,
 }
 
+/// The two panes with the view's current zoom and pan.
+fn panes_of(rects: &[Rect; 2], state: &ViewState) -> [Pane; 2] {
+    rects.map(|rect| Pane {
+        rect,
+        zoom: state.zoom,
+        center: state.center_px,
+    })
+}
+
 impl Pane {
     fn to_screen(&self, p: [f64; 2]) -> Pos2 {
         let v = (vec2(p[0] as f32, p[1] as f32) - self.center) * self.zoom;
@@ -181,14 +190,7 @@ pub fn stereo_view_ui(
     }
     state.last_panes = Some(rects);
     let mut out = ViewResponse::default();
-    let panes: Vec<Pane> = rects
-        .iter()
-        .map(|r| Pane {
-            rect: *r,
-            zoom: state.zoom,
-            center: state.center_px,
-        })
-        .collect();
+    let panes = panes_of(&rects, state);
     for (i, pane) in panes.iter().enumerate() {
         let side = if i == 0 { Side::Left } else { Side::Right };
         let response = ui.interact(
@@ -233,14 +235,7 @@ pub fn stereo_view_ui(
         }
     }
     // Draw with the state after this frame's input.
-    let panes: Vec<Pane> = rects
-        .iter()
-        .map(|r| Pane {
-            rect: *r,
-            zoom: state.zoom,
-            center: state.center_px,
-        })
-        .collect();
+    let panes = panes_of(&rects, state);
     for (i, pane) in panes.iter().enumerate() {
         let painter = ui.painter_at(pane.rect);
         painter.rect_filled(pane.rect, 0.0, Color32::from_gray(16));

@@ -707,3 +707,50 @@ pub fn render_pair(
         develop(&r, w, h, cell, seed ^ 0x5851_f42d),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point of light 40x over saturation in the middle of a dark 41x41 image.
+    fn hot_point() -> Vec<f32> {
+        let mut linear = vec![0.01_f32; 41 * 41];
+        linear[20 * 41 + 20] = 40.0;
+        linear
+    }
+
+    fn quiet_cell(bloom_strength: f64) -> Cell {
+        let mut cell = Cell::paper();
+        cell.sensor.read_noise = 0.0;
+        cell.sensor.shot_noise = 0.0;
+        cell.sensor.bloom_strength = bloom_strength;
+        cell.sensor.bloom_sigma_px = 3.0;
+        cell
+    }
+
+    #[test]
+    fn blooming_spreads_light_above_saturation_around_a_highlight() {
+        let plain = develop(&hot_point(), 41, 41, &quiet_cell(0.0), 1);
+        let bloomed = develop(&hot_point(), 41, 41, &quiet_cell(0.5), 1);
+        let at = |img: &GrayImage, dx: u32| img.get_pixel(20 + dx, 20).0[0];
+        // Without blooming the highlight is one saturated pixel on a dark floor.
+        assert_eq!(at(&plain, 0), 255);
+        assert_eq!(at(&plain, 3), at(&plain, 15));
+        // With it, a halo: saturated next to the point, fading with distance, the far floor
+        // untouched. This is what grows highlights at the bright box bottom (paper Sec. VII).
+        assert_eq!(at(&bloomed, 0), 255);
+        assert!(at(&bloomed, 1) > at(&plain, 1) + 100, "{}", at(&bloomed, 1));
+        assert!(at(&bloomed, 3) > at(&plain, 3) + 50, "{}", at(&bloomed, 3));
+        assert!(at(&bloomed, 3) > at(&bloomed, 6));
+        assert!(at(&bloomed, 6) > at(&bloomed, 12));
+        assert_eq!(at(&bloomed, 15), at(&plain, 15));
+        // A threshold of 100 sees a blob where there was one pixel.
+        let lit = |img: &GrayImage| img.pixels().filter(|p| p.0[0] > 100).count();
+        assert!(
+            lit(&bloomed) > 5 * lit(&plain),
+            "{} vs {}",
+            lit(&bloomed),
+            lit(&plain)
+        );
+    }
+}
