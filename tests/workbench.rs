@@ -366,3 +366,66 @@ fn the_calibration_window_calibrates_drops_a_pair_and_recalibrates() {
         "{msg}"
     );
 }
+
+#[test]
+fn the_camera_to_robot_window_fits_points_and_stores_the_transform() {
+    let dir = temp_dir("robot");
+    let calib = dir.join("rig.json");
+    std::fs::copy(repo("calib/paper-env-a.json"), &calib).unwrap();
+    // Six touched points under a known transform: 30 deg about z, then a shift.
+    let (s, c) = 30f64.to_radians().sin_cos();
+    let mut csv = String::from("cam_x_mm,cam_y_mm,cam_z_mm,robot_x_mm,robot_y_mm,robot_z_mm\n");
+    for p in [
+        [0.0, 0.0, 700.0],
+        [60.0, 0.0, 720.0],
+        [0.0, 50.0, 760.0],
+        [-40.0, 30.0, 740.0],
+        [30.0, -45.0, 700.0],
+        [10.0, 10.0, 780.0],
+    ] {
+        let r = [
+            c * p[0] - s * p[1] + 400.0,
+            s * p[0] + c * p[1] - 20.0,
+            p[2] - 900.0,
+        ];
+        csv.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            p[0], p[1], p[2], r[0], r[1], r[2]
+        ));
+    }
+    let points = dir.join("points.csv");
+    std::fs::write(&points, csv).unwrap();
+    let mut startup = sample_startup();
+    startup.rig = coilpick::calib::load_rig(&calib).unwrap();
+    startup.calib_path = Some(calib.clone());
+    let mut h = harness(startup);
+    settle(&mut h);
+    let mut d = ScriptedDialogs::default();
+    d.answer(Ask::OpenRobotPoints, &points);
+    h.state_mut().set_dialogs(Box::new(d));
+    h.get_by_label("Camera to robot…").click();
+    h.run_steps(2);
+    h.get_by_label("Load points…").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("RMS 0.000 mm").is_some());
+    h.get_by_label("Store in the calibration").click();
+    h.run_steps(2);
+    let stored = coilpick::calib::load_rig(&calib).unwrap();
+    let t = stored.robot_from_camera.expect("stored in the file");
+    assert!((t.translation_mm[0] - 400.0).abs() < 1e-6, "{t:?}");
+    assert!((t.rotation[1][0] - s).abs() < 1e-9, "{t:?}");
+
+    // Points on one line are refused with a message, nothing is stored.
+    std::fs::write(
+        &points,
+        "cam_x_mm,cam_y_mm,cam_z_mm,robot_x_mm,robot_y_mm,robot_z_mm\n0,0,700,1,1,1\n10,0,700,2,1,1\n20,0,700,3,1,1\n",
+    )
+    .unwrap();
+    let mut d = ScriptedDialogs::default();
+    d.answer(Ask::OpenRobotPoints, &points);
+    h.state_mut().set_dialogs(Box::new(d));
+    h.get_by_label("Load points…").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("collinear").is_some());
+    assert!(h.query_by_label("Store in the calibration").is_none());
+}

@@ -2,7 +2,10 @@
 
 use super::detail::{detail_ui, sections_for};
 use super::dialogs::{Ask, FileDialogs, NativeDialogs};
-use super::panels::{CalibAction, CalibPanel, FitAction, FitPanel, calib_window_ui, fit_window_ui};
+use super::panels::{
+    CalibAction, CalibPanel, FitAction, FitPanel, RobotCalibAction, RobotCalibPanel,
+    calib_window_ui, fit_window_ui, robot_calib_window_ui,
+};
 use super::params_ui::params_ui;
 use super::plots::{area_histogram_ui, direction_curvature_ui, springs_views_ui};
 use super::view::{Layers, ResultTextures, Selection, ViewState, stereo_view_ui};
@@ -206,6 +209,7 @@ pub struct WorkbenchApp {
     focal_baseline_px_mm: f64,
     fit_panel: FitPanel,
     calib_panel: CalibPanel,
+    robot_panel: RobotCalibPanel,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -284,6 +288,7 @@ impl WorkbenchApp {
             focal_baseline_px_mm: 0.0,
             fit_panel: FitPanel::default(),
             calib_panel: CalibPanel::default(),
+            robot_panel: RobotCalibPanel::default(),
         };
         match startup.source {
             StartSource::Sample => app.load_sample(),
@@ -527,6 +532,12 @@ impl WorkbenchApp {
     /// The parallax-correction window's state.
     pub fn fit_panel_mut(&mut self) -> &mut FitPanel {
         &mut self.fit_panel
+    }
+
+    /// The rig in use.
+    #[must_use]
+    pub fn rig(&self) -> &StereoRig {
+        &self.rig
     }
 
     /// The stereo-calibration window's state.
@@ -994,6 +1005,28 @@ impl WorkbenchApp {
             if self.live.worker.is_some() {
                 ui.label(format!("live {:.1} Hz", self.live.frame_rate_hz));
             }
+            ui.separator();
+            if ui
+                .button("Calibrate…")
+                .on_hover_text("stereo calibration from chessboard pairs")
+                .clicked()
+            {
+                self.calib_panel.open = true;
+            }
+            if ui
+                .button("Fit a, b, c…")
+                .on_hover_text("the parallax correction of equation (8)")
+                .clicked()
+            {
+                self.fit_panel.open = true;
+            }
+            if ui
+                .button("Camera to robot…")
+                .on_hover_text("fit robot_from_camera to points touched by the robot")
+                .clicked()
+            {
+                self.robot_panel.open = true;
+            }
         });
         ui.horizontal_wrapped(|ui| {
             let name = format!(
@@ -1047,7 +1080,12 @@ impl WorkbenchApp {
             ui.separator();
             let calib = self.calib_path.as_ref().map_or_else(
                 || "built-in paper-env-a".to_owned(),
-                |p| p.display().to_string(),
+                |p| {
+                    p.file_name().map_or_else(
+                        || p.display().to_string(),
+                        |n| n.to_string_lossy().into_owned(),
+                    )
+                },
             );
             ui.label(format!("calibration {calib}"))
                 .on_hover_text(format!(
@@ -1062,21 +1100,6 @@ impl WorkbenchApp {
                 && let Some(p) = self.dialogs.ask(Ask::OpenCalib)
             {
                 self.load_calib(&p);
-            }
-            ui.separator();
-            if ui
-                .button("Calibrate…")
-                .on_hover_text("stereo calibration from chessboard pairs")
-                .clicked()
-            {
-                self.calib_panel.open = true;
-            }
-            if ui
-                .button("Fit a, b, c…")
-                .on_hover_text("the parallax correction of equation (8)")
-                .clicked()
-            {
-                self.fit_panel.open = true;
             }
         });
     }
@@ -1191,6 +1214,41 @@ impl WorkbenchApp {
                                 self.fit_panel.fit = None;
                             }
                             Err(e) => self.error(e.to_string()),
+                        }
+                    }
+                }
+                None => {}
+            }
+        }
+        if self.robot_panel.open {
+            let current = self.rig.robot_from_camera.clone();
+            match robot_calib_window_ui(ctx, &mut self.robot_panel, current.as_ref()) {
+                Some(RobotCalibAction::LoadPoints) => {
+                    if let Some(path) = self.dialogs.ask(Ask::OpenRobotPoints) {
+                        match crate::calib::hand_eye::load_point_pairs(&path) {
+                            Ok(pairs) => {
+                                self.robot_panel.pairs = pairs;
+                                self.robot_panel.source = format!("from {}", path.display());
+                                self.robot_panel.run_fit();
+                            }
+                            Err(e) => self.error(e.to_string()),
+                        }
+                    }
+                }
+                Some(RobotCalibAction::Store) => {
+                    if let Some(Ok(fit)) = &self.robot_panel.fit {
+                        self.rig.robot_from_camera = Some(fit.transform.clone());
+                        match self.calib_path.clone() {
+                            Some(path) => match crate::calib::save_rig(&self.rig, &path) {
+                                Ok(()) => self.info(format!(
+                                    "robot_from_camera stored in {}",
+                                    path.display()
+                                )),
+                                Err(e) => self.error(e.to_string()),
+                            },
+                            None => self.info(
+                                "robot_from_camera set on the built-in rig (not saved: load or save a calibration file)",
+                            ),
                         }
                     }
                 }

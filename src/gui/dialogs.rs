@@ -26,6 +26,8 @@ pub enum Ask {
     OpenSamples,
     /// Where to save the parallax samples (CSV).
     SaveSamples,
+    /// Camera/robot point pairs (CSV).
+    OpenRobotPoints,
 }
 
 /// Answers the workbench's questions for files.
@@ -78,6 +80,10 @@ impl FileDialogs for NativeDialogs {
             Ask::OpenSamples => d
                 .set_title("Load parallax samples")
                 .add_filter("samples", &["csv"])
+                .pick_file(),
+            Ask::OpenRobotPoints => d
+                .set_title("Camera and robot points")
+                .add_filter("points", &["csv"])
                 .pick_file(),
             Ask::SaveSamples => d
                 .set_title("Save parallax samples")
