@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod cmd_calib;
+mod cmd_robot;
 
 /// Stereo-vision recognition and picking of coil springs (see README.md).
 #[derive(Parser)]
@@ -41,6 +42,8 @@ enum Command {
     Demo,
     /// Open the workbench (the default without a command).
     Gui(GuiArgs),
+    /// Emulate a MELFA controller (R3 protocol over TCP) with the simulated arm.
+    RobotEmu(cmd_robot::RobotEmuArgs),
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
     Defaults {
         /// Output calibration file.
@@ -957,6 +960,7 @@ fn main() -> ExitCode {
         Some(Command::Fit(args)) => fit_command(args),
         Some(Command::Demo) => demo(),
         Some(Command::Gui(args)) => gui(args),
+        Some(Command::RobotEmu(args)) => cmd_robot::robot_emu(args),
         None => gui(&GuiArgs::default()),
         Some(Command::Defaults {
             calib,

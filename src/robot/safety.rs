@@ -355,8 +355,10 @@ mod tests {
         s.workspace_max_mm[1] = -500.0;
         let e = s.validate().unwrap_err().to_string();
         assert!(e.contains("workspace_max_mm[1] (y)"), "{e}");
-        let mut s = Safety::default();
-        s.max_override_percent = 150.0;
+        let s = Safety {
+            max_override_percent: 150.0,
+            ..Safety::default()
+        };
         assert!(s.validate().is_err());
 
         let dir = crate::fsutil::test_dir("safety");
