@@ -429,3 +429,73 @@ fn the_camera_to_robot_window_fits_points_and_stores_the_transform() {
     assert!(h.query_by_label_contains("collinear").is_some());
     assert!(h.query_by_label("Store in the calibration").is_none());
 }
+
+/// Steps until the robot window's commands are done and a fresh state has been read.
+fn settle_robot(h: &mut Harness<'static, WorkbenchApp>) {
+    let start = Instant::now();
+    while h.state_mut().robot_mut().busy() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "robot command hangs"
+        );
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    for _ in 0..40 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn the_robot_window_jogs_the_simulated_arm_within_the_limits() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.get_by_label("Robot…").click();
+    h.run_steps(2);
+    // The workspace ends 6 mm above the home pose (z 400 mm).
+    h.state_mut().robot_mut().safety.workspace_max_mm[2] = 406.0;
+    h.get_by_label("Connect").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    assert!(h.state_mut().robot_mut().connected());
+    let z0 = h
+        .state_mut()
+        .robot_mut()
+        .state()
+        .expect("state read")
+        .pose
+        .z_mm;
+    h.get_by_label("+x").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    let s = h.state_mut().robot_mut().state().unwrap().clone();
+    assert!((s.pose.x_mm - 405.0).abs() < 0.01, "{}", s.pose);
+    assert!(s.servo_on);
+    // Two 5 mm steps up: the first fits, the second would leave the workspace and is refused.
+    h.get_by_label("+z").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    h.get_by_label("+z").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    let z = h.state_mut().robot_mut().state().unwrap().pose.z_mm;
+    assert!((z - (z0 + 5.0)).abs() < 0.01, "z {z}, started at {z0}");
+    let refused = h
+        .state_mut()
+        .robot_mut()
+        .messages
+        .iter()
+        .any(|(err, m)| *err && m.contains("z") && m.contains("406"));
+    assert!(refused, "{:?}", h.state_mut().robot_mut().messages);
+    h.get_by_label("Close gripper").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    assert_eq!(
+        h.state_mut().robot_mut().state().unwrap().gripper,
+        coilpick::robot::Gripper::Closed
+    );
+    h.get_by_label("STOP").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+}

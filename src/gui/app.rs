@@ -210,6 +210,7 @@ pub struct WorkbenchApp {
     fit_panel: FitPanel,
     calib_panel: CalibPanel,
     robot_panel: RobotCalibPanel,
+    robot: super::robot_panel::RobotPanel,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -289,6 +290,7 @@ impl WorkbenchApp {
             fit_panel: FitPanel::default(),
             calib_panel: CalibPanel::default(),
             robot_panel: RobotCalibPanel::default(),
+            robot: super::robot_panel::RobotPanel::default(),
         };
         match startup.source {
             StartSource::Sample => app.load_sample(),
@@ -532,6 +534,11 @@ impl WorkbenchApp {
     /// The parallax-correction window's state.
     pub fn fit_panel_mut(&mut self) -> &mut FitPanel {
         &mut self.fit_panel
+    }
+
+    /// The robot window's state.
+    pub fn robot_mut(&mut self) -> &mut super::robot_panel::RobotPanel {
+        &mut self.robot
     }
 
     /// The rig in use.
@@ -1021,6 +1028,13 @@ impl WorkbenchApp {
                 self.fit_panel.open = true;
             }
             if ui
+                .button("Robot…")
+                .on_hover_text("connect, jog, gripper, stop")
+                .clicked()
+            {
+                self.robot.open = true;
+            }
+            if ui
                 .button("Camera to robot…")
                 .on_hover_text("fit robot_from_camera to points touched by the robot")
                 .clicked()
@@ -1219,6 +1233,9 @@ impl WorkbenchApp {
                 }
                 None => {}
             }
+        }
+        if self.robot.open {
+            super::robot_panel::robot_window_ui(ctx, &mut self.robot);
         }
         if self.robot_panel.open {
             let current = self.rig.robot_from_camera.clone();

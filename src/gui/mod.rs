@@ -8,6 +8,7 @@ pub mod dialogs;
 pub mod panels;
 pub mod params_ui;
 pub mod plots;
+pub mod robot_panel;
 pub mod view;
 pub mod worker;
 
