@@ -499,3 +499,32 @@ fn the_robot_window_jogs_the_simulated_arm_within_the_limits() {
     h.run_steps(1);
     settle_robot(&mut h);
 }
+
+#[test]
+fn a_new_pile_is_rendered_in_the_background_and_detected() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    let sample_label_springs = spring_count(&h);
+    // A small pile so the render is quick (the top bar's spring count and seed).
+    h.state_mut().set_new_pile(4, 1);
+    h.run_steps(2);
+    h.get_by_label("New pile").click();
+    h.run_steps(2);
+    assert!(h.state().busy(), "the render runs in the background");
+    settle(&mut h);
+    let log = h.state().log_lines();
+    assert!(
+        log.iter()
+            .any(|(e, l)| !e && l.contains("4 springs, seed 1 rendered")),
+        "{log:?}"
+    );
+    assert!(
+        h.query_by_label_contains("simulated cell: 4 springs, seed 1")
+            .is_some()
+    );
+    let found = spring_count(&h);
+    assert!(
+        found >= 1 && found <= 4,
+        "{found} springs in a pile of 4 (sample had {sample_label_springs})"
+    );
+}

@@ -536,6 +536,12 @@ impl WorkbenchApp {
         &mut self.fit_panel
     }
 
+    /// The spring count and seed that "New pile" uses next.
+    pub fn set_new_pile(&mut self, springs: usize, seed: u64) {
+        self.sim_springs = springs;
+        self.sim_seed = seed;
+    }
+
     /// The robot window's state.
     pub fn robot_mut(&mut self) -> &mut super::robot_panel::RobotPanel {
         &mut self.robot
