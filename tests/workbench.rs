@@ -524,7 +524,7 @@ fn a_new_pile_is_rendered_in_the_background_and_detected() {
     );
     let found = spring_count(&h);
     assert!(
-        found >= 1 && found <= 4,
+        (1..=4).contains(&found),
         "{found} springs in a pile of 4 (sample had {sample_label_springs})"
     );
 }
