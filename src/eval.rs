@@ -2,7 +2,7 @@
 //! errors of height, horizontal position, axis and theta (per paper category).
 
 use crate::sim::scene::SpringTruth;
-use crate::vision::Detections;
+use crate::vision::{Detections, Spring};
 use serde::{Deserialize, Serialize};
 
 /// Detections and truth are matched when their centres are this close, mm.
@@ -70,15 +70,13 @@ pub struct SceneScore {
     pub pickable_found: usize,
 }
 
-/// Matches detections to truth (nearest centres within [`MATCH_RADIUS_MM`], one-to-one,
-/// closest first) and measures the errors. `plane_normal` is the reference plane's unit
-/// normal in the detections' frame.
+/// Pairs detections with truth: nearest centres within [`MATCH_RADIUS_MM`], one-to-one,
+/// closest first. Returns `(truth index, detection index)` pairs.
 #[must_use]
-pub fn score(detections: &Detections, truth: &[SpringTruth], plane_normal: [f64; 3]) -> SceneScore {
-    let n = nalgebra::Vector3::from(plane_normal);
+pub fn match_to_truth(springs: &[Spring], truth: &[SpringTruth]) -> Vec<(usize, usize)> {
     let mut options: Vec<(f64, usize, usize)> = Vec::new();
     for (ti, t) in truth.iter().enumerate() {
-        for (di, d) in detections.springs.iter().enumerate() {
+        for (di, d) in springs.iter().enumerate() {
             let e = nalgebra::Vector3::from(d.center_mm) - nalgebra::Vector3::from(t.center_mm);
             let dist = e.norm();
             if dist <= MATCH_RADIUS_MM {
@@ -87,17 +85,27 @@ pub fn score(detections: &Detections, truth: &[SpringTruth], plane_normal: [f64;
         }
     }
     options.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let (mut t_used, mut d_used) = (
-        vec![false; truth.len()],
-        vec![false; detections.springs.len()],
-    );
-    let mut matches = Vec::new();
+    let (mut t_used, mut d_used) = (vec![false; truth.len()], vec![false; springs.len()]);
+    let mut pairs = Vec::new();
     for (_, ti, di) in options {
         if t_used[ti] || d_used[di] {
             continue;
         }
         t_used[ti] = true;
         d_used[di] = true;
+        pairs.push((ti, di));
+    }
+    pairs
+}
+
+/// Matches detections to truth ([`match_to_truth`]) and measures the errors. `plane_normal` is the reference plane's unit
+/// normal in the detections' frame.
+#[must_use]
+pub fn score(detections: &Detections, truth: &[SpringTruth], plane_normal: [f64; 3]) -> SceneScore {
+    let n = nalgebra::Vector3::from(plane_normal);
+    let pairs = match_to_truth(&detections.springs, truth);
+    let mut matches = Vec::new();
+    for (ti, di) in pairs {
         let (t, d) = (&truth[ti], &detections.springs[di]);
         let e = nalgebra::Vector3::from(d.center_mm) - nalgebra::Vector3::from(t.center_mm);
         let horizontal = (e - n * e.dot(&n)).norm();

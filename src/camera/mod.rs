@@ -133,21 +133,15 @@ pub struct PairPaths {
 
 const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "bmp", "tif", "tiff"];
 
-fn is_image(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-}
-
-/// The stereo pairs in a folder, sorted by name. Two layouts are understood:
-/// files `left<NAME>.<ext>` with `right<NAME>.<ext>` beside them (OpenCV's samples,
-/// `left01.jpg`/`right01.jpg`), and scene folders holding `left.<ext>` and `right.<ext>`
-/// (what `coilpick sim` writes), including `dir` itself.
+/// The stereo pairs in a folder. Two layouts are understood: files `left<ID>.<ext>` with
+/// `right<ID>.<ext>` beside them (OpenCV's samples, `left01.jpg`/`right01.jpg`; the naming rule
+/// and order of [`crate::calib::chessboard::scan_pairs`]), then scene folders holding
+/// `left.<ext>` and `right.<ext>` (what `coilpick sim` writes), `dir` itself first.
 ///
 /// # Errors
-/// The folder cannot be read.
+/// The folder cannot be read, or holds two images for one side of a pair.
 pub fn pairs_in_folder(dir: &Path) -> std::io::Result<Vec<PairPaths>> {
-    let mut out = Vec::new();
+    use crate::calib::chessboard::{ChessboardError, scan_pairs};
     let scene = |d: &Path, name: String| -> Option<PairPaths> {
         IMAGE_EXTENSIONS.iter().find_map(|ext| {
             let (l, r) = (
@@ -161,42 +155,34 @@ pub fn pairs_in_folder(dir: &Path) -> std::io::Result<Vec<PairPaths>> {
             })
         })
     };
-    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
-    entries.sort();
-    if let Some(p) = scene(dir, ".".to_owned()) {
-        out.push(p);
+    let mut out: Vec<PairPaths> = scene(dir, ".".to_owned()).into_iter().collect();
+    match scan_pairs(dir, &[]) {
+        // `left.png`/`right.png` (an empty ID) is the scene layout, taken above.
+        Ok(scan) => out.extend(
+            scan.pairs
+                .into_iter()
+                .filter(|p| !p.id.is_empty())
+                .map(|p| PairPaths {
+                    name: p.id.trim_start_matches(['_', '-']).to_owned(),
+                    left: p.left,
+                    right: p.right,
+                }),
+        ),
+        Err(ChessboardError::NoPairs { .. }) => {}
+        Err(ChessboardError::Io { source, .. }) => return Err(source),
+        Err(e) => return Err(std::io::Error::other(e.to_string())),
     }
-    for path in &entries {
-        if path.is_dir() {
-            let name = path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            out.extend(scene(path, name));
-            continue;
-        }
-        let Some(stem) = path.file_stem().and_then(|s| s.to_str()) else {
-            continue;
-        };
-        let Some(name) = stem.strip_prefix("left") else {
-            continue;
-        };
-        if name.is_empty() || !is_image(path) {
-            continue;
-        }
-        let Some(ext) = path.extension() else {
-            continue;
-        };
-        let right = path.with_file_name(format!("right{name}.{}", ext.to_string_lossy()));
-        if right.is_file() {
-            out.push(PairPaths {
-                name: name.trim_start_matches(['_', '-']).to_owned(),
-                left: path.clone(),
-                right,
-            });
-        }
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    for d in dirs {
+        let name = d
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        out.extend(scene(&d, name));
     }
     Ok(out)
 }

@@ -3,7 +3,7 @@
 //! (run on a thread, per-pair errors, corners drawn, drop pairs and recalibrate, save).
 
 use crate::calib::chessboard::{Board, CalibrationOptions, StereoCalibration, calibrate_pairs};
-use crate::eval::MATCH_RADIUS_MM;
+use crate::eval::match_to_truth;
 use crate::fit::{MeasuredSample, ParallaxFit, fit_parallax};
 use crate::params::Params;
 use crate::sim::scene::SpringTruth;
@@ -58,29 +58,15 @@ impl FitPanel {
         truth: &[SpringTruth],
         focal_baseline_px_mm: f64,
     ) {
+        let springs = &result.detections.springs;
         let mut added = 0;
-        for s in result
-            .detections
-            .springs
-            .iter()
-            .filter(|s| s.kind == SpringKind::Side)
-        {
-            let nearest = truth
-                .iter()
-                .map(|t| {
-                    let d = (0..3)
-                        .map(|i| (s.center_mm[i] - t.center_mm[i]).powi(2))
-                        .sum::<f64>()
-                        .sqrt();
-                    (d, t)
-                })
-                .filter(|(d, _)| *d <= MATCH_RADIUS_MM)
-                .min_by(|a, b| a.0.total_cmp(&b.0));
-            if let Some((_, t)) = nearest {
+        for (ti, di) in match_to_truth(springs, truth) {
+            let s = &springs[di];
+            if s.kind == SpringKind::Side {
                 self.samples.push(MeasuredSample::from_spring(
                     s,
                     focal_baseline_px_mm,
-                    t.height_mm,
+                    truth[ti].height_mm,
                 ));
                 added += 1;
             }

@@ -3,10 +3,10 @@
 //! The workbench shows these so that a miss is explained by numbers, not guessed at.
 
 use super::PipelineOutput;
+use super::ellipse::wrap_half_turn;
 use super::grouping::HighlightGroup;
 use super::highlights::{Highlight, HighlightClass};
 use crate::params::Params;
-use std::f64::consts::PI;
 
 /// Which image of the pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -107,16 +107,6 @@ impl Section {
     pub fn all_passed(&self) -> bool {
         self.conditions.iter().all(Condition::passed)
     }
-}
-
-fn wrap_half_turn(a: f64) -> f64 {
-    let mut a = a % PI;
-    if a > PI / 2.0 {
-        a -= PI;
-    } else if a < -PI / 2.0 {
-        a += PI;
-    }
-    a
 }
 
 fn ratio(a: f64, b: f64) -> f64 {
