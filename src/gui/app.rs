@@ -818,33 +818,60 @@ impl WorkbenchApp {
         };
     }
 
+    /// Replaces the images of the textures in place (new textures only the first time, or
+    /// when a new frame's source images arrive with no textures to put them in).
+    fn upload_textures(
+        &mut self,
+        ctx: &egui::Context,
+        source: Option<[egui::ColorImage; 2]>,
+        binary: [egui::ColorImage; 2],
+        classes: [egui::ColorImage; 2],
+    ) {
+        let opts = TextureOptions::NEAREST;
+        match (&mut self.textures, source) {
+            (Some(t), source) => {
+                if let Some(source) = source {
+                    for (tex, img) in t.image.iter_mut().zip(source) {
+                        tex.set(img, opts);
+                    }
+                }
+                for (tex, img) in t.binary.iter_mut().zip(binary) {
+                    tex.set(img, opts);
+                }
+                for (tex, img) in t.classes.iter_mut().zip(classes) {
+                    tex.set(img, opts);
+                }
+            }
+            (None, Some([l, r])) => {
+                let [bl, br] = binary;
+                let [cl, cr] = classes;
+                self.textures = Some(ResultTextures {
+                    image: [
+                        ctx.load_texture("left", l, opts),
+                        ctx.load_texture("right", r, opts),
+                    ],
+                    binary: [
+                        ctx.load_texture("left-binary", bl, opts),
+                        ctx.load_texture("right-binary", br, opts),
+                    ],
+                    classes: [
+                        ctx.load_texture("left-classes", cl, opts),
+                        ctx.load_texture("right-classes", cr, opts),
+                    ],
+                });
+            }
+            // Cannot happen: the worker sends source images with its first result.
+            (None, None) => {}
+        }
+    }
+
     fn poll_workers(&mut self, ctx: &egui::Context) {
         if let Some(outcome) = self.detector.poll() {
             self.received = outcome.generation;
             self.last_latency_ms = outcome.latency_ms;
             match outcome.result {
                 Ok(prepared) => {
-                    let mut images = prepared.images.into_iter();
-                    let mut upload = |name: &str| {
-                        images
-                            .next()
-                            .map(|img| ctx.load_texture(name, img, TextureOptions::NEAREST))
-                    };
-                    let t = (
-                        upload("left"),
-                        upload("right"),
-                        upload("left-binary"),
-                        upload("right-binary"),
-                        upload("left-classes"),
-                        upload("right-classes"),
-                    );
-                    if let (Some(a), Some(b), Some(c), Some(d), Some(e), Some(f)) = t {
-                        self.textures = Some(ResultTextures {
-                            image: [a, b],
-                            binary: [c, d],
-                            classes: [e, f],
-                        });
-                    }
+                    self.upload_textures(ctx, prepared.source, prepared.binary, prepared.classes);
                     self.grasp_px = prepared.grasp_px;
                     self.focal_baseline_px_mm = prepared.focal_baseline_px_mm;
                     self.result = Some(prepared.output);

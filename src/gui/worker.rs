@@ -32,8 +32,14 @@ pub struct Frame {
 pub struct Prepared {
     /// The full pipeline result.
     pub output: Arc<PipelineOutput>,
-    /// Images to upload: left/right source, left/right binary, left/right class layer.
-    pub images: Vec<egui::ColorImage>,
+    /// The rectified source images (left, right); `None` when the frame and rig are those of
+    /// the previous result, so the textures already shown stay (a slider drag re-runs the
+    /// pipeline on one frame many times).
+    pub source: Option<[egui::ColorImage; 2]>,
+    /// Binary images, left and right.
+    pub binary: [egui::ColorImage; 2],
+    /// Highlights coloured by class, left and right.
+    pub classes: [egui::ColorImage; 2],
     /// Each spring's grasp point in the left and right rectified images, px.
     pub grasp_px: Vec<[[f64; 2]; 2]>,
     /// `f T` of the rectified rig, px mm (depth = f T / parallax).
@@ -57,20 +63,31 @@ fn gray_image(img: &GrayImage) -> egui::ColorImage {
     egui::ColorImage::from_gray([img.width() as usize, img.height() as usize], img.as_raw())
 }
 
-fn prepare(pipeline: &Pipeline, output: PipelineOutput) -> Result<Prepared, String> {
+fn prepare(
+    pipeline: &Pipeline,
+    output: PipelineOutput,
+    with_source: bool,
+) -> Result<Prepared, String> {
     let size = [
         output.left.image.width() as usize,
         output.left.image.height() as usize,
     ];
-    let mut images = Vec::with_capacity(6);
-    images.push(gray_image(&output.left.image));
-    images.push(gray_image(&output.right.image));
-    images.push(gray_image(&output.left.binary));
-    images.push(gray_image(&output.right.binary));
-    for side in [&output.left, &output.right] {
-        let rgba = crate::overlay::class_layer_rgba(side).map_err(|e| e.to_string())?;
-        images.push(egui::ColorImage::from_rgba_unmultiplied(size, &rgba));
-    }
+    let classes = |side| {
+        crate::overlay::class_layer_rgba(side)
+            .map(|rgba| egui::ColorImage::from_rgba_unmultiplied(size, &rgba))
+            .map_err(|e| e.to_string())
+    };
+    let classes = [classes(&output.left)?, classes(&output.right)?];
+    let source = with_source.then(|| {
+        [
+            gray_image(&output.left.image),
+            gray_image(&output.right.image),
+        ]
+    });
+    let binary = [
+        gray_image(&output.left.binary),
+        gray_image(&output.right.binary),
+    ];
     let rig = pipeline.rig();
     let grasp_px = output
         .detections
@@ -84,7 +101,9 @@ fn prepare(pipeline: &Pipeline, output: PipelineOutput) -> Result<Prepared, Stri
         .collect();
     Ok(Prepared {
         output: Arc::new(output),
-        images,
+        source,
+        binary,
+        classes,
         grasp_px,
         focal_baseline_px_mm: rig.focal_px * rig.baseline_mm,
     })
@@ -121,6 +140,8 @@ fn detect_loop(
     wake: &(dyn Fn() + Send),
 ) {
     let mut pipeline: Option<(StereoRig, Pipeline)> = None;
+    // The frame (and rig) whose source images the UI already has.
+    let mut shown: Option<(Arc<Frame>, StereoRig)> = None;
     while let Ok(mut request) = requests.recv() {
         // Only the newest request matters.
         loop {
@@ -130,7 +151,13 @@ fn detect_loop(
                 Err(TryRecvError::Disconnected) => return,
             }
         }
-        let result = run_one(&mut pipeline, &request);
+        let same_source = shown
+            .as_ref()
+            .is_some_and(|(f, rig)| Arc::ptr_eq(f, &request.frame) && *rig == request.rig);
+        let result = run_one(&mut pipeline, &request, !same_source);
+        if result.is_ok() {
+            shown = Some((Arc::clone(&request.frame), request.rig.clone()));
+        }
         let outcome = DetectOutcome {
             generation: request.generation,
             params: request.params,
@@ -147,6 +174,7 @@ fn detect_loop(
 fn run_one(
     pipeline: &mut Option<(StereoRig, Pipeline)>,
     request: &DetectRequest,
+    with_source: bool,
 ) -> Result<Prepared, String> {
     let stale = pipeline.as_ref().is_none_or(|(rig, _)| *rig != request.rig);
     if stale {
@@ -161,7 +189,7 @@ fn run_one(
     let output = p
         .run_full(&request.frame.left, &request.frame.right)
         .map_err(|e| e.to_string())?;
-    prepare(p, output)
+    prepare(p, output, with_source)
 }
 
 impl DetectWorker {
