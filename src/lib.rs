@@ -16,6 +16,7 @@ pub mod gui;
 pub mod overlay;
 pub mod params;
 pub mod params_docs;
+pub mod pick;
 pub mod robot;
 pub mod sim;
 pub mod vision;

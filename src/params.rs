@@ -221,6 +221,9 @@ pub struct Params {
     /// Grasp point and pick order (stage 8).
     #[serde(default)]
     pub grasp: GraspConfig,
+    /// The gripper and the search for a collision-free approach (picking).
+    #[serde(default)]
+    pub gripper: crate::pick::GripperConfig,
 }
 
 /// Errors of loading or saving a file of settings (a preset or a cell file).
@@ -320,6 +323,7 @@ impl Params {
             stereo: StereoConfig::default(),
             pose: PoseConfig::default(),
             grasp: GraspConfig::default(),
+            gripper: crate::pick::GripperConfig::default(),
         }
     }
 
@@ -338,6 +342,7 @@ impl Params {
         self.stereo.validate().map_err(|e| e.within("stereo"))?;
         self.pose.validate().map_err(|e| e.within("pose"))?;
         self.grasp.validate().map_err(|e| e.within("grasp"))?;
+        self.gripper.validate().map_err(|e| e.within("gripper"))?;
         Ok(())
     }
 

@@ -39,7 +39,7 @@ impl FieldDoc {
 }
 
 /// (section, struct name, source) for every part of a preset.
-const SOURCES: [(&str, &str, &str); 8] = [
+const SOURCES: [(&str, &str, &str); 9] = [
     ("spring", "SpringSpec", include_str!("params.rs")),
     (
         "binarize",
@@ -64,6 +64,7 @@ const SOURCES: [(&str, &str, &str); 8] = [
     ("stereo", "StereoConfig", include_str!("vision/stereo.rs")),
     ("pose", "PoseConfig", include_str!("vision/pose.rs")),
     ("grasp", "GraspConfig", include_str!("vision/grasp.rs")),
+    ("gripper", "GripperConfig", include_str!("pick/gripper.rs")),
 ];
 
 /// The unit a field name ends in.

@@ -8,7 +8,7 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 
 /// Titles of the sections, in pipeline order.
-pub const SECTIONS: [(&str, &str); 8] = [
+pub const SECTIONS: [(&str, &str); 9] = [
     ("spring", "Spring"),
     ("binarize", "1 Binarization"),
     ("highlights", "2 Highlights"),
@@ -17,6 +17,7 @@ pub const SECTIONS: [(&str, &str); 8] = [
     ("stereo", "5 Stereo correspondence"),
     ("pose", "6 Pose and parallax correction"),
     ("grasp", "7 Grasp"),
+    ("gripper", "8 Gripper and approach planning"),
 ];
 
 fn speed_for(value: f64, integer: bool) -> f64 {
@@ -86,6 +87,25 @@ fn field_ui(ui: &mut egui::Ui, doc: Option<&FieldDoc>, name: &str, value: &mut V
                     .response
                     .on_hover_text(text);
             }
+        }
+        Value::Array(items) if items.iter().all(Value::is_number) => {
+            ui.horizontal(|ui| {
+                for item in items.iter_mut() {
+                    let Value::Number(n) = item else { continue };
+                    let mut v = n.as_f64().unwrap_or(0.0);
+                    let speed = speed_for(v, false);
+                    let mut drag = egui::DragValue::new(&mut v).speed(speed);
+                    if !unit.is_empty() {
+                        drag = drag.suffix(format!(" {unit}"));
+                    }
+                    if ui.add(drag).on_hover_text(text).changed() {
+                        if let Some(new) = serde_json::Number::from_f64(v) {
+                            *n = new;
+                            changed = true;
+                        }
+                    }
+                }
+            });
         }
         other => {
             ui.label(other.to_string());

@@ -115,22 +115,9 @@ fn spring_shape(wire: &Wire) -> SharedShape {
     SharedShape::compound(parts)
 }
 
-/// Pours `count` springs into the part box of `cell` and lets them settle.
-///
-/// The springs start above the box, one per cell of a grid spread over the box and in layers,
-/// far enough apart that no two can touch, randomly turned; they fall under gravity, damped,
-/// and the pour ends when all have come to rest.
-#[must_use]
-pub fn pour(
-    rig: &StereoRig,
-    cell: &Cell,
-    spec: &SpringSpec,
-    count: usize,
-    seed: u64,
-    settings: &PourSettings,
-) -> (Vec<SpringPose>, SettleStats) {
-    let start = std::time::Instant::now();
-    let frame = CellFrame::new(rig, cell);
+/// A world with the integration parameters of `settings` and the part box of `cell` (floor
+/// and walls, the walls taller than drawn so nothing is thrown out).
+fn new_world(cell: &Cell, spec: &SpringSpec, settings: &PourSettings) -> PhysicsWorld {
     let mut world = PhysicsWorld {
         gravity: Vector::new(0.0, 0.0, -GRAVITY_MM_S2),
         ..PhysicsWorld::default()
@@ -162,8 +149,6 @@ pub fn pour(
         // without.
         ip.contact_clustering = false;
     }
-
-    // The box: floor and walls, the walls taller than drawn so nothing is thrown out.
     let b = &cell.part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let t = b.wall_thickness_mm;
@@ -194,6 +179,149 @@ pub fn pour(
             ColliderBuilder::cuboid(h.x, h.y, h.z).friction(settings.friction as f32),
         );
     }
+    world
+}
+
+/// Adds one spring (the wire compound `shape`) at `pose` (cell frame).
+fn add_spring(
+    world: &mut PhysicsWorld,
+    shape: &SharedShape,
+    pose: Pose,
+    settings: &PourSettings,
+) -> RigidBodyHandle {
+    let body = RigidBodyBuilder::dynamic()
+        .pose(pose)
+        .linear_damping(settings.damping as f32)
+        .angular_damping(settings.damping as f32);
+    let collider = ColliderBuilder::new(shape.clone())
+        .density(STEEL_KG_MM3)
+        .friction(settings.friction as f32)
+        .restitution(0.05);
+    world.insert(body, collider).0
+}
+
+/// Steps `world` until every body of `handles` is at rest or the time limit is reached; the
+/// steps taken and whether all came to rest.
+fn run_to_rest(
+    world: &mut PhysicsWorld,
+    handles: &[RigidBodyHandle],
+    settings: &PourSettings,
+) -> (usize, bool) {
+    let max_steps = (settings.max_time_s / settings.dt_s).ceil() as usize;
+    let mut steps = 0;
+    let mut last: Vec<Pose> = handles
+        .iter()
+        .map(|h| *world.bodies[*h].position())
+        .collect();
+    while steps < max_steps {
+        world.step();
+        steps += 1;
+        // At rest: over the last 24 steps (0.05 s) every spring moved less than 2 mm/s and
+        // 0.05 rad/s on average. Displacements, not velocities: a spring may keep rocking in
+        // place on a contact by a few micrometres, its velocity never dropping below the
+        // threshold while its pose no longer changes.
+        if steps % REST_WINDOW != 0 {
+            continue;
+        }
+        let now: Vec<Pose> = handles
+            .iter()
+            .map(|h| *world.bodies[*h].position())
+            .collect();
+        let window_s = REST_WINDOW as f64 * settings.dt_s;
+        let at_rest = now.iter().zip(&last).all(|(p, q)| {
+            let moved = f64::from((p.translation - q.translation).length());
+            // From the sine of the half angle: acos of the dot product is too coarse in f32.
+            let d = p.rotation * q.rotation.inverse();
+            let half_sin = f64::from(d.xyz().length()).min(1.0);
+            let turned = 2.0 * half_sin.asin();
+            moved < 2.0 * window_s && turned < 0.05 * window_s
+        });
+        last = now;
+        if at_rest {
+            return (steps, true);
+        }
+    }
+    (steps, false)
+}
+
+/// The poses of the bodies `handles`, in the left camera frame.
+fn camera_poses(
+    world: &PhysicsWorld,
+    handles: &[RigidBodyHandle],
+    frame: &CellFrame,
+) -> Vec<SpringPose> {
+    handles
+        .iter()
+        .map(|h| {
+            let (center_cell, q_cell) = from_physics(world.bodies[*h].position());
+            to_camera_pose(frame, &center_cell, &q_cell)
+        })
+        .collect()
+}
+
+/// A physics pose as a centre and an orientation in f64 (cell frame).
+fn from_physics(p: &Pose) -> (Point3<f64>, UnitQuaternion<f64>) {
+    let (tr, q) = (p.translation, p.rotation);
+    (
+        Point3::new(f64::from(tr.x), f64::from(tr.y), f64::from(tr.z)),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            f64::from(q.w),
+            f64::from(q.x),
+            f64::from(q.y),
+            f64::from(q.z),
+        )),
+    )
+}
+
+/// A cell-frame centre and orientation as a camera-frame spring pose.
+fn to_camera_pose(
+    frame: &CellFrame,
+    center_cell: &Point3<f64>,
+    q_cell: &UnitQuaternion<f64>,
+) -> SpringPose {
+    let camera_from_cell: Matrix3<f64> = frame.cell_from_camera.transpose();
+    let r_cam = Rotation3::from_matrix_unchecked(camera_from_cell) * q_cell.to_rotation_matrix();
+    SpringPose {
+        center_mm: frame.to_camera(center_cell),
+        rotation: UnitQuaternion::from_rotation_matrix(&r_cam),
+    }
+}
+
+/// A camera-frame spring pose in the cell frame: centre and orientation.
+#[must_use]
+pub fn cell_pose(frame: &CellFrame, pose: &SpringPose) -> (Point3<f64>, UnitQuaternion<f64>) {
+    let r = Rotation3::from_matrix_unchecked(frame.cell_from_camera)
+        * pose.rotation.to_rotation_matrix();
+    (
+        frame.to_cell(&pose.center_mm),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+fn to_physics(center: &Point3<f64>, q: &UnitQuaternion<f64>) -> Pose {
+    let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32);
+    Pose::from_parts(v(center.x, center.y, center.z), rot)
+}
+
+/// Pours `count` springs into the part box of `cell` and lets them settle.
+///
+/// The springs start above the box, one per cell of a grid spread over the box and in layers,
+/// far enough apart that no two can touch, randomly turned; they fall under gravity, damped,
+/// and the pour ends when all have come to rest.
+#[must_use]
+pub fn pour(
+    rig: &StereoRig,
+    cell: &Cell,
+    spec: &SpringSpec,
+    count: usize,
+    seed: u64,
+    settings: &PourSettings,
+) -> (Vec<SpringPose>, SettleStats) {
+    let start = std::time::Instant::now();
+    let frame = CellFrame::new(rig, cell);
+    let mut world = new_world(cell, spec, settings);
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
 
     // One compound shape for every spring: the wire as rendered.
     let wire = Wire::new(spec, cell.render.segments_per_turn);
@@ -225,78 +353,12 @@ pub fn pour(
             rng.random_range(-1.0..1.0),
             rng.random_range(-1.0..1.0),
         ));
-        let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32);
-        let body = RigidBodyBuilder::dynamic()
-            .pose(Pose::from_parts(v(x, y, z), rot))
-            .linear_damping(settings.damping as f32)
-            .angular_damping(settings.damping as f32);
-        let collider = ColliderBuilder::new(shape.clone())
-            .density(STEEL_KG_MM3)
-            .friction(settings.friction as f32)
-            .restitution(0.05);
-        handles.push(world.insert(body, collider).0);
+        let pose = to_physics(&Point3::new(x, y, z), &q);
+        handles.push(add_spring(&mut world, &shape, pose, settings));
     }
-
-    let max_steps = (settings.max_time_s / settings.dt_s).ceil() as usize;
-    let mut steps = 0;
-    let mut settled = false;
-    let mut last: Vec<Pose> = handles
-        .iter()
-        .map(|h| *world.bodies[*h].position())
-        .collect();
-    while steps < max_steps {
-        world.step();
-        steps += 1;
-        // At rest: over the last 24 steps (0.05 s) every spring moved less than 2 mm/s and
-        // 0.05 rad/s on average. Displacements, not velocities: a spring may keep rocking in
-        // place on a contact by a few micrometres, its velocity never dropping below the
-        // threshold while its pose no longer changes.
-        if steps % REST_WINDOW != 0 {
-            continue;
-        }
-        let now: Vec<Pose> = handles
-            .iter()
-            .map(|h| *world.bodies[*h].position())
-            .collect();
-        let window_s = REST_WINDOW as f64 * settings.dt_s;
-        let at_rest = now.iter().zip(&last).all(|(p, q)| {
-            let moved = f64::from((p.translation - q.translation).length());
-            // From the sine of the half angle: acos of the dot product is too coarse in f32.
-            let d = p.rotation * q.rotation.inverse();
-            let half_sin = f64::from(d.xyz().length()).min(1.0);
-            let turned = 2.0 * half_sin.asin();
-            moved < 2.0 * window_s && turned < 0.05 * window_s
-        });
-        last = now;
-        if at_rest {
-            settled = true;
-            break;
-        }
-    }
-
-    let camera_from_cell: Matrix3<f64> = frame.cell_from_camera.transpose();
-    let poses = handles
-        .iter()
-        .map(|h| {
-            let p = world.bodies[*h].position();
-            let (tr, q) = (p.translation, p.rotation);
-            let center_cell = Point3::new(f64::from(tr.x), f64::from(tr.y), f64::from(tr.z));
-            let q_cell = UnitQuaternion::from_quaternion(Quaternion::new(
-                f64::from(q.w),
-                f64::from(q.x),
-                f64::from(q.y),
-                f64::from(q.z),
-            ));
-            let r_cam =
-                Rotation3::from_matrix_unchecked(camera_from_cell) * q_cell.to_rotation_matrix();
-            SpringPose {
-                center_mm: frame.to_camera(&center_cell),
-                rotation: UnitQuaternion::from_rotation_matrix(&r_cam),
-            }
-        })
-        .collect();
+    let (steps, settled) = run_to_rest(&mut world, &handles, settings);
     (
-        poses,
+        camera_poses(&world, &handles, &frame),
         SettleStats {
             steps,
             simulated_s: steps as f64 * settings.dt_s,
@@ -304,6 +366,47 @@ pub fn pour(
             wall_s: start.elapsed().as_secs_f64(),
         },
     )
+}
+
+/// Lets springs at `poses` (left camera frame) settle again: after a pick took one away or a
+/// finger disturbed one. Returns the new poses, in the same order.
+#[must_use]
+pub fn settle(
+    rig: &StereoRig,
+    cell: &Cell,
+    spec: &SpringSpec,
+    poses: &[SpringPose],
+    settings: &PourSettings,
+) -> (Vec<SpringPose>, SettleStats) {
+    let start = std::time::Instant::now();
+    let frame = CellFrame::new(rig, cell);
+    let mut world = new_world(cell, spec, settings);
+    let shape = spring_shape(&Wire::new(spec, cell.render.segments_per_turn));
+    let handles: Vec<RigidBodyHandle> = poses
+        .iter()
+        .map(|p| {
+            let (c, q) = cell_pose(&frame, p);
+            add_spring(&mut world, &shape, to_physics(&c, &q), settings)
+        })
+        .collect();
+    let (steps, settled) = run_to_rest(&mut world, &handles, settings);
+    (
+        camera_poses(&world, &handles, &frame),
+        SettleStats {
+            steps,
+            simulated_s: steps as f64 * settings.dt_s,
+            settled,
+            wall_s: start.elapsed().as_secs_f64(),
+        },
+    )
+}
+
+/// The collision shape of one spring as physics and the pick judge use it: the rendered wire
+/// (`segments_per_turn` pieces per turn) as a compound of capsules and cut hulls, in the
+/// spring's local frame (axis along z, centred), millimetres.
+#[must_use]
+pub fn wire_shape(spec: &SpringSpec, segments_per_turn: usize) -> SharedShape {
+    spring_shape(&Wire::new(spec, segments_per_turn))
 }
 
 /// The smallest clearance between the wires of two different springs at `poses`, mm: the gap

@@ -1,0 +1,430 @@
+//! Geometry of a pick in the cell frame (millimetres, z up from the box floor, origin at the
+//! floor's centre; `docs/architecture.md`): the tool frame of a grasp, the swept volume of the
+//! open gripper on its way down, the box and the springs as obstacles, and the clearance
+//! between them (parry3d distance queries, f32).
+//!
+//! Tool frame: x is the closing direction (the fingers move along it), z the approach (from
+//! the gripper into the pile, down for a vertical pick), y = z x x. The tool centre point is
+//! the grasp point, between the fingers.
+
+use super::gripper::GripperConfig;
+use crate::sim::cell::Cell;
+use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use rapier3d::parry::math::{Pose as PPose, Rotation as PRotation, Vector as PVector};
+use rapier3d::parry::query;
+use rapier3d::parry::shape::SharedShape;
+
+/// Where the gripper closes and how it is turned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolFrame {
+    /// The grasp point (tool centre point, between the fingers), cell frame, mm.
+    pub grasp: Point3<f64>,
+    /// Unit closing direction (tool x).
+    pub closing: Vector3<f64>,
+    /// Unit approach direction, from the gripper into the pile (tool z).
+    pub approach: Vector3<f64>,
+}
+
+impl ToolFrame {
+    /// A tool frame; `closing` is made orthogonal to `approach`. `None` when they are
+    /// (nearly) parallel.
+    #[must_use]
+    pub fn new(grasp: Point3<f64>, closing: Vector3<f64>, approach: Vector3<f64>) -> Option<Self> {
+        let approach = approach.try_normalize(1e-9)?;
+        let closing = (closing - approach * closing.dot(&approach)).try_normalize(1e-6)?;
+        Some(Self {
+            grasp,
+            closing,
+            approach,
+        })
+    }
+
+    /// Tool y: across the fingers.
+    #[must_use]
+    pub fn width_dir(&self) -> Vector3<f64> {
+        self.approach.cross(&self.closing)
+    }
+
+    /// The rotation taking tool coordinates into the cell frame (columns x, y, z).
+    #[must_use]
+    pub fn rotation(&self) -> Rotation3<f64> {
+        Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+            self.closing,
+            self.width_dir(),
+            self.approach,
+        ]))
+    }
+
+    /// A tool frame from a grasp point and a rotation (columns x, y, z as in [`Self::rotation`]).
+    #[must_use]
+    pub fn from_rotation(grasp: Point3<f64>, rotation: &Rotation3<f64>) -> Self {
+        let m = rotation.matrix();
+        Self {
+            grasp,
+            closing: m.column(0).into_owned(),
+            approach: m.column(2).into_owned(),
+        }
+    }
+
+    /// Tilt of the approach from straight down, degrees.
+    #[must_use]
+    pub fn tilt_deg(&self) -> f64 {
+        self.approach
+            .dot(&-Vector3::z())
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees()
+    }
+
+    /// A tool-frame point in the cell frame.
+    #[must_use]
+    pub fn to_cell(&self, x: f64, y: f64, z: f64) -> Point3<f64> {
+        self.grasp + self.closing * x + self.width_dir() * y + self.approach * z
+    }
+
+    /// A cell-frame point in tool coordinates (x along closing, y across, z along approach).
+    #[must_use]
+    pub fn to_tool(&self, p: &Point3<f64>) -> Vector3<f64> {
+        let d = p - self.grasp;
+        Vector3::new(
+            d.dot(&self.closing),
+            d.dot(&self.width_dir()),
+            d.dot(&self.approach),
+        )
+    }
+
+    /// The point the open gripper starts its descent from: `distance_mm` back along the
+    /// approach.
+    #[must_use]
+    pub fn approach_start(&self, distance_mm: f64) -> Point3<f64> {
+        self.grasp - self.approach * distance_mm
+    }
+}
+
+/// A, B, C angles (degrees) of a rotation, in the convention of MELFA controllers:
+/// `R = Rz(C) Ry(B) Rx(A)` (fixed axes x, y, z).
+#[must_use]
+pub fn abc_from_rotation(r: &Rotation3<f64>) -> [f64; 3] {
+    let (a, b, c) = r.euler_angles();
+    [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+}
+
+/// The rotation of A, B, C angles (degrees), `R = Rz(C) Ry(B) Rx(A)`.
+#[must_use]
+pub fn rotation_from_abc(a_deg: f64, b_deg: f64, c_deg: f64) -> Rotation3<f64> {
+    Rotation3::from_euler_angles(a_deg.to_radians(), b_deg.to_radians(), c_deg.to_radians())
+}
+
+/// What a gripper part came close to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObstacleKind {
+    /// The box floor.
+    Floor,
+    /// One of the four box walls.
+    Wall,
+    /// A spring (index in the list the obstacles were made from).
+    Spring(usize),
+}
+
+impl std::fmt::Display for ObstacleKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Floor => write!(f, "box floor"),
+            Self::Wall => write!(f, "box wall"),
+            Self::Spring(i) => write!(f, "spring {i}"),
+        }
+    }
+}
+
+/// One rigid shape placed in the cell frame, with a bounding sphere for quick rejection.
+#[derive(Clone)]
+pub struct Placed {
+    /// What it is.
+    pub kind: ObstacleKind,
+    /// The shape, in its local frame.
+    pub shape: SharedShape,
+    /// Its pose in the cell frame.
+    pub pose: PPose,
+    /// Centre of a sphere holding the shape, cell frame, mm.
+    pub center: Point3<f64>,
+    /// Radius of that sphere, mm.
+    pub radius_mm: f64,
+}
+
+fn pvec(v: &Vector3<f64>) -> PVector {
+    PVector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn ppose(center: &Point3<f64>, q: &UnitQuaternion<f64>) -> PPose {
+    PPose::from_parts(
+        pvec(&center.coords),
+        PRotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
+    )
+}
+
+impl Placed {
+    /// A box of half extents `half_mm` at `center`, turned by `rotation`.
+    #[must_use]
+    pub fn cuboid(
+        kind: ObstacleKind,
+        center: Point3<f64>,
+        rotation: &Rotation3<f64>,
+        half_mm: [f64; 3],
+    ) -> Self {
+        let q = UnitQuaternion::from_rotation_matrix(rotation);
+        Self {
+            kind,
+            shape: SharedShape::cuboid(half_mm[0] as f32, half_mm[1] as f32, half_mm[2] as f32),
+            pose: ppose(&center, &q),
+            center,
+            radius_mm: Vector3::from(half_mm).norm(),
+        }
+    }
+
+    /// A cylinder (a spring as the planner sees it) around `axis` through `center`.
+    #[must_use]
+    pub fn cylinder(
+        kind: ObstacleKind,
+        center: Point3<f64>,
+        axis: &Vector3<f64>,
+        length_mm: f64,
+        radius_mm: f64,
+    ) -> Self {
+        // parry's cylinders lie along their local y.
+        let q = UnitQuaternion::rotation_between(&Vector3::y(), axis).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        Self {
+            kind,
+            shape: SharedShape::cylinder((0.5 * length_mm) as f32, radius_mm as f32),
+            pose: ppose(&center, &q),
+            center,
+            radius_mm: (0.5 * length_mm).hypot(radius_mm),
+        }
+    }
+
+    /// Any shape at a pose (centre and orientation in the cell frame), held by a sphere of
+    /// `radius_mm` around the centre.
+    #[must_use]
+    pub fn shape(
+        kind: ObstacleKind,
+        shape: SharedShape,
+        center: Point3<f64>,
+        rotation: &UnitQuaternion<f64>,
+        radius_mm: f64,
+    ) -> Self {
+        Self {
+            kind,
+            shape,
+            pose: ppose(&center, rotation),
+            center,
+            radius_mm,
+        }
+    }
+
+    /// The gap between this shape and `other`, mm; 0 when they touch or overlap. `None` when
+    /// their bounding spheres are more than `beyond_mm` apart (the gap is larger than that).
+    #[must_use]
+    pub fn gap_mm(&self, other: &Placed, beyond_mm: f64) -> Option<f64> {
+        let spheres = (self.center - other.center).norm() - self.radius_mm - other.radius_mm;
+        if spheres > beyond_mm {
+            return None;
+        }
+        match query::distance(&self.pose, &*self.shape, &other.pose, &*other.shape) {
+            Ok(d) => Some(f64::from(d.distance)),
+            // Every pair used here (cuboids, cylinders, compounds of capsules and hulls) is
+            // supported; if one were not, treat it as touching rather than as free.
+            Err(_) => Some(0.0),
+        }
+    }
+}
+
+/// The box floor and walls of `cell` as obstacles (cell frame), walls at their real height.
+#[must_use]
+pub fn box_obstacles(cell: &Cell) -> Vec<Placed> {
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let t = b.wall_thickness_mm;
+    let h = b.wall_height_mm.max(1e-3);
+    let id = Rotation3::identity();
+    let mut out = vec![Placed::cuboid(
+        ObstacleKind::Floor,
+        Point3::new(0.0, 0.0, -0.5 * t),
+        &id,
+        [hx + t, hy + t, 0.5 * t],
+    )];
+    for (c, half) in [
+        ([-hx - 0.5 * t, 0.0], [0.5 * t, hy + t]),
+        ([hx + 0.5 * t, 0.0], [0.5 * t, hy + t]),
+        ([0.0, -hy - 0.5 * t], [hx, 0.5 * t]),
+        ([0.0, hy + 0.5 * t], [hx, 0.5 * t]),
+    ] {
+        out.push(Placed::cuboid(
+            ObstacleKind::Wall,
+            Point3::new(c[0], c[1], 0.5 * h),
+            &id,
+            [half[0], half[1], 0.5 * h],
+        ));
+    }
+    out
+}
+
+/// Which part of the gripper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GripperPart {
+    /// The finger on the negative closing side.
+    FingerMinus,
+    /// The finger on the positive closing side.
+    FingerPlus,
+    /// The palm above the fingers.
+    Palm,
+}
+
+/// The volume the open gripper (fingers `opening_mm` apart) sweeps while it descends
+/// `travel_mm` along the approach to `frame`: one box per part, stretched back along the
+/// approach.
+#[must_use]
+pub fn swept_gripper(
+    frame: &ToolFrame,
+    gripper: &GripperConfig,
+    opening_mm: f64,
+    travel_mm: f64,
+) -> Vec<(GripperPart, Placed)> {
+    let rot = frame.rotation();
+    let t = gripper.finger_thickness_mm;
+    let len = gripper.finger_length_mm + travel_mm;
+    let z_finger = gripper.tip_depth_mm - 0.5 * len;
+    let x_finger = 0.5 * opening_mm + 0.5 * t;
+    let [px, py, pz] = gripper.palm_size_mm;
+    let palm_len = pz + travel_mm;
+    let z_palm = gripper.tip_depth_mm - gripper.finger_length_mm - 0.5 * palm_len;
+    let kind = ObstacleKind::Floor; // unused for gripper parts
+    vec![
+        (
+            GripperPart::FingerMinus,
+            Placed::cuboid(
+                kind,
+                frame.to_cell(-x_finger, 0.0, z_finger),
+                &rot,
+                [0.5 * t, 0.5 * gripper.finger_width_mm, 0.5 * len],
+            ),
+        ),
+        (
+            GripperPart::FingerPlus,
+            Placed::cuboid(
+                kind,
+                frame.to_cell(x_finger, 0.0, z_finger),
+                &rot,
+                [0.5 * t, 0.5 * gripper.finger_width_mm, 0.5 * len],
+            ),
+        ),
+        (
+            GripperPart::Palm,
+            Placed::cuboid(
+                kind,
+                frame.to_cell(0.0, 0.0, z_palm),
+                &rot,
+                [0.5 * px, 0.5 * py, 0.5 * palm_len],
+            ),
+        ),
+    ]
+}
+
+/// The closest approach of the gripper parts to the obstacles: the smallest gap (mm, capped
+/// at `cap_mm`) and what it is to, `None` when nothing is within `cap_mm`. Obstacles for
+/// which `skip` is true are left out.
+#[must_use]
+pub fn clearance(
+    parts: &[(GripperPart, Placed)],
+    obstacles: &[Placed],
+    cap_mm: f64,
+    skip: impl Fn(&Placed) -> bool,
+) -> (f64, Option<(GripperPart, ObstacleKind)>) {
+    let mut best = cap_mm;
+    let mut what = None;
+    for obstacle in obstacles {
+        if skip(obstacle) {
+            continue;
+        }
+        for (part, placed) in parts {
+            if let Some(gap) = placed.gap_mm(obstacle, best) {
+                if gap < best {
+                    best = gap;
+                    what = Some((*part, obstacle.kind));
+                }
+            }
+        }
+        if best <= 0.0 {
+            break;
+        }
+    }
+    (best, what)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn abc_round_trip_and_vertical_tool() {
+        for abc in [
+            [180.0, 0.0, 0.0],
+            [170.0, 12.0, -35.0],
+            [-150.0, -20.0, 90.0],
+        ] {
+            let r = rotation_from_abc(abc[0], abc[1], abc[2]);
+            let back = abc_from_rotation(&r);
+            let r2 = rotation_from_abc(back[0], back[1], back[2]);
+            assert!(
+                (r.matrix() - r2.matrix()).norm() < 1e-9,
+                "{abc:?} -> {back:?}"
+            );
+        }
+        let down = ToolFrame::new(Point3::origin(), Vector3::x(), -Vector3::z()).unwrap();
+        let abc = abc_from_rotation(&down.rotation());
+        assert!(
+            (abc[0].abs() - 180.0).abs() < 1e-9 && abc[1].abs() < 1e-9,
+            "{abc:?}"
+        );
+        assert!(down.tilt_deg() < 1e-9);
+        let back = ToolFrame::from_rotation(down.grasp, &rotation_from_abc(abc[0], abc[1], abc[2]));
+        assert!((back.approach - down.approach).norm() < 1e-9);
+        assert!((back.closing - down.closing).norm() < 1e-9);
+    }
+
+    #[test]
+    fn fingers_descending_beside_a_wall_touch_it_and_away_from_it_do_not() {
+        let cell = Cell::paper();
+        let walls = box_obstacles(&cell);
+        let g = GripperConfig::default();
+        let hx = 0.5 * cell.part_box.inner_size_mm[0];
+        // A lying spring's grasp 9 mm above the floor, 10 mm from the +x wall, closing along x:
+        // the outer finger (at 0.5 * 23 + 3 = 14.5 mm) reaches into the wall.
+        let near = ToolFrame::new(
+            Point3::new(hx - 10.0, 0.0, 9.0),
+            Vector3::x(),
+            -Vector3::z(),
+        )
+        .unwrap();
+        let parts = swept_gripper(&near, &g, 23.0, 60.0);
+        let (gap, what) = clearance(&parts, &walls, 10.0, |_| false);
+        assert_eq!(gap, 0.0);
+        assert_eq!(what.map(|w| w.1), Some(ObstacleKind::Wall));
+        // 15 mm from the wall and turned by 90 degrees the fingers close along y: they stay
+        // 15 - 5 = 10 mm from the wall, the palm (20 mm across) 5 mm.
+        let turned = ToolFrame::new(
+            Point3::new(hx - 15.0, 0.0, 10.0),
+            Vector3::y(),
+            -Vector3::z(),
+        )
+        .unwrap();
+        let parts = swept_gripper(&turned, &g, 23.0, 60.0);
+        let (gap, what) = clearance(&parts, &walls, 10.0, |_| false);
+        assert!((gap - 5.0).abs() < 0.01, "{gap} {what:?}");
+        assert_eq!(what, Some((GripperPart::Palm, ObstacleKind::Wall)));
+        // The fingertips end 4 mm below the grasp point: 6 mm above the floor.
+        let floor_only = &walls[..1];
+        let (gap, _) = clearance(&parts, floor_only, 10.0, |_| false);
+        assert!((gap - 6.0).abs() < 0.01, "{gap}");
+    }
+}

@@ -1,0 +1,10 @@
+//! Picking: the gripper model, collision-aware grasp planning in the cell frame, and the
+//! simulated bin-picking trial (render, detect, plan, pick with the simulated arm, re-settle).
+
+pub mod geometry;
+pub mod gripper;
+pub mod plan;
+pub mod trial;
+
+pub use gripper::GripperConfig;
+pub use plan::{GraspPlan, NoGrasp, Planner, Target};

@@ -1,0 +1,401 @@
+//! Collision-aware grasp planning (beyond the paper, which names collisions as its main
+//! failure): around the paper's grasp point, try a set of approaches (tilts about the spring's
+//! axis and about the closing direction, turns about the vertical for upright springs, shifts
+//! along the axis), check the swept open gripper against the box and against the other
+//! detected springs (cylinders from their estimated poses), and keep the collision-free
+//! approach with the best clearance, the least tilted among equally good ones.
+
+use super::geometry::{
+    GripperPart, ObstacleKind, Placed, ToolFrame, box_obstacles, clearance, swept_gripper,
+};
+use super::gripper::GripperConfig;
+use crate::calib::RectifiedRig;
+use crate::params::SpringSpec;
+use crate::sim::cell::Cell;
+use crate::sim::render::CellFrame;
+use crate::vision::grasp::GraspMode;
+use crate::vision::output::Detections;
+use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+/// A detected spring in the cell frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// Index of the detection (its position in pick order).
+    pub detection: usize,
+    /// Axis midpoint, mm.
+    pub center: Point3<f64>,
+    /// Unit axis, pointing up (z >= 0).
+    pub axis: Vector3<f64>,
+    /// The paper's grasp point, mm.
+    pub grasp: Point3<f64>,
+    /// Which approach of the paper's Fig. 18.
+    pub mode: GraspMode,
+    /// Inclination from the floor, degrees.
+    pub theta_deg: f64,
+}
+
+/// The detections (left rectified camera frame) in the cell frame.
+#[must_use]
+pub fn targets_in_cell(
+    detections: &Detections,
+    rect: &RectifiedRig,
+    frame: &CellFrame,
+) -> Vec<Target> {
+    let left_from_rect = rect.rect_from_left.transpose();
+    let to_cell = |p: &[f64; 3]| frame.to_cell(&Point3::from(left_from_rect * Vector3::from(*p)));
+    detections
+        .springs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let mut axis = frame.cell_from_camera * (left_from_rect * Vector3::from(s.axis));
+            if axis.z < 0.0 {
+                axis = -axis;
+            }
+            Target {
+                detection: i,
+                center: to_cell(&s.center_mm),
+                axis: axis.try_normalize(1e-9).unwrap_or_else(Vector3::z),
+                grasp: to_cell(&s.grasp_mm),
+                mode: s.grasp_mode,
+                theta_deg: s.theta_deg,
+            }
+        })
+        .collect()
+}
+
+/// A planned grasp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspPlan {
+    /// Index of the target (detection) it picks.
+    pub target: usize,
+    /// Where and how the gripper closes.
+    pub frame: ToolFrame,
+    /// Distance between the fingers while descending, mm.
+    pub opening_mm: f64,
+    /// Smallest gap to the box or another spring along the descent, mm (capped at
+    /// `enough_clearance_mm`; infinite when not checked).
+    pub clearance_mm: f64,
+    /// What that gap is to.
+    pub closest: Option<(GripperPart, ObstacleKind)>,
+    /// Shift of the grasp point along the spring's axis from the paper's, mm.
+    pub shift_mm: f64,
+    /// Approaches tried.
+    pub tried: usize,
+}
+
+/// Why no grasp was planned for a target.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoGrasp {
+    /// The spring is wider than the gripper opens.
+    TooWide,
+    /// Every approach tried comes closer than `min_clearance_mm` to something.
+    Blocked {
+        /// The best clearance found, mm.
+        clearance_mm: f64,
+        /// What it was to (`box floor`, `box wall`, `spring N`).
+        closest: String,
+        /// Approaches tried.
+        tried: usize,
+    },
+}
+
+impl std::fmt::Display for NoGrasp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::TooWide => write!(f, "the spring is wider than the gripper opens"),
+            Self::Blocked {
+                clearance_mm,
+                closest,
+                tried,
+            } => write!(
+                f,
+                "all {tried} approaches blocked; best keeps {clearance_mm:.1} mm from the {closest}"
+            ),
+        }
+    }
+}
+
+/// The planner's view of the cell: box and detected springs.
+pub struct Planner {
+    gripper: GripperConfig,
+    spec: SpringSpec,
+    obstacles: Vec<Placed>,
+    targets: Vec<Target>,
+}
+
+impl Planner {
+    /// A planner for `targets` in the box of `cell`.
+    #[must_use]
+    pub fn new(
+        cell: &Cell,
+        spec: &SpringSpec,
+        gripper: &GripperConfig,
+        targets: Vec<Target>,
+    ) -> Self {
+        let mut obstacles = box_obstacles(cell);
+        for (i, t) in targets.iter().enumerate() {
+            obstacles.push(Placed::cylinder(
+                ObstacleKind::Spring(i),
+                t.center,
+                &t.axis,
+                spec.free_length_mm,
+                0.5 * spec.outer_diameter_mm,
+            ));
+        }
+        Self {
+            gripper: gripper.clone(),
+            spec: spec.clone(),
+            obstacles,
+            targets,
+        }
+    }
+
+    /// The targets.
+    #[must_use]
+    pub fn targets(&self) -> &[Target] {
+        &self.targets
+    }
+
+    /// Whether a target is upright enough to be grasped around its end (any turn about the
+    /// vertical closes across it).
+    fn upright(t: &Target) -> bool {
+        t.mode == GraspMode::EndFace || t.theta_deg >= 60.0
+    }
+
+    /// The paper's approach for target `i`: straight down onto its grasp point, closing across
+    /// the axis (for upright springs along x). No collision check.
+    #[must_use]
+    pub fn paper_grasp(&self, i: usize) -> Result<GraspPlan, NoGrasp> {
+        let t = &self.targets[i];
+        let opening = self
+            .gripper
+            .opening_mm(self.spec.outer_diameter_mm)
+            .ok_or(NoGrasp::TooWide)?;
+        let closing = if Self::upright(t) {
+            Vector3::x()
+        } else {
+            t.axis.cross(&Vector3::z())
+        };
+        let frame = ToolFrame::new(t.grasp, closing, -Vector3::z())
+            .or_else(|| ToolFrame::new(t.grasp, Vector3::x(), -Vector3::z()))
+            .ok_or(NoGrasp::TooWide)?;
+        Ok(GraspPlan {
+            target: i,
+            frame,
+            opening_mm: opening,
+            clearance_mm: f64::INFINITY,
+            closest: None,
+            shift_mm: 0.0,
+            tried: 1,
+        })
+    }
+
+    /// Candidate approaches for target `i`, least tilted and least shifted first.
+    fn candidates(&self, i: usize) -> Vec<(ToolFrame, f64)> {
+        let t = &self.targets[i];
+        let g = &self.gripper;
+        let n_tilt = (g.max_tilt_deg / g.tilt_step_deg).floor() as i32;
+        let mut tilts: Vec<f64> = vec![0.0];
+        for k in 1..=n_tilt {
+            tilts.push(f64::from(k) * g.tilt_step_deg);
+            tilts.push(-f64::from(k) * g.tilt_step_deg);
+        }
+        let mut out: Vec<(f64, ToolFrame, f64)> = Vec::new();
+        let mut push = |frame: Option<ToolFrame>, shift: f64| {
+            if let Some(f) = frame {
+                if f.tilt_deg() <= g.max_tilt_deg + 1e-6 {
+                    out.push((f.tilt_deg() + 0.1 * shift.abs(), f, shift));
+                }
+            }
+        };
+        if Self::upright(t) {
+            let steps = (180.0 / g.yaw_step_deg).round().max(1.0) as usize;
+            for k in 0..steps {
+                let yaw = (k as f64 * g.yaw_step_deg).to_radians();
+                let k0 = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+                for &pitch in &tilts {
+                    let r = UnitQuaternion::from_axis_angle(
+                        &Unit::new_normalize(k0),
+                        pitch.to_radians(),
+                    );
+                    push(ToolFrame::new(t.grasp, k0, r * -Vector3::z()), 0.0);
+                }
+            }
+        } else {
+            let k0 = t
+                .axis
+                .cross(&Vector3::z())
+                .try_normalize(1e-6)
+                .unwrap_or_else(Vector3::x);
+            let axis = Unit::new_normalize(t.axis);
+            let half = 0.5 * self.spec.free_length_mm;
+            let along = (t.grasp - t.center).dot(&t.axis);
+            let limit = (half - 0.25 * g.finger_width_mm).max(0.0);
+            let mut shifts = vec![0.0];
+            if g.axis_shift_mm > 0.0 {
+                shifts.extend([-g.axis_shift_mm, g.axis_shift_mm]);
+            }
+            for &shift in &shifts {
+                if (along + shift).abs() > limit && shift != 0.0 {
+                    continue;
+                }
+                let grasp = t.grasp + t.axis * shift;
+                for &roll in &tilts {
+                    let r_roll = UnitQuaternion::from_axis_angle(&axis, roll.to_radians());
+                    let (k, a) = (r_roll * k0, r_roll * -Vector3::z());
+                    for &pitch in &tilts {
+                        let r_pitch = UnitQuaternion::from_axis_angle(
+                            &Unit::new_normalize(k),
+                            pitch.to_radians(),
+                        );
+                        push(ToolFrame::new(grasp, k, r_pitch * a), shift);
+                    }
+                }
+            }
+        }
+        out.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out.into_iter().map(|(_, f, s)| (f, s)).collect()
+    }
+
+    /// The best collision-free approach to target `i`.
+    ///
+    /// # Errors
+    /// [`NoGrasp`] when the spring does not fit the gripper or every approach is blocked.
+    pub fn plan(&self, i: usize) -> Result<GraspPlan, NoGrasp> {
+        let g = &self.gripper;
+        let opening = g
+            .opening_mm(self.spec.outer_diameter_mm)
+            .ok_or(NoGrasp::TooWide)?;
+        let candidates = self.candidates(i);
+        let cap = g.enough_clearance_mm.max(g.min_clearance_mm);
+        // The target itself sits between the fingers, `approach_clearance_mm` from each.
+        let target_min = (g.min_clearance_mm.min(g.approach_clearance_mm) - 0.5).max(0.0);
+        let mut best: Option<GraspPlan> = None;
+        let mut best_blocked = (f64::NEG_INFINITY, String::from("nothing"));
+        let tried = candidates.len();
+        for (frame, shift) in candidates {
+            let parts = swept_gripper(&frame, g, opening, g.approach_distance_mm);
+            let own = ObstacleKind::Spring(i);
+            let (to_target, _) = clearance(&parts, &self.obstacles, cap, |o| o.kind != own);
+            let (gap, closest) = clearance(&parts, &self.obstacles, cap, |o| o.kind == own);
+            let (gap, closest) = if to_target < target_min {
+                (to_target.min(gap), Some((GripperPart::FingerMinus, own)))
+            } else {
+                (gap, closest)
+            };
+            if gap < g.min_clearance_mm {
+                if gap > best_blocked.0 {
+                    best_blocked = (
+                        gap,
+                        closest.map_or_else(|| "nothing".to_owned(), |c| c.1.to_string()),
+                    );
+                }
+                continue;
+            }
+            if best.as_ref().is_none_or(|b| gap > b.clearance_mm + 1e-9) {
+                best = Some(GraspPlan {
+                    target: i,
+                    frame,
+                    opening_mm: opening,
+                    clearance_mm: gap,
+                    closest,
+                    shift_mm: shift,
+                    tried,
+                });
+            }
+            if gap >= cap {
+                break;
+            }
+        }
+        best.ok_or(NoGrasp::Blocked {
+            clearance_mm: best_blocked.0.max(0.0),
+            closest: best_blocked.1,
+            tried,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lying(detection: usize, x: f64, y: f64, axis: Vector3<f64>) -> Target {
+        let spec = SpringSpec::paper();
+        let r = 0.5 * spec.outer_diameter_mm;
+        Target {
+            detection,
+            center: Point3::new(x, y, r),
+            axis,
+            grasp: Point3::new(x, y, r),
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_free_spring_is_grasped_straight_down_across_its_axis() {
+        let spec = SpringSpec::paper();
+        let p = Planner::new(
+            &Cell::paper(),
+            &spec,
+            &GripperConfig::default(),
+            vec![lying(0, 0.0, 0.0, Vector3::x())],
+        );
+        let plan = p.plan(0).unwrap();
+        assert!(plan.frame.tilt_deg() < 1e-6);
+        assert!(plan.frame.closing.dot(&Vector3::x()).abs() < 1e-9);
+        assert!(plan.clearance_mm >= GripperConfig::default().enough_clearance_mm);
+    }
+
+    #[test]
+    fn a_spring_along_the_wall_is_grasped_tilted_away_from_it_or_refused() {
+        let spec = SpringSpec::paper();
+        let cell = Cell::paper();
+        let hy = 0.5 * cell.part_box.inner_size_mm[1];
+        let r = 0.5 * spec.outer_diameter_mm;
+        // Lying against the +y wall, axis along x: a vertical grasp puts a finger into the wall.
+        let t = lying(0, 0.0, hy - r - 0.5, Vector3::x());
+        let p = Planner::new(&cell, &spec, &GripperConfig::default(), vec![t]);
+        let paper = p.paper_grasp(0).unwrap();
+        let walls = box_obstacles(&cell);
+        let g = GripperConfig::default();
+        let parts = swept_gripper(&paper.frame, &g, paper.opening_mm, g.approach_distance_mm);
+        let (gap, _) = clearance(&parts, &walls, 5.0, |_| false);
+        assert_eq!(gap, 0.0, "the paper's approach must hit the wall");
+        match p.plan(0) {
+            Ok(plan) => {
+                // Tilted so the wall-side finger comes in from the room side.
+                let parts = swept_gripper(&plan.frame, &g, plan.opening_mm, g.approach_distance_mm);
+                let (gap, _) = clearance(&parts, &walls, 5.0, |_| false);
+                assert!(gap >= g.min_clearance_mm, "{gap}");
+                assert!(plan.frame.tilt_deg() > 1.0);
+            }
+            Err(NoGrasp::Blocked { closest, .. }) => assert_eq!(closest, "box wall"),
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn a_neighbour_lying_close_alongside_blocks_the_finger_between_them() {
+        let spec = SpringSpec::paper();
+        let d = spec.outer_diameter_mm;
+        // Two springs side by side, 1 mm apart: no finger fits between them from above.
+        let targets = vec![
+            lying(0, 0.0, 0.0, Vector3::x()),
+            lying(1, 0.0, d + 1.0, Vector3::x()),
+        ];
+        let g = GripperConfig {
+            max_tilt_deg: 0.0,
+            axis_shift_mm: 0.0,
+            ..GripperConfig::default()
+        };
+        let p = Planner::new(&Cell::paper(), &spec, &g, targets);
+        match p.plan(0) {
+            Err(NoGrasp::Blocked { closest, .. }) => assert_eq!(closest, "spring 1"),
+            other => panic!("{other:?}"),
+        }
+    }
+}
