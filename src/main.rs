@@ -12,6 +12,7 @@ use std::process::ExitCode;
 
 mod cmd_calib;
 mod cmd_robot;
+mod cmd_trial;
 
 /// Stereo-vision recognition and picking of coil springs (see README.md).
 #[derive(Parser)]
@@ -38,6 +39,8 @@ enum Command {
     Eval(EvalArgs),
     /// Fit the parallax correction a, b, c of equation (8) to samples of the simulated cell.
     Fit(FitArgs),
+    /// The paper's bin-picking experiment in the simulated cell: detect, plan, pick, repeat.
+    Trial(cmd_trial::TrialArgs),
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
     /// Open the workbench (the default without a command).
@@ -958,6 +961,7 @@ fn main() -> ExitCode {
         Some(Command::Sim(args)) => simulate(args),
         Some(Command::Eval(args)) => evaluate(args),
         Some(Command::Fit(args)) => fit_command(args),
+        Some(Command::Trial(args)) => cmd_trial::run(args),
         Some(Command::Demo) => demo(),
         Some(Command::Gui(args)) => gui(args),
         Some(Command::RobotEmu(args)) => cmd_robot::robot_emu(args),

@@ -98,11 +98,11 @@ fn field_ui(ui: &mut egui::Ui, doc: Option<&FieldDoc>, name: &str, value: &mut V
                     if !unit.is_empty() {
                         drag = drag.suffix(format!(" {unit}"));
                     }
-                    if ui.add(drag).on_hover_text(text).changed() {
-                        if let Some(new) = serde_json::Number::from_f64(v) {
-                            *n = new;
-                            changed = true;
-                        }
+                    if ui.add(drag).on_hover_text(text).changed()
+                        && let Some(new) = serde_json::Number::from_f64(v)
+                    {
+                        *n = new;
+                        changed = true;
                     }
                 }
             });

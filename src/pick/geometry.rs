@@ -39,6 +39,22 @@ impl ToolFrame {
         })
     }
 
+    /// The same grasp with the closing direction reversed when that keeps the tool's turn
+    /// about the vertical within +-90 degrees (the fingers are symmetric: both close the
+    /// same), so the wrist turns as little as possible from a tool pointing down along x.
+    #[must_use]
+    pub fn canonical(self) -> Self {
+        let [_, _, c] = abc_from_rotation(&self.rotation());
+        if c.abs() > 90.0 {
+            Self {
+                closing: -self.closing,
+                ..self
+            }
+        } else {
+            self
+        }
+    }
+
     /// Tool y: across the fingers.
     #[must_use]
     pub fn width_dir(&self) -> Vector3<f64> {
@@ -124,6 +140,9 @@ pub enum ObstacleKind {
     Wall,
     /// A spring (index in the list the obstacles were made from).
     Spring(usize),
+    /// A point of steel surface seen in both images (a triangulated highlight), which may
+    /// belong to a spring that was not recognised.
+    Seen,
 }
 
 impl std::fmt::Display for ObstacleKind {
@@ -132,6 +151,7 @@ impl std::fmt::Display for ObstacleKind {
             Self::Floor => write!(f, "box floor"),
             Self::Wall => write!(f, "box wall"),
             Self::Spring(i) => write!(f, "spring {i}"),
+            Self::Seen => write!(f, "highlight seen in both images"),
         }
     }
 }
@@ -200,6 +220,18 @@ impl Placed {
             pose: ppose(&center, &q),
             center,
             radius_mm: (0.5 * length_mm).hypot(radius_mm),
+        }
+    }
+
+    /// A ball of `radius_mm` around `center`.
+    #[must_use]
+    pub fn ball(kind: ObstacleKind, center: Point3<f64>, radius_mm: f64) -> Self {
+        Self {
+            kind,
+            shape: SharedShape::ball(radius_mm as f32),
+            pose: ppose(&center, &UnitQuaternion::identity()),
+            center,
+            radius_mm,
         }
     }
 
@@ -347,11 +379,11 @@ pub fn clearance(
             continue;
         }
         for (part, placed) in parts {
-            if let Some(gap) = placed.gap_mm(obstacle, best) {
-                if gap < best {
-                    best = gap;
-                    what = Some((*part, obstacle.kind));
-                }
+            if let Some(gap) = placed.gap_mm(obstacle, best)
+                && gap < best
+            {
+                best = gap;
+                what = Some((*part, obstacle.kind));
             }
         }
         if best <= 0.0 {

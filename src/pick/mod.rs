@@ -4,6 +4,7 @@
 pub mod geometry;
 pub mod gripper;
 pub mod plan;
+pub mod plot;
 pub mod trial;
 
 pub use gripper::GripperConfig;

@@ -13,6 +13,7 @@ use crate::calib::RectifiedRig;
 use crate::params::SpringSpec;
 use crate::sim::cell::Cell;
 use crate::sim::render::CellFrame;
+use crate::vision::PipelineOutput;
 use crate::vision::grasp::GraspMode;
 use crate::vision::output::Detections;
 use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
@@ -65,6 +66,56 @@ pub fn targets_in_cell(
         .collect()
 }
 
+/// Points of steel seen in both images, cell frame: every pairing of a left and a right
+/// highlight within `max_row_diff_px` rows of each other whose triangulated centroid lies in
+/// the box (floor to a spring's diameter above the walls). A spring that was not recognised
+/// still shows highlights; the planner keeps the fingers away from them. Ambiguous pairings
+/// are all kept: a false point costs a blocked approach, a missed one a collision.
+#[must_use]
+pub fn highlight_points(
+    output: &PipelineOutput,
+    rect: &RectifiedRig,
+    frame: &CellFrame,
+    cell: &Cell,
+    spec: &SpringSpec,
+    max_row_diff_px: f64,
+) -> Vec<Point3<f64>> {
+    let left = &output.left.highlights.items;
+    let mut right: Vec<[f64; 2]> = output
+        .right
+        .highlights
+        .items
+        .iter()
+        .map(|h| h.centroid_px)
+        .collect();
+    right.sort_by(|a, b| a[1].total_cmp(&b[1]));
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let top = b.wall_height_mm + spec.outer_diameter_mm;
+    let left_from_rect = rect.rect_from_left.transpose();
+    let mut out = Vec::new();
+    for h in left {
+        let [xl, yl] = h.centroid_px;
+        let start = right.partition_point(|r| r[1] < yl - max_row_diff_px);
+        for r in &right[start..] {
+            if r[1] > yl + max_row_diff_px {
+                break;
+            }
+            let Some(p) = rect.triangulate(
+                nalgebra::Point2::new(xl, yl),
+                nalgebra::Point2::new(r[0], r[1]),
+            ) else {
+                continue;
+            };
+            let c = frame.to_cell(&Point3::from(left_from_rect * p.coords));
+            if c.x.abs() <= hx && c.y.abs() <= hy && c.z >= 0.0 && c.z <= top {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
 /// A planned grasp.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GraspPlan {
@@ -91,6 +142,11 @@ pub struct GraspPlan {
 pub enum NoGrasp {
     /// The spring is wider than the gripper opens.
     TooWide,
+    /// The detection lies outside the box (a false correspondence): no spring can be there.
+    OutsideBox {
+        /// Its centre, cell frame, mm.
+        center_mm: [f64; 3],
+    },
     /// Every approach tried comes closer than `min_clearance_mm` to something.
     Blocked {
         /// The best clearance found, mm.
@@ -106,6 +162,11 @@ impl std::fmt::Display for NoGrasp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::TooWide => write!(f, "the spring is wider than the gripper opens"),
+            Self::OutsideBox { center_mm: c } => write!(
+                f,
+                "detected at ({:.0}, {:.0}, {:.0}) mm, outside the box: not a real spring",
+                c[0], c[1], c[2]
+            ),
             Self::Blocked {
                 clearance_mm,
                 closest,
@@ -121,6 +182,8 @@ impl std::fmt::Display for NoGrasp {
 /// The planner's view of the cell: box and detected springs.
 pub struct Planner {
     gripper: GripperConfig,
+    /// Inner half sizes of the box and its wall height, mm.
+    inner_mm: [f64; 3],
     spec: SpringSpec,
     obstacles: Vec<Placed>,
     targets: Vec<Target>,
@@ -145,18 +208,64 @@ impl Planner {
                 0.5 * spec.outer_diameter_mm,
             ));
         }
+        let b = &cell.part_box;
         Self {
             gripper: gripper.clone(),
+            inner_mm: [
+                0.5 * b.inner_size_mm[0],
+                0.5 * b.inner_size_mm[1],
+                b.wall_height_mm,
+            ],
             spec: spec.clone(),
             obstacles,
             targets,
         }
     }
 
+    /// Adds points of steel seen in both images ([`highlight_points`]) as obstacles, balls of
+    /// `radius_mm`. Points on the target itself (within its cylinder and 2 mm) are left out
+    /// when planning it.
+    #[must_use]
+    pub fn with_points(mut self, points: &[Point3<f64>], radius_mm: f64) -> Self {
+        self.obstacles.extend(
+            points
+                .iter()
+                .map(|p| Placed::ball(ObstacleKind::Seen, *p, radius_mm)),
+        );
+        self
+    }
+
+    /// Whether `p` lies on or in target `i` (its cylinder grown by `margin_mm`).
+    fn on_target(&self, i: usize, p: &Point3<f64>, margin_mm: f64) -> bool {
+        let t = &self.targets[i];
+        let d = p - t.center;
+        let along = d.dot(&t.axis);
+        let across = (d - t.axis * along).norm();
+        along.abs() <= 0.5 * self.spec.free_length_mm + margin_mm
+            && across <= 0.5 * self.spec.outer_diameter_mm + margin_mm
+    }
+
     /// The targets.
     #[must_use]
     pub fn targets(&self) -> &[Target] {
         &self.targets
+    }
+
+    /// Whether target `i` can be a spring in the box: its centre inside the box (a spring's
+    /// radius of tolerance on every side, up to the top of the walls).
+    ///
+    /// # Errors
+    /// [`NoGrasp::OutsideBox`] when it cannot.
+    pub fn check_inside(&self, i: usize) -> Result<(), NoGrasp> {
+        let c = self.targets[i].center;
+        let r = 0.5 * self.spec.outer_diameter_mm;
+        let [hx, hy, h] = self.inner_mm;
+        if c.x.abs() > hx + r || c.y.abs() > hy + r || c.z < -r || c.z > h + r {
+            return Err(NoGrasp::OutsideBox {
+                center_mm: [c.x, c.y, c.z],
+            });
+        }
+        Ok(())
     }
 
     /// Whether a target is upright enough to be grasped around its end (any turn about the
@@ -167,8 +276,8 @@ impl Planner {
 
     /// The paper's approach for target `i`: straight down onto its grasp point, closing across
     /// the axis (for upright springs along x). No collision check.
-    #[must_use]
     pub fn paper_grasp(&self, i: usize) -> Result<GraspPlan, NoGrasp> {
+        self.check_inside(i)?;
         let t = &self.targets[i];
         let opening = self
             .gripper
@@ -184,7 +293,7 @@ impl Planner {
             .ok_or(NoGrasp::TooWide)?;
         Ok(GraspPlan {
             target: i,
-            frame,
+            frame: frame.canonical(),
             opening_mm: opening,
             clearance_mm: f64::INFINITY,
             closest: None,
@@ -205,10 +314,10 @@ impl Planner {
         }
         let mut out: Vec<(f64, ToolFrame, f64)> = Vec::new();
         let mut push = |frame: Option<ToolFrame>, shift: f64| {
-            if let Some(f) = frame {
-                if f.tilt_deg() <= g.max_tilt_deg + 1e-6 {
-                    out.push((f.tilt_deg() + 0.1 * shift.abs(), f, shift));
-                }
+            if let Some(f) = frame
+                && f.tilt_deg() <= g.max_tilt_deg + 1e-6
+            {
+                out.push((f.tilt_deg() + 0.1 * shift.abs(), f.canonical(), shift));
             }
         };
         if Self::upright(t) {
@@ -265,6 +374,7 @@ impl Planner {
     /// # Errors
     /// [`NoGrasp`] when the spring does not fit the gripper or every approach is blocked.
     pub fn plan(&self, i: usize) -> Result<GraspPlan, NoGrasp> {
+        self.check_inside(i)?;
         let g = &self.gripper;
         let opening = g
             .opening_mm(self.spec.outer_diameter_mm)
@@ -280,7 +390,9 @@ impl Planner {
             let parts = swept_gripper(&frame, g, opening, g.approach_distance_mm);
             let own = ObstacleKind::Spring(i);
             let (to_target, _) = clearance(&parts, &self.obstacles, cap, |o| o.kind != own);
-            let (gap, closest) = clearance(&parts, &self.obstacles, cap, |o| o.kind == own);
+            let (gap, closest) = clearance(&parts, &self.obstacles, cap, |o| {
+                o.kind == own || (o.kind == ObstacleKind::Seen && self.on_target(i, &o.center, 2.0))
+            });
             let (gap, closest) = if to_target < target_min {
                 (to_target.min(gap), Some((GripperPart::FingerMinus, own)))
             } else {

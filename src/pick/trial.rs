@@ -1,1 +1,976 @@
-//! The simulated bin-picking trial.
+//! The paper's bin-picking experiment in the simulated cell: pour a pile, then cycle render,
+//! detect, plan, pick with the simulated arm (through the safety limits), until the box is
+//! empty, nothing feasible is left or too many picks in a row failed.
+//!
+//! [`SimPickCell`] is the cell the simulated arm acts on. When the gripper closes it judges
+//! the pick against the true poses: the open gripper's swept volume on the way down must not
+//! touch the box or a spring other than the one it holds, and the fingers must close on a
+//! spring (its axis between the fingers, above the fingertips, across the closing direction).
+//! A held spring leaves the box; a failed pick disturbs what the fingers touched; the pile
+//! re-settles either way.
+
+use super::geometry::{
+    ObstacleKind, Placed, ToolFrame, abc_from_rotation, box_obstacles, clearance,
+    rotation_from_abc, swept_gripper,
+};
+use super::gripper::GripperConfig;
+use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, targets_in_cell};
+use crate::calib::StereoRig;
+use crate::params::{Params, SpringSpec};
+use crate::robot::sim::{SimArm, SimArmConfig};
+use crate::robot::{Driver, Gripper, Pose, RobotError, SafeDriver, Safety};
+use crate::sim::cell::Cell;
+use crate::sim::physics::{self, PourSettings, cell_pose};
+use crate::sim::render::{CellFrame, Scene, SpringPose, render_pair};
+use crate::vision::{Pipeline, VisionError};
+use image::GrayImage;
+use nalgebra::{Point3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rapier3d::parry::shape::SharedShape;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Why a pick failed (or a spring was left).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cause {
+    /// A finger or the palm hit the box (wall or floor) on the way down.
+    BoxWall,
+    /// A finger or the palm hit another spring on the way down.
+    Neighbour,
+    /// The fingers closed on no spring, or landed on the one they were meant to hold.
+    MissedGrasp,
+    /// A pose of the pick was outside the safety limits; nothing moved.
+    OutsideLimits,
+    /// Left in the box at the end without being detected.
+    NotDetected,
+}
+
+impl Cause {
+    /// The name used in reports.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::BoxWall => "box wall",
+            Self::Neighbour => "neighbour",
+            Self::MissedGrasp => "missed grasp",
+            Self::OutsideLimits => "outside limits",
+            Self::NotDetected => "not detected",
+        }
+    }
+}
+
+/// What the cell made of a closing gripper.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Judgement {
+    /// The spring held (index into the cell's current springs), or why nothing is held.
+    pub result: Result<usize, (Cause, String)>,
+    /// Springs the gripper touched on the way down (indices into the current springs).
+    pub touched: Vec<usize>,
+    /// The spring a collision was with (index into the current springs), if one was.
+    pub hit: Option<usize>,
+}
+
+/// The simulated cell a simulated arm picks from.
+pub struct SimPickCell {
+    rig: StereoRig,
+    cell: Cell,
+    spec: SpringSpec,
+    gripper: GripperConfig,
+    frame: CellFrame,
+    wire: SharedShape,
+    poses: Vec<SpringPose>,
+    ids: Vec<usize>,
+    settle: PourSettings,
+    /// The robot base frame is the cell frame shifted by this, mm.
+    pub robot_from_cell_mm: Vector3<f64>,
+}
+
+impl SimPickCell {
+    /// A cell holding springs at `poses` (left camera frame).
+    #[must_use]
+    pub fn new(
+        rig: &StereoRig,
+        cell: &Cell,
+        spec: &SpringSpec,
+        gripper: &GripperConfig,
+        poses: Vec<SpringPose>,
+    ) -> Self {
+        let ids = (0..poses.len()).collect();
+        Self {
+            rig: rig.clone(),
+            cell: cell.clone(),
+            spec: spec.clone(),
+            gripper: gripper.clone(),
+            frame: CellFrame::new(rig, cell),
+            wire: physics::wire_shape(spec, cell.render.segments_per_turn),
+            poses,
+            ids,
+            settle: PourSettings::default(),
+            robot_from_cell_mm: Vector3::new(400.0, 0.0, 0.0),
+        }
+    }
+
+    /// Springs still in the box.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// Whether the box is empty.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// The poses of the springs in the box (left camera frame).
+    #[must_use]
+    pub fn poses(&self) -> &[SpringPose] {
+        &self.poses
+    }
+
+    /// The original index (in the poured pile) of the spring now at `i`.
+    #[must_use]
+    pub fn id(&self, i: usize) -> usize {
+        self.ids[i]
+    }
+
+    /// Centres of the springs in the cell frame, mm.
+    #[must_use]
+    pub fn centers_in_cell(&self) -> Vec<Point3<f64>> {
+        self.poses
+            .iter()
+            .map(|p| cell_pose(&self.frame, p).0)
+            .collect()
+    }
+
+    /// Renders the stereo pair of the box as it is now.
+    #[must_use]
+    pub fn render(&self, seed: u64) -> (GrayImage, GrayImage) {
+        let scene = Scene::new(&self.rig, &self.cell, &self.spec, &self.poses, &[]);
+        render_pair(&self.rig, &self.cell, &scene, seed)
+    }
+
+    /// A robot pose (base frame) of a tool frame (cell frame).
+    #[must_use]
+    pub fn robot_pose(&self, frame: &ToolFrame, at: &Point3<f64>) -> Pose {
+        let p = at + self.robot_from_cell_mm;
+        let [a, b, c] = abc_from_rotation(&frame.rotation());
+        Pose::new(p.x, p.y, p.z, a, b, c)
+    }
+
+    /// The tool frame (cell frame) of a robot pose.
+    #[must_use]
+    pub fn tool_frame(&self, pose: &Pose) -> ToolFrame {
+        let r = rotation_from_abc(pose.a_deg, pose.b_deg, pose.c_deg);
+        let p = Point3::new(pose.x_mm, pose.y_mm, pose.z_mm) - self.robot_from_cell_mm;
+        ToolFrame::from_rotation(p, &r)
+    }
+
+    fn true_springs(&self) -> Vec<(Point3<f64>, Vector3<f64>, UnitQuaternion<f64>)> {
+        self.poses
+            .iter()
+            .map(|p| {
+                let (c, q) = cell_pose(&self.frame, p);
+                (c, q * Vector3::z(), q)
+            })
+            .collect()
+    }
+
+    /// Judges a gripper that descended open (`opening_mm`) along its approach over
+    /// `travel_mm` to `frame` and closed there.
+    #[must_use]
+    pub fn judge(&self, frame: &ToolFrame, opening_mm: f64, travel_mm: f64) -> Judgement {
+        let g = &self.gripper;
+        let springs = self.true_springs();
+        let half = 0.5 * self.spec.free_length_mm;
+        let reach = half.hypot(0.5 * self.spec.outer_diameter_mm) + self.spec.wire_diameter_mm;
+        // Which spring the fingers close on: the most axis between them.
+        let max_cos = g.max_misalignment_deg.to_radians().sin();
+        let samples = 69;
+        let step = self.spec.free_length_mm / (samples - 1) as f64;
+        let mut held: Option<(usize, f64)> = None;
+        // The nearest spring's axis, for the message when nothing is held: (id, distance of
+        // the grasp point from the axis segment, angle to the closing plane).
+        let mut nearest: Option<(usize, f64, f64)> = None;
+        for (j, (c, u, _)) in springs.iter().enumerate() {
+            let along = (frame.grasp - c).dot(u).clamp(-half, half);
+            let dist = (frame.grasp - (c + u * along)).norm();
+            if nearest.is_none_or(|n| dist < n.1) {
+                let tilt = u
+                    .dot(&frame.closing)
+                    .abs()
+                    .clamp(0.0, 1.0)
+                    .asin()
+                    .to_degrees();
+                nearest = Some((self.ids[j], dist, tilt));
+            }
+            if (c - frame.grasp).norm() > reach + g.finger_width_mm {
+                continue;
+            }
+            if u.dot(&frame.closing).abs() > max_cos {
+                continue;
+            }
+            let inside = (0..samples)
+                .filter(|k| {
+                    let s = -half + *k as f64 * step;
+                    let t = frame.to_tool(&(c + u * s));
+                    t.y.abs() <= 0.5 * g.finger_width_mm
+                        && t.x.abs() <= 0.5 * opening_mm
+                        && t.z <= g.tip_depth_mm - g.min_hold_depth_mm
+                        && t.z >= g.tip_depth_mm - g.finger_length_mm
+                })
+                .count();
+            let length = inside as f64 * step;
+            if length >= g.min_hold_length_mm && held.is_none_or(|(_, l)| length > l) {
+                held = Some((j, length));
+            }
+        }
+        let mut obstacles = box_obstacles(&self.cell);
+        for (j, (c, _, q)) in springs.iter().enumerate() {
+            obstacles.push(Placed::shape(
+                ObstacleKind::Spring(j),
+                self.wire.clone(),
+                *c,
+                q,
+                reach,
+            ));
+        }
+        let parts = swept_gripper(frame, g, opening_mm, travel_mm);
+        let held_kind = held.map(|(j, _)| ObstacleKind::Spring(j));
+        let mut touched = Vec::new();
+        for o in &obstacles {
+            if let ObstacleKind::Spring(j) = o.kind
+                && parts.iter().any(|(_, p)| p.gap_mm(o, 0.0) == Some(0.0))
+            {
+                touched.push(j);
+            }
+        }
+        let (gap, what) = clearance(&parts, &obstacles, 0.01, |o| Some(o.kind) == held_kind);
+        let hit = match what {
+            Some((_, ObstacleKind::Spring(j))) if gap <= 0.0 => Some(j),
+            _ => None,
+        };
+        let result = if gap <= 0.0 {
+            let (part, kind) = what.map_or(
+                (super::geometry::GripperPart::Palm, ObstacleKind::Wall),
+                |w| w,
+            );
+            let cause = match kind {
+                ObstacleKind::Floor | ObstacleKind::Wall => Cause::BoxWall,
+                ObstacleKind::Spring(_) | ObstacleKind::Seen => Cause::Neighbour,
+            };
+            let what = match kind {
+                ObstacleKind::Spring(j) => format!("spring {}", self.ids[j]),
+                other => other.to_string(),
+            };
+            Err((cause, format!("{part:?} hit the {what} on the way down")))
+        } else {
+            match held {
+                None => Err((
+                    Cause::MissedGrasp,
+                    nearest.map_or_else(
+                        || "the fingers closed on no spring".to_owned(),
+                        |(id, d, a)| {
+                            format!(
+                                "the fingers closed on no spring (nearest: spring {id}, axis \
+                                 {d:.1} mm from the grasp point, {a:.0} deg out of the closing plane)"
+                            )
+                        },
+                    ),
+                )),
+                Some((j, _)) if touched.contains(&j) => Err((
+                    Cause::MissedGrasp,
+                    format!("a finger landed on spring {}", self.ids[j]),
+                )),
+                Some((j, _)) => Ok(j),
+            }
+        };
+        Judgement {
+            result,
+            touched,
+            hit,
+        }
+    }
+
+    /// Takes spring `i` out of the box.
+    pub fn remove(&mut self, i: usize) {
+        if i < self.poses.len() {
+            self.poses.remove(i);
+            self.ids.remove(i);
+        }
+    }
+
+    /// Moves springs `which` a little, as a finger pushing them would: up to 3 mm sideways,
+    /// 1 mm up, a few degrees turned.
+    pub fn disturb(&mut self, which: &[usize], rng: &mut impl Rng) {
+        let up = self.frame.cell_from_camera.transpose() * Vector3::z();
+        let x = self.frame.cell_from_camera.transpose() * Vector3::x();
+        let y = up.cross(&x);
+        for &i in which {
+            let Some(p) = self.poses.get_mut(i) else {
+                continue;
+            };
+            let (dx, dy) = (rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+            p.center_mm += x * dx + y * dy + up * 1.0;
+            let turn = UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(up),
+                rng.random_range(-5.0f64..5.0).to_radians(),
+            );
+            p.rotation = turn * p.rotation;
+        }
+    }
+
+    /// Lets the pile come to rest again; wall-clock seconds taken.
+    pub fn resettle(&mut self) -> f64 {
+        if self.poses.is_empty() {
+            return 0.0;
+        }
+        let (poses, stats) =
+            physics::settle(&self.rig, &self.cell, &self.spec, &self.poses, &self.settle);
+        self.poses = poses;
+        stats.wall_s
+    }
+}
+
+/// Settings of a trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialOptions {
+    /// Springs poured into the box per run.
+    pub springs: usize,
+    /// Runs (each a fresh pile).
+    pub runs: usize,
+    /// Seed of the first run; run k uses `seed + k`.
+    pub seed: u64,
+    /// Plan collision-free approaches (false: the paper's straight-down grasp, unchecked).
+    pub collision_check: bool,
+    /// Also keep the fingers away from every highlight seen in both images (springs that
+    /// were not recognised), not only from the recognised springs.
+    pub highlight_points: bool,
+    /// A run stops after this many failed picks in a row.
+    pub max_consecutive_failures: usize,
+    /// A detection within this distance of a grasp that failed earlier in the run is tried
+    /// only after all others, mm.
+    pub retry_radius_mm: f64,
+    /// Gripper open/close time, s.
+    pub gripper_time_s: f64,
+    /// Speed override of the simulated arm, percent.
+    pub override_percent: f64,
+}
+
+impl Default for TrialOptions {
+    fn default() -> Self {
+        Self {
+            springs: 45,
+            runs: 5,
+            seed: 1,
+            collision_check: true,
+            highlight_points: true,
+            max_consecutive_failures: 5,
+            retry_radius_mm: 8.0,
+            gripper_time_s: 0.3,
+            override_percent: 50.0,
+        }
+    }
+}
+
+/// How an attempt ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "result")]
+pub enum Outcome {
+    /// The spring left the box in the gripper.
+    Picked {
+        /// Its index in the poured pile.
+        spring: usize,
+    },
+    /// It did not.
+    Failed {
+        /// Why.
+        cause: Cause,
+        /// What happened, in words.
+        detail: String,
+    },
+}
+
+/// One pick attempt.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Attempt {
+    /// Springs in the box before it.
+    pub springs_in_box: usize,
+    /// Springs detected in that cycle.
+    pub detected: usize,
+    /// Detections skipped as blocked before this one was planned.
+    pub blocked: usize,
+    /// The detection picked (position in pick order).
+    pub detection: usize,
+    /// Grasp point, cell frame, mm.
+    pub grasp_mm: [f64; 3],
+    /// Tilt of the approach from vertical, degrees.
+    pub tilt_deg: f64,
+    /// Planned clearance, mm (None without collision check).
+    pub clearance_mm: Option<f64>,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Wall-clock time of rendering the pair, s.
+    pub render_s: f64,
+    /// Wall-clock time of the detection, s.
+    pub detect_s: f64,
+    /// Wall-clock time of the planning, s.
+    pub plan_s: f64,
+    /// Simulated time of the arm's motion (including the gripper), s.
+    pub motion_s: f64,
+    /// Wall-clock time of re-settling the pile afterwards, s (simulation overhead, not part of
+    /// the cycle).
+    pub settle_s: f64,
+}
+
+/// One run: a pile emptied as far as it goes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    /// Seed of the pile.
+    pub seed: u64,
+    /// Springs poured.
+    pub springs: usize,
+    /// Every attempt, in order.
+    pub attempts: Vec<Attempt>,
+    /// Springs picked.
+    pub picked: usize,
+    /// Springs left in the box.
+    pub left: usize,
+    /// Of those, not detected in the last image.
+    pub left_not_detected: usize,
+    /// Why the run ended.
+    pub end: String,
+    /// Wall-clock time of pouring the pile, s.
+    pub pour_s: f64,
+}
+
+impl RunReport {
+    /// Failed attempts by cause, and `not_detected` for springs left undetected.
+    #[must_use]
+    pub fn failures(&self) -> BTreeMap<Cause, usize> {
+        let mut out = BTreeMap::new();
+        for a in &self.attempts {
+            if let Outcome::Failed { cause, .. } = &a.outcome {
+                *out.entry(*cause).or_insert(0) += 1;
+            }
+        }
+        if self.left_not_detected > 0 {
+            out.insert(Cause::NotDetected, self.left_not_detected);
+        }
+        out
+    }
+}
+
+/// Mean times of one cycle, s.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct CycleTimes {
+    /// Rendering the stereo pair (wall clock).
+    pub render_s: f64,
+    /// Detection (wall clock).
+    pub detect_s: f64,
+    /// Planning (wall clock).
+    pub plan_s: f64,
+    /// Arm motion and gripper (simulated).
+    pub motion_s: f64,
+    /// Re-settling the pile (wall clock, simulation only).
+    pub settle_s: f64,
+}
+
+/// A whole trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrialReport {
+    /// Whether approaches were checked for collisions.
+    pub collision_check: bool,
+    /// Springs per run.
+    pub springs: usize,
+    /// The runs.
+    pub runs: Vec<RunReport>,
+    /// Picked / attempts over all runs.
+    pub per_trial_success: f64,
+    /// Picked / springs poured over all runs.
+    pub per_spring_success: f64,
+    /// Failures by cause over all runs.
+    pub failures: BTreeMap<Cause, usize>,
+    /// Mean time per attempt.
+    pub cycle: CycleTimes,
+}
+
+impl TrialReport {
+    /// Sums the runs up.
+    #[must_use]
+    pub fn of(runs: Vec<RunReport>, springs: usize, collision_check: bool) -> Self {
+        let attempts: Vec<&Attempt> = runs.iter().flat_map(|r| &r.attempts).collect();
+        let picked: usize = runs.iter().map(|r| r.picked).sum();
+        let poured: usize = runs.iter().map(|r| r.springs).sum();
+        let mut failures = BTreeMap::new();
+        for r in &runs {
+            for (c, n) in r.failures() {
+                *failures.entry(c).or_insert(0) += n;
+            }
+        }
+        let n = attempts.len().max(1) as f64;
+        let mean = |f: fn(&Attempt) -> f64| attempts.iter().map(|a| f(a)).sum::<f64>() / n;
+        Self {
+            collision_check,
+            springs,
+            per_trial_success: picked as f64 / attempts.len().max(1) as f64,
+            per_spring_success: picked as f64 / poured.max(1) as f64,
+            failures,
+            cycle: CycleTimes {
+                render_s: mean(|a| a.render_s),
+                detect_s: mean(|a| a.detect_s),
+                plan_s: mean(|a| a.plan_s),
+                motion_s: mean(|a| a.motion_s),
+                settle_s: mean(|a| a.settle_s),
+            },
+            runs,
+        }
+    }
+
+    /// A text table for the terminal.
+    #[must_use]
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "collision check: {}\n{:>4} {:>6} {:>8} {:>7} {:>5} {:>10}  end\n",
+            if self.collision_check {
+                "on"
+            } else {
+                "off (the paper's grasp)"
+            },
+            "run",
+            "seed",
+            "attempts",
+            "picked",
+            "left",
+            "undetected"
+        );
+        for (k, r) in self.runs.iter().enumerate() {
+            s.push_str(&format!(
+                "{:>4} {:>6} {:>8} {:>7} {:>5} {:>10}  {}\n",
+                k + 1,
+                r.seed,
+                r.attempts.len(),
+                r.picked,
+                r.left,
+                r.left_not_detected,
+                r.end
+            ));
+        }
+        s.push_str(&format!(
+            "per-trial success {:.1} %   per-spring success {:.1} %\nfailures:",
+            100.0 * self.per_trial_success,
+            100.0 * self.per_spring_success
+        ));
+        if self.failures.is_empty() {
+            s.push_str(" none");
+        }
+        for (c, n) in &self.failures {
+            s.push_str(&format!(" {} {n};", c.name()));
+        }
+        let c = &self.cycle;
+        s.push_str(&format!(
+            "\ncycle (mean per attempt): render {:.2} s, detection {:.2} s, planning {:.3} s, \
+             motion {:.2} s (simulated); re-settling {:.2} s (simulation only)\n",
+            c.render_s, c.detect_s, c.plan_s, c.motion_s, c.settle_s
+        ));
+        s
+    }
+}
+
+/// Errors of a trial.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The vision pipeline failed.
+    #[error("detection: {0}")]
+    Vision(#[from] VisionError),
+    /// The rig could not be rectified.
+    #[error("rig: {0}")]
+    Calib(#[from] crate::calib::CalibError),
+    /// The simulated arm refused a request it should accept.
+    #[error("simulated arm: {0}")]
+    Robot(#[from] RobotError),
+    /// The safety limits of the simulated cell are invalid.
+    #[error("safety limits: {0}")]
+    Safety(#[from] crate::params::FieldError),
+}
+
+/// The simulated arm behind the safety limits, set up around the cell's box.
+fn sim_robot(
+    cell: &Cell,
+    offset: &Vector3<f64>,
+    options: &TrialOptions,
+) -> Result<SafeDriver<Arc<SimArm>>, TrialError> {
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let home = Pose::new(offset.x, offset.y, 400.0, 180.0, 0.0, 0.0);
+    let arm = Arc::new(SimArm::new(SimArmConfig {
+        time_scale: 0.0,
+        home,
+        ..SimArmConfig::default()
+    }));
+    let safety = Safety {
+        workspace_min_mm: [offset.x - hx - 150.0, offset.y - hy - 300.0, 0.0],
+        workspace_max_mm: [offset.x + hx + 150.0, offset.y + hy + 300.0, 500.0],
+        max_override_percent: 100.0,
+        ..Safety::default()
+    };
+    let robot = SafeDriver::new(arm, safety)?;
+    robot.connect()?;
+    robot.set_servo(true)?;
+    robot.set_override(options.override_percent)?;
+    Ok(robot)
+}
+
+/// Runs one pile of the trial.
+///
+/// # Errors
+/// [`TrialError`] when detection fails or the simulated arm refuses a valid request.
+pub fn run_once(
+    rig: &StereoRig,
+    cell: &Cell,
+    params: &Params,
+    options: &TrialOptions,
+    seed: u64,
+    mut progress: impl FnMut(&Attempt),
+) -> Result<RunReport, TrialError> {
+    let pipeline = Pipeline::new(rig, params.clone())?;
+    let t0 = Instant::now();
+    let (poses, _) = physics::pour(
+        rig,
+        cell,
+        &params.spring,
+        options.springs,
+        seed,
+        &PourSettings::default(),
+    );
+    let pour_s = t0.elapsed().as_secs_f64();
+    let mut box_ = SimPickCell::new(rig, cell, &params.spring, &params.gripper, poses);
+    let frame = CellFrame::new(rig, cell);
+    let robot = sim_robot(cell, &box_.robot_from_cell_mm, options)?;
+    let b = &cell.part_box;
+    let offset = box_.robot_from_cell_mm;
+    let drop = Pose::new(
+        offset.x,
+        offset.y + 0.5 * b.inner_size_mm[1] + 150.0,
+        250.0,
+        180.0,
+        0.0,
+        0.0,
+    );
+    let g = &params.gripper;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x5eed);
+    let mut attempts = Vec::new();
+    let mut failed_grasps: Vec<Point3<f64>> = Vec::new();
+    let mut consecutive = 0usize;
+    let max_attempts = 3 * options.springs + 10;
+    let mut last_targets = Vec::new();
+    let end = loop {
+        if box_.is_empty() {
+            break "box empty".to_owned();
+        }
+        if consecutive >= options.max_consecutive_failures {
+            break format!("{consecutive} failed picks in a row");
+        }
+        if attempts.len() >= max_attempts {
+            break format!("{max_attempts} attempts");
+        }
+        let t = Instant::now();
+        let (left, right) = box_.render(seed * 1000 + attempts.len() as u64);
+        let render_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let output = pipeline.run_full(&left, &right)?;
+        let detect_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
+        last_targets = targets.clone();
+        if targets.is_empty() {
+            break "nothing detected".to_owned();
+        }
+        let mut planner = Planner::new(cell, &params.spring, g, targets);
+        if options.collision_check && options.highlight_points {
+            let points = highlight_points(
+                &output,
+                pipeline.rig(),
+                &frame,
+                cell,
+                &params.spring,
+                params.stereo.max_highlight_row_diff_px,
+            );
+            planner = planner.with_points(&points, 1.0);
+        }
+        // Pick order: highest first, grasps that failed since the last success last.
+        let near_failed = |p: &Point3<f64>| {
+            failed_grasps
+                .iter()
+                .any(|f| (f - p).norm() < options.retry_radius_mm)
+        };
+        let mut order: Vec<usize> = (0..planner.targets().len()).collect();
+        order.sort_by_key(|&i| near_failed(&planner.targets()[i].grasp));
+        let mut chosen: Option<GraspPlan> = None;
+        let mut blocked = 0;
+        for &i in &order {
+            let plan = if options.collision_check {
+                planner.plan(i)
+            } else {
+                planner.paper_grasp(i)
+            };
+            match plan {
+                Ok(p) => {
+                    chosen = Some(p);
+                    break;
+                }
+                Err(NoGrasp::TooWide | NoGrasp::Blocked { .. } | NoGrasp::OutsideBox { .. }) => {
+                    blocked += 1;
+                }
+            }
+        }
+        let plan_s = t.elapsed().as_secs_f64();
+        let Some(plan) = chosen else {
+            break format!("no feasible grasp among {} detected", order.len());
+        };
+        let detected = planner.targets().len();
+        let grasp_pose = box_.robot_pose(&plan.frame, &plan.frame.grasp);
+        let approach_pose = box_.robot_pose(
+            &plan.frame,
+            &plan.frame.approach_start(g.approach_distance_mm),
+        );
+        let lift_pose = grasp_pose.raised(g.lift_height_mm);
+        let mut motion_s = 0.0;
+        let mut attempt = Attempt {
+            springs_in_box: box_.len(),
+            detected,
+            blocked,
+            detection: plan.target,
+            grasp_mm: [plan.frame.grasp.x, plan.frame.grasp.y, plan.frame.grasp.z],
+            tilt_deg: plan.frame.tilt_deg(),
+            clearance_mm: plan.clearance_mm.is_finite().then_some(plan.clearance_mm),
+            outcome: Outcome::Failed {
+                cause: Cause::MissedGrasp,
+                detail: String::new(),
+            },
+            render_s,
+            detect_s,
+            plan_s,
+            motion_s: 0.0,
+            settle_s: 0.0,
+        };
+        let limits = robot
+            .safety()
+            .check_target(&approach_pose)
+            .and_then(|()| robot.safety().check_target(&grasp_pose))
+            .and_then(|()| robot.safety().check_target(&lift_pose));
+        let outcome = if let Err(e) = limits {
+            Outcome::Failed {
+                cause: Cause::OutsideLimits,
+                detail: e.to_string(),
+            }
+        } else {
+            let arm = robot.inner();
+            motion_s += arm.move_duration_s(&approach_pose);
+            robot.move_joint(&approach_pose)?;
+            motion_s += arm.move_duration_s(&grasp_pose);
+            robot.move_linear(&grasp_pose)?;
+            robot.set_gripper(Gripper::Closed)?;
+            motion_s += options.gripper_time_s;
+            // The cell judges the grasp where the arm really is.
+            let closed_at = box_.tool_frame(&arm.pose());
+            let judgement = box_.judge(&closed_at, plan.opening_mm, g.approach_distance_mm);
+            match judgement.result {
+                Ok(j) => {
+                    let spring = box_.id(j);
+                    motion_s += arm.move_duration_s(&lift_pose);
+                    robot.move_linear(&lift_pose)?;
+                    box_.remove(j);
+                    motion_s += arm.move_duration_s(&drop);
+                    robot.move_joint(&drop)?;
+                    robot.set_gripper(Gripper::Open)?;
+                    motion_s += options.gripper_time_s;
+                    Outcome::Picked { spring }
+                }
+                Err((cause, mut detail)) => {
+                    if let Some(j) = judgement.hit {
+                        let c = box_.centers_in_cell()[j];
+                        let radius = 0.5 * params.spring.outer_diameter_mm;
+                        let seen = planner
+                            .targets()
+                            .iter()
+                            .any(|t| (t.center - c).norm() < radius);
+                        detail.push_str(&format!(
+                            " ({}, centre {:.0} mm below the grasp)",
+                            if seen { "detected" } else { "not detected" },
+                            plan.frame.grasp.z - c.z
+                        ));
+                    }
+                    robot.set_gripper(Gripper::Open)?;
+                    motion_s += options.gripper_time_s + arm.move_duration_s(&approach_pose);
+                    robot.move_linear(&approach_pose)?;
+                    box_.disturb(&judgement.touched, &mut rng);
+                    Outcome::Failed { cause, detail }
+                }
+            }
+        };
+        match &outcome {
+            Outcome::Picked { .. } => consecutive = 0,
+            Outcome::Failed { .. } => {
+                consecutive += 1;
+                failed_grasps.push(plan.frame.grasp);
+            }
+        }
+        attempt.outcome = outcome;
+        attempt.motion_s = motion_s;
+        attempt.settle_s = box_.resettle();
+        progress(&attempt);
+        attempts.push(attempt);
+    };
+    // Springs left that the last detection did not find (centre within a spring radius).
+    let radius = 0.5 * params.spring.outer_diameter_mm;
+    let left_not_detected = box_
+        .centers_in_cell()
+        .iter()
+        .filter(|c| !last_targets.iter().any(|t| (t.center - *c).norm() < radius))
+        .count();
+    let picked = attempts
+        .iter()
+        .filter(|a| matches!(a.outcome, Outcome::Picked { .. }))
+        .count();
+    Ok(RunReport {
+        seed,
+        springs: options.springs,
+        picked,
+        left: box_.len(),
+        left_not_detected,
+        attempts,
+        end,
+        pour_s,
+    })
+}
+
+/// Runs the whole trial: `options.runs` piles, seeds `seed`, `seed + 1`, ...
+///
+/// # Errors
+/// As [`run_once`].
+pub fn run(
+    rig: &StereoRig,
+    cell: &Cell,
+    params: &Params,
+    options: &TrialOptions,
+    mut progress: impl FnMut(usize, &Attempt),
+) -> Result<TrialReport, TrialError> {
+    let mut runs = Vec::with_capacity(options.runs);
+    for k in 0..options.runs {
+        let seed = options.seed + k as u64;
+        runs.push(run_once(rig, cell, params, options, seed, |a| {
+            progress(k, a)
+        })?);
+    }
+    Ok(TrialReport::of(
+        runs,
+        options.springs,
+        options.collision_check,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pick::plan::Target;
+    use crate::vision::grasp::GraspMode;
+
+    /// A cell with one spring lying on the floor along x at (x, y), and a planner that knows
+    /// it exactly.
+    fn one_lying(x: f64, y: f64) -> (SimPickCell, Planner) {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let r = 0.5 * spec.outer_diameter_mm;
+        let frame = CellFrame::new(&rig, &cell);
+        let center = Point3::new(x, y, r);
+        // Local z (the axis) along cell x.
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &Vector3::x()).unwrap();
+        let pose = physics::to_camera_pose(&frame, &center, &q);
+        let g = GripperConfig::default();
+        let box_ = SimPickCell::new(&rig, &cell, &spec, &g, vec![pose]);
+        let target = Target {
+            detection: 0,
+            center,
+            axis: Vector3::x(),
+            grasp: center,
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        };
+        (box_, Planner::new(&cell, &spec, &g, vec![target]))
+    }
+
+    #[test]
+    fn an_exact_grasp_holds_the_spring_and_offsets_fail_with_their_cause() {
+        let (box_, planner) = one_lying(0.0, 0.0);
+        let g = GripperConfig::default();
+        let plan = planner.plan(0).unwrap();
+        let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+        assert_eq!(j.result, Ok(0));
+        // 5 mm sideways: a finger (2.5 mm clearance) lands on the wire.
+        let mut off = plan.frame;
+        off.grasp += plan.frame.closing * 5.0;
+        let j = box_.judge(&off, plan.opening_mm, g.approach_distance_mm);
+        assert!(
+            matches!(&j.result, Err((Cause::MissedGrasp, d)) if d.contains("landed")),
+            "{:?}",
+            j.result
+        );
+        assert_eq!(j.touched, vec![0]);
+        // 8 mm too high: the fingertips close above the axis.
+        let mut high = plan.frame;
+        high.grasp.z += 8.0;
+        let j = box_.judge(&high, plan.opening_mm, g.approach_distance_mm);
+        assert!(
+            matches!(&j.result, Err((Cause::MissedGrasp, d)) if d.contains("no spring")),
+            "{:?}",
+            j.result
+        );
+        // Beyond the spring's end along its axis: nothing between the fingers.
+        let mut beyond = plan.frame;
+        beyond.grasp.x += 25.0;
+        let j = box_.judge(&beyond, plan.opening_mm, g.approach_distance_mm);
+        assert!(
+            matches!(j.result, Err((Cause::MissedGrasp, _))),
+            "{:?}",
+            j.result
+        );
+    }
+
+    #[test]
+    fn the_papers_grasp_beside_a_wall_hits_it_and_the_planned_one_does_not() {
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let hy = 0.5 * cell.part_box.inner_size_mm[1];
+        // Lying along x against the +y wall.
+        let (box_, planner) = one_lying(0.0, hy - 0.5 * spec.outer_diameter_mm - 0.5);
+        let g = GripperConfig::default();
+        let paper = planner.paper_grasp(0).unwrap();
+        let j = box_.judge(&paper.frame, paper.opening_mm, g.approach_distance_mm);
+        assert!(
+            matches!(j.result, Err((Cause::BoxWall, _))),
+            "{:?}",
+            j.result
+        );
+        if let Ok(plan) = planner.plan(0) {
+            let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+            assert_eq!(j.result, Ok(0), "tilt {}", plan.frame.tilt_deg());
+        }
+    }
+
+    #[test]
+    fn robot_poses_round_trip_to_the_tool_frame() {
+        let (box_, planner) = one_lying(10.0, -20.0);
+        let plan = planner.plan(0).unwrap();
+        let pose = box_.robot_pose(&plan.frame, &plan.frame.grasp);
+        let back = box_.tool_frame(&pose);
+        assert!((back.grasp - plan.frame.grasp).norm() < 1e-9);
+        assert!((back.approach - plan.frame.approach).norm() < 1e-9);
+        assert!((back.closing - plan.frame.closing).norm() < 1e-9);
+        assert!(pose.c_deg.abs() <= 90.0 + 1e-9, "{pose}");
+    }
+}

@@ -76,13 +76,17 @@ impl Pose {
         .sqrt()
     }
 
-    /// Largest difference of the A, B, C angles of two poses, degrees (no wrap-around).
+    /// Largest difference of the A, B, C angles of two poses, degrees, each taken the short
+    /// way round (179 and -179 are 2 apart).
     #[must_use]
     pub fn rotation_deg(&self, other: &Pose) -> f64 {
-        (self.a_deg - other.a_deg)
-            .abs()
-            .max((self.b_deg - other.b_deg).abs())
-            .max((self.c_deg - other.c_deg).abs())
+        let d = |a: f64, b: f64| {
+            let x = (a - b).rem_euclid(360.0);
+            x.min(360.0 - x)
+        };
+        d(self.a_deg, other.a_deg)
+            .max(d(self.b_deg, other.b_deg))
+            .max(d(self.c_deg, other.c_deg))
     }
 
     /// The same pose with `dz_mm` added to z.

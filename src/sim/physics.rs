@@ -274,7 +274,8 @@ fn from_physics(p: &Pose) -> (Point3<f64>, UnitQuaternion<f64>) {
 }
 
 /// A cell-frame centre and orientation as a camera-frame spring pose.
-fn to_camera_pose(
+#[must_use]
+pub fn to_camera_pose(
     frame: &CellFrame,
     center_cell: &Point3<f64>,
     q_cell: &UnitQuaternion<f64>,

@@ -1,0 +1,129 @@
+//! `coilpick trial`: the paper's 45-spring bin-picking experiment in the simulated cell.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use coilpick::calib::{self, StereoRig};
+use coilpick::params::Params;
+use coilpick::pick::trial::{self, Outcome, TrialOptions};
+use coilpick::sim::Cell;
+use std::path::PathBuf;
+
+/// Arguments of `coilpick trial`.
+#[derive(Args)]
+pub struct TrialArgs {
+    /// Springs poured into the box per run.
+    #[arg(long, default_value_t = 45)]
+    springs: usize,
+    /// Runs (piles).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Seed of the first pile (run k uses seed + k).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Use the paper's straight-down grasp without checking for collisions.
+    #[arg(long)]
+    no_collision_check: bool,
+    /// Check the fingers against the recognised springs only, not against every highlight
+    /// seen in both images.
+    #[arg(long)]
+    no_highlight_points: bool,
+    /// A run stops after this many failed picks in a row.
+    #[arg(long, default_value_t = 5)]
+    max_failures: usize,
+    /// Print the report as JSON on stdout (every attempt included).
+    #[arg(long)]
+    json: bool,
+    /// Draw the paper's Fig. 22 (trials and picked springs per run) to this PNG.
+    #[arg(long, value_name = "OUT.png")]
+    plot: Option<PathBuf>,
+    /// One line per attempt on stderr.
+    #[arg(long)]
+    verbose: bool,
+    /// Calibration file; default: the paper's Environment A.
+    #[arg(long)]
+    calib: Option<PathBuf>,
+    /// Preset file; default: the preset fitted to the simulated cell.
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// Cell file; default: the paper's cell.
+    #[arg(long)]
+    cell: Option<PathBuf>,
+}
+
+/// Runs `coilpick trial`.
+pub fn run(args: &TrialArgs) -> Result<()> {
+    let rig = match &args.calib {
+        Some(path) => calib::load_rig(path)?,
+        None => StereoRig::paper_env_a(),
+    };
+    let params = match &args.preset {
+        Some(path) => Params::load(path)?,
+        None => serde_json::from_str::<Params>(include_str!("../presets/paper-spring-sim.json"))
+            .context("the built-in preset presets/paper-spring-sim.json")?,
+    };
+    let cell = match &args.cell {
+        Some(path) => Cell::load(path)?,
+        None => Cell::paper(),
+    };
+    let options = TrialOptions {
+        springs: args.springs,
+        runs: args.runs,
+        seed: args.seed,
+        collision_check: !args.no_collision_check,
+        highlight_points: !args.no_highlight_points,
+        max_consecutive_failures: args.max_failures.max(1),
+        ..TrialOptions::default()
+    };
+    eprintln!(
+        "coilpick trial: {} runs of {} springs, seeds {}..{}, collision check {}",
+        options.runs,
+        options.springs,
+        options.seed,
+        options.seed + options.runs.saturating_sub(1) as u64,
+        if options.collision_check { "on" } else { "off" }
+    );
+    let verbose = args.verbose;
+    let report = trial::run(&rig, &cell, &params, &options, |run, a| {
+        if !verbose {
+            return;
+        }
+        let what = match &a.outcome {
+            Outcome::Picked { spring } => format!("picked spring {spring}"),
+            Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),
+        };
+        eprintln!(
+            "run {} | {:2} in box, {:2} detected, {} blocked | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
+            run + 1,
+            a.springs_in_box,
+            a.detected,
+            a.blocked,
+            a.detection,
+            a.grasp_mm[0],
+            a.grasp_mm[1],
+            a.grasp_mm[2],
+            a.tilt_deg,
+            a.clearance_mm
+                .map_or_else(|| "-".to_owned(), |c| format!("{c:.1} mm")),
+            what,
+            a.render_s,
+            a.detect_s,
+            a.plan_s,
+            a.motion_s
+        );
+    })?;
+    if let Some(path) = &args.plot {
+        let img = coilpick::pick::plot::fig22(&report);
+        let mut png = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .context("encoding the plot")?;
+        coilpick::fsutil::write_atomically(path, &png)
+            .with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("coilpick trial: wrote {}", path.display());
+    }
+    if args.json {
+        super::write_stdout(&serde_json::to_string_pretty(&report)?)?;
+    } else {
+        super::write_stdout(report.table().trim_end())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,122 @@
+//! Picking in the simulated cell: a whole small trial through the library and through the
+//! `coilpick trial` command (JSON report and the Fig. 22 plot).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use coilpick::StereoRig;
+use coilpick::params::Params;
+use coilpick::pick::trial::{self, Outcome, TrialOptions};
+use coilpick::sim::Cell;
+use std::collections::BTreeSet;
+use std::process::Command;
+
+fn sim_params() -> Params {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring-sim.json");
+    Params::load(&path).unwrap()
+}
+
+#[test]
+fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let options = TrialOptions {
+        springs: 6,
+        runs: 1,
+        seed: 3,
+        ..TrialOptions::default()
+    };
+    let mut seen = 0;
+    let report = trial::run(&rig, &cell, &sim_params(), &options, |_, _| seen += 1).unwrap();
+    let run = &report.runs[0];
+    assert_eq!(seen, run.attempts.len(), "progress once per attempt");
+    assert_eq!(run.picked + run.left, 6, "{}", report.table());
+    let picked: Vec<usize> = run
+        .attempts
+        .iter()
+        .filter_map(|a| match a.outcome {
+            Outcome::Picked { spring } => Some(spring),
+            Outcome::Failed { .. } => None,
+        })
+        .collect();
+    let distinct: BTreeSet<usize> = picked.iter().copied().collect();
+    assert_eq!(
+        distinct.len(),
+        picked.len(),
+        "a spring picked twice: {picked:?}"
+    );
+    assert!(run.picked >= 3, "{}", report.table());
+    // The box empties one spring per success.
+    for a in &run.attempts {
+        assert!(a.springs_in_box <= 6 && a.springs_in_box > 0);
+        assert!(a.tilt_deg <= sim_params().gripper.max_tilt_deg + 1e-6);
+        assert!(
+            a.clearance_mm
+                .is_some_and(|c| c >= sim_params().gripper.min_clearance_mm)
+        );
+    }
+    let rate = report.per_trial_success;
+    assert!((rate - run.picked as f64 / run.attempts.len() as f64).abs() < 1e-12);
+}
+
+#[test]
+fn the_trial_command_writes_json_and_the_fig22_plot() {
+    let dir = std::env::temp_dir().join(format!("coilpick-trial-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plot = dir.join("fig22.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args([
+            "trial",
+            "--springs",
+            "4",
+            "--runs",
+            "2",
+            "--seed",
+            "7",
+            "--json",
+            "--plot",
+        ])
+        .arg(&plot)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let runs = report["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    assert_eq!(runs[1]["seed"], 8);
+    for r in runs {
+        let picked = r["picked"].as_u64().unwrap();
+        let left = r["left"].as_u64().unwrap();
+        assert_eq!(picked + left, 4);
+    }
+    assert!(report["per_spring_success"].as_f64().unwrap() <= 1.0);
+    let img = image::open(&plot).unwrap().to_rgb8();
+    assert!(img.width() > 300 && img.height() > 300);
+    // Both bar colours are drawn.
+    let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
+    assert!(has([70, 110, 190]) && has([230, 140, 40]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_preset_for_the_trial_is_named_in_the_error() {
+    let dir = std::env::temp_dir().join(format!("coilpick-trial-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let preset = dir.join("bad.json");
+    let mut p: serde_json::Value = serde_json::to_value(sim_params()).unwrap();
+    p["gripper"]["tip_depth_mm"] = serde_json::json!(50.0);
+    std::fs::write(&preset, serde_json::to_string(&p).unwrap()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args(["trial", "--springs", "2", "--runs", "1", "--preset"])
+        .arg(&preset)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("bad.json") && stderr.contains("gripper.tip_depth_mm"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
