@@ -4,7 +4,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use coilpick::calib::{self, StereoRig};
 use coilpick::params::Params;
-use coilpick::pick::trial::{self, Outcome, TrialOptions};
+use coilpick::pick::session::SessionWriter;
+use coilpick::pick::trial::{self, Outcome, Step, TrialOptions};
 use coilpick::sim::Cell;
 use std::path::PathBuf;
 
@@ -36,6 +37,9 @@ pub struct TrialArgs {
     /// Draw the paper's Fig. 22 (trials and picked springs per run) to this PNG.
     #[arg(long, value_name = "OUT.png")]
     plot: Option<PathBuf>,
+    /// Record every cycle (pair, detections, decision, outcome) into this new folder.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// One line per attempt on stderr.
     #[arg(long)]
     verbose: bool,
@@ -83,20 +87,29 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         if options.collision_check { "on" } else { "off" }
     );
     let verbose = args.verbose;
-    let report = trial::run(&rig, &cell, &params, &options, |run, a| {
+    let mut recorder = match &args.record {
+        Some(dir) => Some(SessionWriter::create(dir)?),
+        None => None,
+    };
+    let report = trial::run(&rig, &cell, &params, &options, |run, c| {
+        if let Some(rec) = recorder.as_mut() {
+            rec.record(run + 1, c.left, c.right, c.detections, c.attempt)?;
+        }
+        let a = c.attempt;
         if !verbose {
-            return;
+            return Ok(Step::Continue);
         }
         let what = match &a.outcome {
             Outcome::Picked { spring } => format!("picked spring {spring}"),
             Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),
         };
         eprintln!(
-            "run {} | {:2} in box, {:2} detected, {} blocked | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
+            "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
             run + 1,
             a.springs_in_box,
             a.detected,
             a.blocked,
+            a.model,
             a.detection,
             a.grasp_mm[0],
             a.grasp_mm[1],
@@ -110,7 +123,15 @@ pub fn run(args: &TrialArgs) -> Result<()> {
             a.plan_s,
             a.motion_s
         );
+        Ok(Step::Continue)
     })?;
+    if let Some(rec) = &recorder {
+        eprintln!(
+            "coilpick trial: recorded {} cycles in {} (open it in the workbench to replay)",
+            rec.cycles(),
+            rec.dir().display()
+        );
+    }
     if let Some(path) = &args.plot {
         let img = coilpick::pick::plot::fig22(&report);
         let mut png = Vec::new();

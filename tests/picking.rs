@@ -26,7 +26,11 @@ fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
         ..TrialOptions::default()
     };
     let mut seen = 0;
-    let report = trial::run(&rig, &cell, &sim_params(), &options, |_, _| seen += 1).unwrap();
+    let report = trial::run(&rig, &cell, &sim_params(), &options, |_, _| {
+        seen += 1;
+        Ok(trial::Step::Continue)
+    })
+    .unwrap();
     let run = &report.runs[0];
     assert_eq!(seen, run.attempts.len(), "progress once per attempt");
     assert_eq!(run.picked + run.left, 6, "{}", report.table());
@@ -59,25 +63,49 @@ fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
 }
 
 #[test]
+fn stop_ends_the_trial_after_the_cycle_in_progress() {
+    let rig = StereoRig::paper_env_a();
+    let options = TrialOptions {
+        springs: 5,
+        runs: 3,
+        seed: 11,
+        ..TrialOptions::default()
+    };
+    let report = trial::run(&rig, &Cell::paper(), &sim_params(), &options, |_, _| {
+        Ok(trial::Step::Stop)
+    })
+    .unwrap();
+    assert_eq!(report.runs.len(), 1);
+    assert_eq!(report.runs[0].attempts.len(), 1);
+    assert_eq!(report.runs[0].end, "stopped");
+}
+
+#[test]
 fn the_trial_command_writes_json_and_the_fig22_plot() {
     let dir = std::env::temp_dir().join(format!("coilpick-trial-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let plot = dir.join("fig22.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_coilpick"))
-        .args([
-            "trial",
-            "--springs",
-            "4",
-            "--runs",
-            "2",
-            "--seed",
-            "7",
-            "--json",
-            "--plot",
-        ])
-        .arg(&plot)
-        .output()
-        .unwrap();
+    let session = dir.join("session");
+    let trial = || {
+        Command::new(env!("CARGO_BIN_EXE_coilpick"))
+            .args([
+                "trial",
+                "--springs",
+                "4",
+                "--runs",
+                "2",
+                "--seed",
+                "7",
+                "--json",
+                "--plot",
+            ])
+            .arg(&plot)
+            .arg("--record")
+            .arg(&session)
+            .output()
+            .unwrap()
+    };
+    let out = trial();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -95,6 +123,28 @@ fn the_trial_command_writes_json_and_the_fig22_plot() {
     // Both bar colours are drawn.
     let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
     assert!(has([70, 110, 190]) && has([230, 140, 40]));
+    // The session: one folder per attempt, each a pair the workbench opens, with its record.
+    let attempts: usize = runs
+        .iter()
+        .map(|r| r["attempts"].as_array().unwrap().len())
+        .sum();
+    let cycles = coilpick::pick::session::cycles_in(&session).unwrap();
+    assert_eq!(cycles.len(), attempts);
+    let pairs = coilpick::camera::pairs_in_folder(&session).unwrap();
+    assert_eq!(pairs.len(), attempts);
+    let first = coilpick::pick::session::read_cycle(&cycles[0]).unwrap();
+    assert_eq!((first.run, first.cycle), (1, 1));
+    assert_eq!(first.attempt, runs[0]["attempts"][0]);
+    // Recording again into the same folder is refused; nothing recorded is touched.
+    let before = std::fs::read(cycles[0].join("cycle.json")).unwrap();
+    let again = trial();
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(!again.status.success());
+    assert!(
+        stderr.contains("already holds a recorded session"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(cycles[0].join("cycle.json")).unwrap(), before);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

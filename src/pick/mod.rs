@@ -5,6 +5,7 @@ pub mod geometry;
 pub mod gripper;
 pub mod plan;
 pub mod plot;
+pub mod session;
 pub mod trial;
 
 pub use gripper::GripperConfig;

@@ -66,11 +66,11 @@ pub fn targets_in_cell(
         .collect()
 }
 
-/// Points of steel seen in both images, cell frame: every pairing of a left and a right
-/// highlight within `max_row_diff_px` rows of each other whose triangulated centroid lies in
-/// the box (floor to a spring's diameter above the walls). A spring that was not recognised
-/// still shows highlights; the planner keeps the fingers away from them. Ambiguous pairings
-/// are all kept: a false point costs a blocked approach, a missed one a collision.
+/// Points of steel seen in both images that belong to no recognised spring, cell frame: each
+/// left highlight not used by a detection, paired with the right highlight on the same rows
+/// (within `max_row_diff_px`) most like it in area, triangulated, kept when inside the box
+/// (floor to a spring's diameter above the walls). An unrecognised spring still shows
+/// highlights along its top; the planner keeps the fingers away from the body under them.
 #[must_use]
 pub fn highlight_points(
     output: &PipelineOutput,
@@ -80,37 +80,60 @@ pub fn highlight_points(
     spec: &SpringSpec,
     max_row_diff_px: f64,
 ) -> Vec<Point3<f64>> {
-    let left = &output.left.highlights.items;
-    let mut right: Vec<[f64; 2]> = output
+    let used_left: std::collections::HashSet<usize> = output
+        .detections
+        .springs
+        .iter()
+        .flat_map(|s| s.left.highlights.iter().copied())
+        .collect();
+    let used_right: std::collections::HashSet<usize> = output
+        .detections
+        .springs
+        .iter()
+        .flat_map(|s| s.right.highlights.iter().copied())
+        .collect();
+    let mut right: Vec<&crate::vision::highlights::Highlight> = output
         .right
         .highlights
         .items
         .iter()
-        .map(|h| h.centroid_px)
+        .filter(|h| !used_right.contains(&h.id))
         .collect();
-    right.sort_by(|a, b| a[1].total_cmp(&b[1]));
+    right.sort_by(|a, b| a.centroid_px[1].total_cmp(&b.centroid_px[1]));
     let b = &cell.part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let top = b.wall_height_mm + spec.outer_diameter_mm;
     let left_from_rect = rect.rect_from_left.transpose();
     let mut out = Vec::new();
-    for h in left {
+    for h in &output.left.highlights.items {
+        if used_left.contains(&h.id) {
+            continue;
+        }
         let [xl, yl] = h.centroid_px;
-        let start = right.partition_point(|r| r[1] < yl - max_row_diff_px);
+        let start = right.partition_point(|r| r.centroid_px[1] < yl - max_row_diff_px);
+        let mut best: Option<(f64, Point3<f64>)> = None;
         for r in &right[start..] {
-            if r[1] > yl + max_row_diff_px {
+            if r.centroid_px[1] > yl + max_row_diff_px {
                 break;
             }
             let Some(p) = rect.triangulate(
                 nalgebra::Point2::new(xl, yl),
-                nalgebra::Point2::new(r[0], r[1]),
+                nalgebra::Point2::new(r.centroid_px[0], r.centroid_px[1]),
             ) else {
                 continue;
             };
             let c = frame.to_cell(&Point3::from(left_from_rect * p.coords));
-            if c.x.abs() <= hx && c.y.abs() <= hy && c.z >= 0.0 && c.z <= top {
-                out.push(c);
+            if !(c.x.abs() <= hx && c.y.abs() <= hy && c.z >= 0.0 && c.z <= top) {
+                continue;
             }
+            let ratio = (h.area_px.max(1.0) / r.area_px.max(1.0)).ln().abs();
+            let cost = ratio + (r.centroid_px[1] - yl).abs() / max_row_diff_px.max(1e-6);
+            if best.is_none_or(|(b, _)| cost < b) {
+                best = Some((cost, c));
+            }
+        }
+        if let Some((_, c)) = best {
+            out.push(c);
         }
     }
     out
@@ -222,15 +245,23 @@ impl Planner {
         }
     }
 
-    /// Adds points of steel seen in both images ([`highlight_points`]) as obstacles, balls of
-    /// `radius_mm`. Points on the target itself (within its cylinder and 2 mm) are left out
-    /// when planning it.
+    /// Adds points of steel seen in both images ([`highlight_points`]) as obstacles: under
+    /// each, the body of a spring whose top it is, a ball of the spring's radius centred one
+    /// radius below the point. Balls centred in the target (within its cylinder and 3 mm: its
+    /// own highlights that its detection did not use) are left out when planning it.
+    /// With `bodies` false only the points themselves are kept away from (balls of 1 mm): the
+    /// model of the next tier when nothing is feasible with the bodies.
     #[must_use]
-    pub fn with_points(mut self, points: &[Point3<f64>], radius_mm: f64) -> Self {
+    pub fn with_points(mut self, points: &[Point3<f64>], bodies: bool) -> Self {
+        let r = if bodies {
+            0.5 * self.spec.outer_diameter_mm
+        } else {
+            1.0
+        };
         self.obstacles.extend(
             points
                 .iter()
-                .map(|p| Placed::ball(ObstacleKind::Seen, *p, radius_mm)),
+                .map(|p| Placed::ball(ObstacleKind::Seen, p - Vector3::z() * r, r)),
         );
         self
     }
@@ -391,7 +422,7 @@ impl Planner {
             let own = ObstacleKind::Spring(i);
             let (to_target, _) = clearance(&parts, &self.obstacles, cap, |o| o.kind != own);
             let (gap, closest) = clearance(&parts, &self.obstacles, cap, |o| {
-                o.kind == own || (o.kind == ObstacleKind::Seen && self.on_target(i, &o.center, 2.0))
+                o.kind == own || (o.kind == ObstacleKind::Seen && self.on_target(i, &o.center, 3.0))
             });
             let (gap, closest) = if to_target < target_min {
                 (to_target.min(gap), Some((GripperPart::FingerMinus, own)))

@@ -376,6 +376,21 @@ impl Default for TrialOptions {
     }
 }
 
+/// What the planner kept the gripper away from, most cautious first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleModel {
+    /// Box, recognised springs, and the body of a spring under every other highlight seen in
+    /// both images.
+    SeenBodies,
+    /// Box, recognised springs, and the highlights themselves.
+    SeenPoints,
+    /// Box and recognised springs.
+    Recognised,
+    /// Nothing: the paper's grasp, unchecked.
+    Unchecked,
+}
+
 /// How an attempt ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "result")]
@@ -405,6 +420,8 @@ pub struct Attempt {
     pub blocked: usize,
     /// The detection picked (position in pick order).
     pub detection: usize,
+    /// The obstacle model the approach was planned with.
+    pub model: ObstacleModel,
     /// Grasp point, cell frame, mm.
     pub grasp_mm: [f64; 3],
     /// Tilt of the approach from vertical, degrees.
@@ -580,6 +597,27 @@ impl TrialReport {
     }
 }
 
+/// One finished cycle, as the progress callback sees it.
+pub struct CycleView<'a> {
+    /// The attempt.
+    pub attempt: &'a Attempt,
+    /// The left image it was planned on.
+    pub left: &'a GrayImage,
+    /// The right image.
+    pub right: &'a GrayImage,
+    /// The detections.
+    pub detections: &'a crate::vision::output::Detections,
+}
+
+/// What the progress callback wants next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// Go on.
+    Continue,
+    /// End the trial after this cycle (the operator pressed stop).
+    Stop,
+}
+
 /// Errors of a trial.
 #[derive(Debug, thiserror::Error)]
 pub enum TrialError {
@@ -595,6 +633,9 @@ pub enum TrialError {
     /// The safety limits of the simulated cell are invalid.
     #[error("safety limits: {0}")]
     Safety(#[from] crate::params::FieldError),
+    /// A cycle could not be recorded.
+    #[error("recording: {0}")]
+    Record(#[from] super::session::SessionError),
 }
 
 /// The simulated arm behind the safety limits, set up around the cell's box.
@@ -634,7 +675,7 @@ pub fn run_once(
     params: &Params,
     options: &TrialOptions,
     seed: u64,
-    mut progress: impl FnMut(&Attempt),
+    mut progress: impl FnMut(&CycleView<'_>) -> Result<Step, TrialError>,
 ) -> Result<RunReport, TrialError> {
     let pipeline = Pipeline::new(rig, params.clone())?;
     let t0 = Instant::now();
@@ -689,46 +730,71 @@ pub fn run_once(
         if targets.is_empty() {
             break "nothing detected".to_owned();
         }
-        let mut planner = Planner::new(cell, &params.spring, g, targets);
-        if options.collision_check && options.highlight_points {
-            let points = highlight_points(
+        // Obstacle models, most cautious first: a tier is used only when nothing is feasible
+        // with the one before.
+        let tiers: Vec<ObstacleModel> = if !options.collision_check {
+            vec![ObstacleModel::Unchecked]
+        } else if options.highlight_points {
+            vec![
+                ObstacleModel::SeenBodies,
+                ObstacleModel::SeenPoints,
+                ObstacleModel::Recognised,
+            ]
+        } else {
+            vec![ObstacleModel::Recognised]
+        };
+        let points = if options.collision_check && options.highlight_points {
+            highlight_points(
                 &output,
                 pipeline.rig(),
                 &frame,
                 cell,
                 &params.spring,
                 params.stereo.max_highlight_row_diff_px,
-            );
-            planner = planner.with_points(&points, 1.0);
-        }
-        // Pick order: highest first, grasps that failed since the last success last.
+            )
+        } else {
+            Vec::new()
+        };
+        // Pick order: highest first, grasps that failed earlier in the run last.
         let near_failed = |p: &Point3<f64>| {
             failed_grasps
                 .iter()
                 .any(|f| (f - p).norm() < options.retry_radius_mm)
         };
-        let mut order: Vec<usize> = (0..planner.targets().len()).collect();
-        order.sort_by_key(|&i| near_failed(&planner.targets()[i].grasp));
-        let mut chosen: Option<GraspPlan> = None;
+        let mut order: Vec<usize> = (0..targets.len()).collect();
+        order.sort_by_key(|&i| near_failed(&targets[i].grasp));
+        let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
-        for &i in &order {
-            let plan = if options.collision_check {
-                planner.plan(i)
-            } else {
-                planner.paper_grasp(i)
-            };
-            match plan {
-                Ok(p) => {
-                    chosen = Some(p);
-                    break;
-                }
-                Err(NoGrasp::TooWide | NoGrasp::Blocked { .. } | NoGrasp::OutsideBox { .. }) => {
-                    blocked += 1;
+        let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
+        'tiers: for model in &tiers {
+            planner = Planner::new(cell, &params.spring, g, targets.clone());
+            match model {
+                ObstacleModel::SeenBodies => planner = planner.with_points(&points, true),
+                ObstacleModel::SeenPoints => planner = planner.with_points(&points, false),
+                ObstacleModel::Recognised | ObstacleModel::Unchecked => {}
+            }
+            blocked = 0;
+            for &i in &order {
+                let plan = if *model == ObstacleModel::Unchecked {
+                    planner.paper_grasp(i)
+                } else {
+                    planner.plan(i)
+                };
+                match plan {
+                    Ok(p) => {
+                        chosen = Some((p, *model));
+                        break 'tiers;
+                    }
+                    Err(
+                        NoGrasp::TooWide | NoGrasp::Blocked { .. } | NoGrasp::OutsideBox { .. },
+                    ) => {
+                        blocked += 1;
+                    }
                 }
             }
         }
         let plan_s = t.elapsed().as_secs_f64();
-        let Some(plan) = chosen else {
+        let Some((plan, model)) = chosen else {
             break format!("no feasible grasp among {} detected", order.len());
         };
         let detected = planner.targets().len();
@@ -744,6 +810,7 @@ pub fn run_once(
             detected,
             blocked,
             detection: plan.target,
+            model,
             grasp_mm: [plan.frame.grasp.x, plan.frame.grasp.y, plan.frame.grasp.z],
             tilt_deg: plan.frame.tilt_deg(),
             clearance_mm: plan.clearance_mm.is_finite().then_some(plan.clearance_mm),
@@ -822,8 +889,16 @@ pub fn run_once(
         attempt.outcome = outcome;
         attempt.motion_s = motion_s;
         attempt.settle_s = box_.resettle();
-        progress(&attempt);
+        let step = progress(&CycleView {
+            attempt: &attempt,
+            left: &left,
+            right: &right,
+            detections: &output.detections,
+        })?;
         attempts.push(attempt);
+        if step == Step::Stop {
+            break "stopped".to_owned();
+        }
     };
     // Springs left that the last detection did not find (centre within a spring radius).
     let radius = 0.5 * params.spring.outer_diameter_mm;
@@ -857,14 +932,17 @@ pub fn run(
     cell: &Cell,
     params: &Params,
     options: &TrialOptions,
-    mut progress: impl FnMut(usize, &Attempt),
+    mut progress: impl FnMut(usize, &CycleView<'_>) -> Result<Step, TrialError>,
 ) -> Result<TrialReport, TrialError> {
     let mut runs = Vec::with_capacity(options.runs);
     for k in 0..options.runs {
         let seed = options.seed + k as u64;
-        runs.push(run_once(rig, cell, params, options, seed, |a| {
-            progress(k, a)
-        })?);
+        let run = run_once(rig, cell, params, options, seed, |c| progress(k, c))?;
+        let stopped = run.end == "stopped";
+        runs.push(run);
+        if stopped {
+            break;
+        }
     }
     Ok(TrialReport::of(
         runs,
