@@ -528,3 +528,67 @@ fn a_new_pile_is_rendered_in_the_background_and_detected() {
         "{found} springs in a pile of 4 (sample had {sample_label_springs})"
     );
 }
+
+#[test]
+fn picking_cycles_run_in_the_background_are_shown_recorded_and_replayed() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    let root = std::env::temp_dir().join(format!("coilpick-wb-picking-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let session = root.join("session");
+    let mut d = ScriptedDialogs::default();
+    d.answer(Ask::RecordFolder, &session);
+    h.state_mut().set_dialogs(Box::new(d));
+    h.get_by_label("Picking…").click();
+    h.run_steps(2);
+    {
+        let p = h.state_mut().picking_mut();
+        p.springs = 4;
+        p.runs = 1;
+        p.seed = 7;
+    }
+    h.get_by_label("Choose…").click();
+    h.run_steps(2);
+    assert_eq!(
+        h.state_mut().picking_mut().record_dir.as_deref(),
+        Some(session.as_path())
+    );
+    h.get_by_label("Run cycles").click();
+    h.run_steps(2);
+    assert!(h.state_mut().picking_mut().running());
+    let start = Instant::now();
+    while h.state_mut().picking_mut().running() {
+        assert!(
+            start.elapsed() < Duration::from_secs(180),
+            "the trial never ended"
+        );
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    settle(&mut h);
+    let p = h.state_mut().picking_mut();
+    assert!(p.error.is_none(), "{:?}", p.error);
+    let attempts = p.attempts.len();
+    assert!(attempts >= 1);
+    let report = p.report.clone().expect("a report");
+    assert_eq!(report.runs[0].attempts.len(), attempts);
+    assert_eq!(p.per_run().len(), 1);
+    // The last cycle's pair is in the main view.
+    assert!(
+        h.query_by_label_contains("picking run 1, attempt")
+            .is_some()
+    );
+    // Every cycle was recorded; replay opens the session and shows the recorded decision.
+    assert_eq!(
+        coilpick::pick::session::cycles_in(&session).unwrap().len(),
+        attempts
+    );
+    h.get_by_label("Replay session").click();
+    h.run_steps(2);
+    settle(&mut h);
+    assert!(
+        h.query_by_label_contains("recorded: run 1 cycle 1: detection #")
+            .is_some()
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -211,6 +211,7 @@ pub struct WorkbenchApp {
     calib_panel: CalibPanel,
     robot_panel: RobotCalibPanel,
     robot: super::robot_panel::RobotPanel,
+    picking: super::picking_panel::PickingPanel,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -291,6 +292,7 @@ impl WorkbenchApp {
             calib_panel: CalibPanel::default(),
             robot_panel: RobotCalibPanel::default(),
             robot: super::robot_panel::RobotPanel::default(),
+            picking: super::picking_panel::PickingPanel::default(),
         };
         match startup.source {
             StartSource::Sample => app.load_sample(),
@@ -543,6 +545,11 @@ impl WorkbenchApp {
     }
 
     /// The robot window's state.
+    pub fn picking_mut(&mut self) -> &mut super::picking_panel::PickingPanel {
+        &mut self.picking
+    }
+
+    /// The robot window's state (for tests and scripting).
     pub fn robot_mut(&mut self) -> &mut super::robot_panel::RobotPanel {
         &mut self.robot
     }
@@ -693,10 +700,16 @@ impl WorkbenchApp {
                 for note in l.conversions.iter().chain(&r.conversions) {
                     self.info(note.clone());
                 }
+                let mut label = pair_label(left, right);
+                if let Some(recorded) = recorded_cycle_beside(left) {
+                    label.push_str(" · recorded: ");
+                    label.push_str(&recorded);
+                    self.info(format!("{}: {recorded}", pair_label(left, right)));
+                }
                 self.set_frame(Frame {
                     left: l.image,
                     right: r.image,
-                    label: pair_label(left, right),
+                    label,
                     truth: load_truth_beside(left),
                 });
             }
@@ -866,6 +879,14 @@ impl WorkbenchApp {
     }
 
     fn poll_workers(&mut self, ctx: &egui::Context) {
+        if let Some(pair) = self.picking.poll() {
+            self.set_frame(Frame {
+                left: pair.left,
+                right: pair.right,
+                label: pair.label,
+                truth: None,
+            });
+        }
         if let Some(outcome) = self.detector.poll() {
             self.received = outcome.generation;
             self.last_latency_ms = outcome.latency_ms;
@@ -1066,6 +1087,13 @@ impl WorkbenchApp {
                 .clicked()
             {
                 self.robot.open = true;
+            }
+            if ui
+                .button("Picking…")
+                .on_hover_text("run bin-picking cycles in the simulated cell, Fig. 22, record")
+                .clicked()
+            {
+                self.picking.open = true;
             }
             if ui
                 .button("Camera to robot…")
@@ -1269,6 +1297,18 @@ impl WorkbenchApp {
         }
         if self.robot.open {
             super::robot_panel::robot_window_ui(ctx, &mut self.robot);
+        }
+        if self.picking.open {
+            use super::picking_panel::{PickingAction, picking_window_ui};
+            match picking_window_ui(ctx, &mut self.picking, &self.rig, &self.params, &self.cell) {
+                Some(PickingAction::ChooseRecordFolder) => {
+                    if let Some(dir) = self.dialogs.ask(Ask::RecordFolder) {
+                        self.picking.record_dir = Some(dir);
+                    }
+                }
+                Some(PickingAction::Replay(dir)) => self.open_folder(&dir),
+                None => {}
+            }
         }
         if self.robot_panel.open {
             let current = self.rig.robot_from_camera.clone();
@@ -1610,6 +1650,37 @@ fn pair_label(left: &Path, right: &Path) -> String {
         .map(|n| format!("{}/", n.to_string_lossy()))
         .unwrap_or_default();
     format!("{folder}{} + {}", name(left), name(right))
+}
+
+/// The decision and outcome of a recorded picking cycle whose folder holds `left`.
+fn recorded_cycle_beside(left: &Path) -> Option<String> {
+    let dir = left.parent()?;
+    if !dir.join("cycle.json").is_file() {
+        return None;
+    }
+    match crate::pick::session::read_cycle(dir) {
+        Ok(rec) => {
+            let a = &rec.attempt;
+            let outcome = match a["outcome"]["result"].as_str() {
+                Some("picked") => format!("picked spring {}", a["outcome"]["spring"]),
+                Some("failed") => format!(
+                    "failed ({}): {}",
+                    a["outcome"]["cause"].as_str().unwrap_or("?"),
+                    a["outcome"]["detail"].as_str().unwrap_or("")
+                ),
+                _ => "outcome unknown".to_owned(),
+            };
+            Some(format!(
+                "run {} cycle {}: detection #{} tilt {:.0}° ({}): {outcome}",
+                rec.run,
+                rec.cycle,
+                a["detection"],
+                a["tilt_deg"].as_f64().unwrap_or(0.0),
+                a["model"].as_str().unwrap_or("?"),
+            ))
+        }
+        Err(e) => Some(format!("unreadable record: {e}")),
+    }
 }
 
 fn load_truth_beside(left: &Path) -> Option<Vec<crate::sim::scene::SpringTruth>> {

@@ -28,6 +28,8 @@ pub enum Ask {
     SaveSamples,
     /// Camera/robot point pairs (CSV).
     OpenRobotPoints,
+    /// A new folder to record a picking session into.
+    RecordFolder,
 }
 
 /// Answers the workbench's questions for files.
@@ -73,6 +75,9 @@ impl FileDialogs for NativeDialogs {
                 .pick_file(),
             Ask::OpenFolder => d.set_title("Folder of stereo pairs").pick_folder(),
             Ask::OpenChessboards => d.set_title("Folder of chessboard pairs").pick_folder(),
+            Ask::RecordFolder => d
+                .set_title("New folder for the picking session")
+                .pick_folder(),
             Ask::SaveCalib => d
                 .set_title("Save calibration")
                 .add_filter("calibration", &json)

@@ -7,6 +7,7 @@ pub mod detail;
 pub mod dialogs;
 pub mod panels;
 pub mod params_ui;
+pub mod picking_panel;
 pub mod plots;
 pub mod robot_panel;
 pub mod view;

@@ -1,0 +1,374 @@
+//! The picking window: run whole bin-picking cycles in the simulated cell (the library's
+//! `pick::trial` on a thread of its own), stop them, watch the paper's Fig. 22 grow run by
+//! run, read every attempt's outcome, and record the session for replay. Each cycle's pair is
+//! handed to the main view.
+
+use crate::StereoRig;
+use crate::params::Params;
+use crate::pick::session::SessionWriter;
+use crate::pick::trial::{self, Attempt, Outcome, Step, TrialOptions, TrialReport};
+use crate::sim::Cell;
+use egui::{Color32, RichText};
+use egui_plot::{Bar, BarChart, Legend, Plot};
+use image::GrayImage;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, channel};
+
+enum Msg {
+    Cycle {
+        run: usize,
+        attempt: Box<Attempt>,
+        left: GrayImage,
+        right: GrayImage,
+    },
+    Done(Result<TrialReport, String>),
+}
+
+struct Worker {
+    rx: Receiver<Msg>,
+    stop: Arc<AtomicBool>,
+}
+
+/// A cycle's pair for the main view.
+pub struct CyclePair {
+    /// Left image.
+    pub left: GrayImage,
+    /// Right image.
+    pub right: GrayImage,
+    /// What it was, for the status bar.
+    pub label: String,
+}
+
+/// State of the picking window.
+pub struct PickingPanel {
+    /// Whether the window is open.
+    pub open: bool,
+    /// Springs per run.
+    pub springs: usize,
+    /// Runs.
+    pub runs: usize,
+    /// Seed of the first run.
+    pub seed: u64,
+    /// Plan collision-free approaches (off: the paper's grasp).
+    pub collision_check: bool,
+    /// Record the session into this folder.
+    pub record_dir: Option<PathBuf>,
+    worker: Option<Worker>,
+    /// Every attempt so far: (run, attempt).
+    pub attempts: Vec<(usize, Attempt)>,
+    /// The report of the last finished trial.
+    pub report: Option<TrialReport>,
+    /// What went wrong last.
+    pub error: Option<String>,
+}
+
+impl Default for PickingPanel {
+    fn default() -> Self {
+        Self {
+            open: false,
+            springs: 45,
+            runs: 5,
+            seed: 1,
+            collision_check: true,
+            record_dir: None,
+            worker: None,
+            attempts: Vec::new(),
+            report: None,
+            error: None,
+        }
+    }
+}
+
+impl std::fmt::Debug for PickingPanel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PickingPanel")
+            .field("running", &self.running())
+            .field("attempts", &self.attempts.len())
+            .finish_non_exhaustive()
+    }
+}
+
+/// What the window asks of the app.
+pub enum PickingAction {
+    /// Choose the folder to record into.
+    ChooseRecordFolder,
+    /// Open the recorded session in the main view.
+    Replay(PathBuf),
+}
+
+impl PickingPanel {
+    /// Whether a trial is running.
+    #[must_use]
+    pub fn running(&self) -> bool {
+        self.worker.is_some()
+    }
+
+    /// Starts a trial with the app's rig, preset and cell.
+    pub fn start(&mut self, ctx: &egui::Context, rig: &StereoRig, params: &Params, cell: &Cell) {
+        if self.running() {
+            return;
+        }
+        let mut recorder = match &self.record_dir {
+            Some(dir) => match SessionWriter::create(dir) {
+                Ok(r) => Some(r),
+                Err(e) => {
+                    self.error = Some(e.to_string());
+                    return;
+                }
+            },
+            None => None,
+        };
+        let options = TrialOptions {
+            springs: self.springs.max(1),
+            runs: self.runs.max(1),
+            seed: self.seed,
+            collision_check: self.collision_check,
+            ..TrialOptions::default()
+        };
+        let (tx, rx) = channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let (rig, params, cell) = (rig.clone(), params.clone(), cell.clone());
+        let stop_flag = Arc::clone(&stop);
+        let wake = ctx.clone();
+        std::thread::spawn(move || {
+            let result = trial::run(&rig, &cell, &params, &options, |run, c| {
+                if let Some(rec) = recorder.as_mut() {
+                    rec.record(run + 1, c.left, c.right, c.detections, c.attempt)?;
+                }
+                let _ = tx.send(Msg::Cycle {
+                    run,
+                    attempt: Box::new(c.attempt.clone()),
+                    left: c.left.clone(),
+                    right: c.right.clone(),
+                });
+                wake.request_repaint();
+                Ok(if stop_flag.load(Ordering::SeqCst) {
+                    Step::Stop
+                } else {
+                    Step::Continue
+                })
+            });
+            let _ = tx.send(Msg::Done(result.map_err(|e| e.to_string())));
+            wake.request_repaint();
+        });
+        self.attempts.clear();
+        self.report = None;
+        self.error = None;
+        self.worker = Some(Worker { rx, stop });
+    }
+
+    /// Asks the running trial to stop after the cycle in progress.
+    pub fn stop(&self) {
+        if let Some(w) = &self.worker {
+            w.stop.store(true, Ordering::SeqCst);
+        }
+    }
+
+    /// Takes what the trial thread sent; the newest cycle's pair, if any, for the main view.
+    pub fn poll(&mut self) -> Option<CyclePair> {
+        let mut pair = None;
+        let mut done = false;
+        if let Some(w) = &self.worker {
+            while let Ok(msg) = w.rx.try_recv() {
+                match msg {
+                    Msg::Cycle {
+                        run,
+                        attempt,
+                        left,
+                        right,
+                    } => {
+                        let label = format!(
+                            "picking run {}, attempt {}: {}",
+                            run + 1,
+                            self.attempts.iter().filter(|(r, _)| *r == run).count() + 1,
+                            outcome_text(&attempt.outcome)
+                        );
+                        self.attempts.push((run, *attempt));
+                        pair = Some(CyclePair { left, right, label });
+                    }
+                    Msg::Done(result) => {
+                        match result {
+                            Ok(report) => self.report = Some(report),
+                            Err(e) => self.error = Some(e),
+                        }
+                        done = true;
+                    }
+                }
+            }
+        }
+        if done {
+            self.worker = None;
+        }
+        pair
+    }
+
+    /// Attempts and picks per run so far (Fig. 22).
+    #[must_use]
+    pub fn per_run(&self) -> Vec<(usize, usize)> {
+        let runs = self.attempts.iter().map(|(r, _)| r + 1).max().unwrap_or(0);
+        (0..runs)
+            .map(|k| {
+                let of_run = self.attempts.iter().filter(|(r, _)| *r == k);
+                let attempts = of_run.clone().count();
+                let picked = of_run
+                    .filter(|(_, a)| matches!(a.outcome, Outcome::Picked { .. }))
+                    .count();
+                (attempts, picked)
+            })
+            .collect()
+    }
+}
+
+fn outcome_text(outcome: &Outcome) -> String {
+    match outcome {
+        Outcome::Picked { spring } => format!("picked spring {spring}"),
+        Outcome::Failed { cause, detail } => format!("failed ({}): {detail}", cause.name()),
+    }
+}
+
+/// Shows the window; returns what the app has to do.
+pub fn picking_window_ui(
+    ctx: &egui::Context,
+    panel: &mut PickingPanel,
+    rig: &StereoRig,
+    params: &Params,
+    cell: &Cell,
+) -> Option<PickingAction> {
+    let mut action = None;
+    let mut open = panel.open;
+    egui::Window::new("Picking (simulated cell)")
+        .open(&mut open)
+        .default_width(520.0)
+        .show(ctx, |ui| {
+            let running = panel.running();
+            ui.add_enabled_ui(!running, |ui| {
+                egui::Grid::new("picking-settings")
+                    .num_columns(2)
+                    .show(ui, |ui| {
+                        ui.label("springs per run");
+                        ui.add(egui::DragValue::new(&mut panel.springs).range(1..=120));
+                        ui.end_row();
+                        ui.label("runs");
+                        ui.add(egui::DragValue::new(&mut panel.runs).range(1..=50));
+                        ui.end_row();
+                        ui.label("seed");
+                        ui.add(egui::DragValue::new(&mut panel.seed));
+                        ui.end_row();
+                        ui.label("grasp planning");
+                        ui.checkbox(
+                            &mut panel.collision_check,
+                            "collision-free approaches (off: the paper's grasp)",
+                        );
+                        ui.end_row();
+                        ui.label("record session");
+                        ui.horizontal(|ui| {
+                            let text = panel
+                                .record_dir
+                                .as_ref()
+                                .map_or_else(|| "off".to_owned(), |d| d.display().to_string());
+                            ui.label(text);
+                            if ui.button("Choose…").clicked() {
+                                action = Some(PickingAction::ChooseRecordFolder);
+                            }
+                            if panel.record_dir.is_some() && ui.button("Off").clicked() {
+                                panel.record_dir = None;
+                            }
+                        });
+                        ui.end_row();
+                    });
+            });
+            ui.horizontal(|ui| {
+                if running {
+                    if ui
+                        .button(RichText::new("Stop cycles").color(Color32::RED).strong())
+                        .on_hover_text("end after the cycle in progress")
+                        .clicked()
+                    {
+                        panel.stop();
+                    }
+                    ui.spinner();
+                    ui.label(format!("{} attempts", panel.attempts.len()));
+                } else if ui.button("Run cycles").clicked() {
+                    panel.start(ctx, rig, params, cell);
+                }
+                if !running {
+                    if let Some(dir) = panel.record_dir.clone() {
+                        if dir.is_dir() && ui.button("Replay session").clicked() {
+                            action = Some(PickingAction::Replay(dir));
+                        }
+                    }
+                }
+            });
+            if let Some(e) = &panel.error {
+                ui.colored_label(Color32::RED, e);
+            }
+            if let Some(r) = &panel.report {
+                ui.label(format!(
+                    "per-trial success {:.1} % · per-spring success {:.1} %",
+                    100.0 * r.per_trial_success,
+                    100.0 * r.per_spring_success
+                ));
+                let causes: Vec<String> = r
+                    .failures
+                    .iter()
+                    .map(|(c, n)| format!("{} {n}", c.name()))
+                    .collect();
+                if !causes.is_empty() {
+                    ui.label(format!("failures: {}", causes.join(", ")));
+                }
+            }
+            fig22_plot(ui, &panel.per_run(), panel.springs);
+            egui::ScrollArea::vertical()
+                .max_height(180.0)
+                .stick_to_bottom(true)
+                .show(ui, |ui| {
+                    for (run, a) in &panel.attempts {
+                        let ok = matches!(a.outcome, Outcome::Picked { .. });
+                        let text = format!(
+                            "run {} · {} in box · tilt {:.0}° · {}",
+                            run + 1,
+                            a.springs_in_box,
+                            a.tilt_deg,
+                            outcome_text(&a.outcome)
+                        );
+                        if ok {
+                            ui.label(text);
+                        } else {
+                            ui.colored_label(Color32::from_rgb(220, 120, 40), text);
+                        }
+                    }
+                });
+        });
+    panel.open = open;
+    action
+}
+
+/// The paper's Fig. 22: trials and picked springs per run, live.
+fn fig22_plot(ui: &mut egui::Ui, per_run: &[(usize, usize)], springs: usize) {
+    let trials: Vec<Bar> = per_run
+        .iter()
+        .enumerate()
+        .map(|(k, (a, _))| Bar::new(k as f64 + 1.0 - 0.18, *a as f64).width(0.34))
+        .collect();
+    let picked: Vec<Bar> = per_run
+        .iter()
+        .enumerate()
+        .map(|(k, (_, p))| Bar::new(k as f64 + 1.0 + 0.18, *p as f64).width(0.34))
+        .collect();
+    Plot::new("fig22")
+        .height(180.0)
+        .legend(Legend::default())
+        .include_y(0.0)
+        .include_y(springs as f64)
+        .include_x(0.5)
+        .include_x(per_run.len().max(1) as f64 + 0.5)
+        .x_axis_label("run")
+        .allow_drag(false)
+        .allow_zoom(false)
+        .show(ui, |plot| {
+            plot.bar_chart(BarChart::new("trials", trials).color(Color32::from_rgb(70, 110, 190)));
+            plot.bar_chart(BarChart::new("picked", picked).color(Color32::from_rgb(230, 140, 40)));
+        });
+}
