@@ -293,12 +293,12 @@ pub fn picking_window_ui(
                 } else if ui.button("Run cycles").clicked() {
                     panel.start(ctx, rig, params, cell);
                 }
-                if !running {
-                    if let Some(dir) = panel.record_dir.clone() {
-                        if dir.is_dir() && ui.button("Replay session").clicked() {
-                            action = Some(PickingAction::Replay(dir));
-                        }
-                    }
+                if !running
+                    && let Some(dir) = panel.record_dir.clone()
+                    && dir.is_dir()
+                    && ui.button("Replay session").clicked()
+                {
+                    action = Some(PickingAction::Replay(dir));
                 }
             });
             if let Some(e) = &panel.error {
