@@ -592,3 +592,64 @@ fn picking_cycles_run_in_the_background_are_shown_recorded_and_replayed() {
     );
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn go_to_grasp_plans_the_selected_spring_shows_the_path_and_moves_after_confirmation() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.get_by_label("Robot…").click();
+    h.run_steps(2);
+    h.state_mut().robot_mut().override_percent = 30.0;
+    h.get_by_label("Connect").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    // The highest spring whose approach is free.
+    let mut planned = None;
+    for k in 0..10 {
+        h.state_mut().select(Some(Selection::Spring(k)));
+        h.run_steps(1);
+        h.get_by_label("Go to grasp of the selected spring…")
+            .click();
+        h.run_steps(2);
+        if h.state_mut().robot_mut().pending.is_some() {
+            planned = Some(k);
+            break;
+        }
+        let msgs = &h.state_mut().robot_mut().messages;
+        assert!(
+            msgs.last()
+                .is_some_and(|(e, m)| *e && m.starts_with(&format!("spring {}:", k + 1))),
+            "{msgs:?}"
+        );
+    }
+    let k = planned.expect("one of the ten highest springs can be picked");
+    assert!(
+        h.query_by_label(&format!("Pick spring {}?", k + 1))
+            .is_some()
+    );
+    let lift = h
+        .state_mut()
+        .robot_mut()
+        .pending
+        .clone()
+        .unwrap()
+        .path
+        .poses[2];
+    // Nothing moves before the confirmation.
+    let before = h.state_mut().robot_mut().state().unwrap().pose;
+    h.run_steps(5);
+    assert_eq!(h.state_mut().robot_mut().state().unwrap().pose, before);
+    h.get_by_label("Move: approach, grasp, close, lift").click();
+    h.run_steps(1);
+    settle_robot(&mut h);
+    let s = h.state_mut().robot_mut().state().unwrap().clone();
+    assert!(s.pose.distance_mm(&lift) < 0.01, "{} vs {lift}", s.pose);
+    assert_eq!(s.gripper, coilpick::robot::Gripper::Closed);
+    assert!(h.state_mut().robot_mut().pending.is_none());
+    let msgs = &h.state_mut().robot_mut().messages;
+    assert!(
+        msgs.iter()
+            .any(|(e, m)| !e && m == &format!("pick spring {}: done", k + 1)),
+        "{msgs:?}"
+    );
+}

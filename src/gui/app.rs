@@ -190,6 +190,7 @@ pub struct WorkbenchApp {
     result_params: Option<Params>,
     textures: Option<ResultTextures>,
     grasp_px: Vec<[[f64; 2]; 2]>,
+    path_px: Vec<[[f64; 2]; 2]>,
     last_latency_ms: f64,
     run_error: Option<String>,
 
@@ -272,6 +273,7 @@ impl WorkbenchApp {
             result_params: None,
             textures: None,
             grasp_px: Vec::new(),
+            path_px: Vec::new(),
             last_latency_ms: 0.0,
             run_error: None,
             view: ViewState::default(),
@@ -691,6 +693,79 @@ impl WorkbenchApp {
             },
             move || wake.request_repaint(),
         ));
+    }
+
+    /// Plans the pick of the selected spring for the robot window: the path is drawn on the
+    /// images and waits there for the operator's confirmation.
+    pub fn plan_selected_pick(&mut self) {
+        let (Some(Selection::Spring(k)), Some(result)) = (self.selection, self.result.clone())
+        else {
+            self.robot
+                .messages
+                .push((true, "select a spring in the images first".to_owned()));
+            return;
+        };
+        let rect = match crate::calib::RectifiedRig::new(&self.rig) {
+            Ok(r) => r,
+            Err(e) => {
+                self.robot.messages.push((true, format!("rig: {e}")));
+                return;
+            }
+        };
+        let frame = crate::sim::render::CellFrame::new(&self.rig, &self.cell);
+        let robot = crate::pick::geometry::RobotFromCell::of_rig(&self.rig, &self.cell);
+        match crate::pick::plan::plan_detection(
+            &result,
+            &rect,
+            &frame,
+            &self.cell,
+            &self.params.spring,
+            &self.params.gripper,
+            self.params.stereo.max_highlight_row_diff_px,
+            k,
+            true,
+        ) {
+            Ok((plan, model)) => {
+                let path = crate::pick::plan::PickPath::of(&plan, &self.params.gripper, &robot);
+                let left_from_cell = |p: &nalgebra::Point3<f64>| {
+                    nalgebra::Point3::from(rect.rect_from_left * frame.to_camera(p).coords)
+                };
+                self.path_px = path
+                    .points
+                    .iter()
+                    .map(|p| {
+                        let q = left_from_cell(p);
+                        let (l, r) = (rect.project_left(&q), rect.project_right(&q));
+                        [[l.x, l.y], [r.x, r.y]]
+                    })
+                    .collect();
+                let clearance = if plan.clearance_mm.is_finite() {
+                    format!("{:.1} mm", plan.clearance_mm)
+                } else {
+                    "unchecked".to_owned()
+                };
+                let summary = format!(
+                    "tilt {:.0}° · clearance {clearance} · obstacle model {model:?} · {} · robot frame: {}",
+                    plan.frame.tilt_deg(),
+                    plan.closest.map_or_else(
+                        || "nothing near".to_owned(),
+                        |c| format!("closest: {}", c.1)
+                    ),
+                    robot.source
+                );
+                self.robot.pending = Some(super::robot_panel::PendingPick {
+                    spring: k,
+                    path,
+                    summary,
+                });
+            }
+            Err(e) => {
+                self.path_px.clear();
+                self.robot
+                    .messages
+                    .push((true, format!("spring {}: {e}", k + 1)));
+            }
+        }
     }
 
     /// Loads a stereo pair from files; errors go to the log.
@@ -1295,8 +1370,14 @@ impl WorkbenchApp {
                 None => {}
             }
         }
-        if self.robot.open {
-            super::robot_panel::robot_window_ui(ctx, &mut self.robot);
+        if self.robot.open
+            && super::robot_panel::robot_window_ui(ctx, &mut self.robot)
+                == Some(super::robot_panel::RobotAction::PlanSelected)
+        {
+            self.plan_selected_pick();
+        }
+        if self.robot.pending.is_none() {
+            self.path_px.clear();
         }
         if self.picking.open {
             use super::picking_panel::{PickingAction, picking_window_ui};
@@ -1742,6 +1823,7 @@ impl eframe::App for WorkbenchApp {
                 self.result.as_deref(),
                 self.textures.as_ref(),
                 &self.grasp_px,
+                &self.path_px,
                 self.selection,
             );
             self.hover_and_click(ui, resp);

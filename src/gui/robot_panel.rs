@@ -26,6 +26,24 @@ enum Reply {
     Done(String, Result<(), String>),
 }
 
+/// A pick planned for the selected spring, waiting for the operator's confirmation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PendingPick {
+    /// The detection (position in pick order).
+    pub spring: usize,
+    /// Approach, grasp and lift.
+    pub path: crate::pick::plan::PickPath,
+    /// Tilt, clearance, obstacle model and robot frame, in words.
+    pub summary: String,
+}
+
+/// What the robot window asks of the app.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RobotAction {
+    /// Plan the pick of the spring selected in the images.
+    PlanSelected,
+}
+
 /// State of the robot window.
 pub struct RobotPanel {
     /// Whether the window is open.
@@ -48,6 +66,8 @@ pub struct RobotPanel {
     rx: Receiver<Reply>,
     /// What happened, newest last.
     pub messages: Vec<(bool, String)>,
+    /// A planned pick waiting for confirmation (its path is drawn on the images).
+    pub pending: Option<PendingPick>,
 }
 
 impl std::fmt::Debug for RobotPanel {
@@ -76,6 +96,7 @@ impl Default for RobotPanel {
             tx,
             rx,
             messages: Vec::new(),
+            pending: None,
         }
     }
 }
@@ -152,6 +173,22 @@ impl RobotPanel {
         }
     }
 
+    /// Runs the confirmed pick: open, joint move to the approach, straight down to the grasp,
+    /// close, straight up to the lift pose. Every pose goes through the safety limits.
+    pub fn execute_pending(&mut self, ctx: &egui::Context) {
+        let Some(p) = self.pending.take() else {
+            return;
+        };
+        let [approach, grasp, lift] = p.path.poses;
+        self.run(&format!("pick spring {}", p.spring + 1), ctx, move |d| {
+            d.set_gripper(Gripper::Open)?;
+            d.move_joint(&approach)?;
+            d.move_linear(&grasp)?;
+            d.set_gripper(Gripper::Closed)?;
+            d.move_linear(&lift)
+        });
+    }
+
     /// Stops the robot now, on a thread of its own.
     pub fn stop(&mut self, ctx: &egui::Context) {
         self.run("stop", ctx, |d| d.stop());
@@ -199,8 +236,9 @@ impl RobotPanel {
 }
 
 /// The robot window.
-pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) {
+pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) -> Option<RobotAction> {
     panel.poll(ctx);
+    let mut action = None;
     let mut open = panel.open;
     egui::Window::new("Robot")
         .open(&mut open)
@@ -321,6 +359,36 @@ pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) {
                 });
             });
             ui.separator();
+            ui.add_enabled_ui(panel.connected() && !panel.busy(), |ui| {
+                match panel.pending.clone() {
+                    None => {
+                        if ui
+                            .button("Go to grasp of the selected spring…")
+                            .on_hover_text("plan a collision-free approach, show it, then confirm")
+                            .clicked()
+                        {
+                            action = Some(RobotAction::PlanSelected);
+                        }
+                    }
+                    Some(p) => {
+                        ui.label(RichText::new(format!("Pick spring {}?", p.spring + 1)).strong());
+                        ui.label(&p.summary);
+                        for (name, pose) in ["approach", "grasp", "lift"].iter().zip(&p.path.poses)
+                        {
+                            ui.monospace(format!("{name:9} {pose}"));
+                        }
+                        ui.horizontal(|ui| {
+                            if ui.button("Move: approach, grasp, close, lift").clicked() {
+                                panel.execute_pending(ctx);
+                            }
+                            if ui.button("Cancel").clicked() {
+                                panel.pending = None;
+                            }
+                        });
+                    }
+                }
+            });
+            ui.separator();
             for (err, m) in panel.messages.iter().rev().take(6) {
                 if *err {
                     ui.colored_label(Color32::from_rgb(230, 90, 90), m);
@@ -330,4 +398,5 @@ pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) {
             }
         });
     panel.open = open;
+    action
 }

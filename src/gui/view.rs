@@ -168,6 +168,7 @@ pub fn stereo_view_ui(
     result: Option<&PipelineOutput>,
     textures: Option<&ResultTextures>,
     grasp_px: &[[[f64; 2]; 2]],
+    path_px: &[[[f64; 2]; 2]],
     selection: Option<Selection>,
 ) -> ViewResponse {
     let full = ui.available_rect_before_wrap();
@@ -283,6 +284,22 @@ pub fn stereo_view_ui(
         );
         if let Some(r) = result {
             draw_side(&painter, pane, i, layers, r, grasp_px, selection);
+        }
+        // A planned pick waiting for confirmation: approach, grasp, lift.
+        if path_px.len() >= 2 {
+            let colour = Color32::from_rgb(255, 210, 0);
+            let pts: Vec<egui::Pos2> = path_px.iter().map(|p| pane.to_screen(p[i])).collect();
+            painter.add(egui::Shape::line(pts.clone(), Stroke::new(2.5, colour)));
+            for (p, name) in pts.iter().zip(["approach", "grasp", "lift"]) {
+                painter.circle_stroke(*p, 5.0, Stroke::new(2.0, colour));
+                painter.text(
+                    *p + vec2(8.0, 0.0),
+                    egui::Align2::LEFT_CENTER,
+                    name,
+                    egui::FontId::proportional(13.0),
+                    colour,
+                );
+            }
         }
     }
     if let Some(r) = result

@@ -131,6 +131,66 @@ pub fn rotation_from_abc(a_deg: f64, b_deg: f64, c_deg: f64) -> Rotation3<f64> {
     Rotation3::from_euler_angles(a_deg.to_radians(), b_deg.to_radians(), c_deg.to_radians())
 }
 
+/// The robot's base frame seen from the cell frame: robot point = rotation * cell point +
+/// translation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotFromCell {
+    /// Rotation cell to robot.
+    pub rotation: Rotation3<f64>,
+    /// Where the cell origin (box floor centre) lies in the robot frame, mm.
+    pub translation_mm: Vector3<f64>,
+    /// Where it came from, for the operator.
+    pub source: String,
+}
+
+impl RobotFromCell {
+    /// The simulated arm's frame: axes as the cell's, the box floor centre at (400, 0, 0) mm,
+    /// under the arm's default home pose.
+    #[must_use]
+    pub fn simulated() -> Self {
+        Self {
+            rotation: Rotation3::identity(),
+            translation_mm: Vector3::new(400.0, 0.0, 0.0),
+            source: "simulated arm (box floor centre at x 400 mm)".to_owned(),
+        }
+    }
+
+    /// From the rig's camera-to-robot calibration when it has one, else [`Self::simulated`].
+    #[must_use]
+    pub fn of_rig(rig: &crate::calib::StereoRig, cell: &Cell) -> Self {
+        let Some(rc) = &rig.robot_from_camera else {
+            return Self::simulated();
+        };
+        let frame = crate::sim::render::CellFrame::new(rig, cell);
+        let r_rc = rc.rotation_matrix();
+        let camera_from_cell = frame.cell_from_camera.transpose();
+        let rotation = Rotation3::from_matrix(&(r_rc * camera_from_cell));
+        let translation = rc.apply(&frame.origin).coords;
+        Self {
+            rotation,
+            translation_mm: translation,
+            source: "the rig's camera-to-robot calibration".to_owned(),
+        }
+    }
+
+    /// The robot pose of a tool frame with its tool centre at `at` (cell frame).
+    #[must_use]
+    pub fn pose(&self, frame: &ToolFrame, at: &Point3<f64>) -> crate::robot::Pose {
+        let p = self.rotation * at + self.translation_mm;
+        let [a, b, c] = abc_from_rotation(&(self.rotation * frame.rotation()));
+        crate::robot::Pose::new(p.x, p.y, p.z, a, b, c)
+    }
+
+    /// The tool frame (cell frame) of a robot pose.
+    #[must_use]
+    pub fn tool_frame(&self, pose: &crate::robot::Pose) -> ToolFrame {
+        let r = self.rotation.inverse() * rotation_from_abc(pose.a_deg, pose.b_deg, pose.c_deg);
+        let p = self.rotation.inverse()
+            * (Point3::new(pose.x_mm, pose.y_mm, pose.z_mm) - self.translation_mm);
+        ToolFrame::from_rotation(p, &r)
+    }
+}
+
 /// What a gripper part came close to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ObstacleKind {

@@ -6,7 +6,8 @@
 //! approach with the best clearance, the least tilted among equally good ones.
 
 use super::geometry::{
-    GripperPart, ObstacleKind, Placed, ToolFrame, box_obstacles, clearance, swept_gripper,
+    GripperPart, ObstacleKind, Placed, RobotFromCell, ToolFrame, box_obstacles, clearance,
+    swept_gripper,
 };
 use super::gripper::GripperConfig;
 use crate::calib::RectifiedRig;
@@ -137,6 +138,21 @@ pub fn highlight_points(
         }
     }
     out
+}
+
+/// What the planner kept the gripper away from, most cautious first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleModel {
+    /// Box, recognised springs, and the body of a spring under every other highlight seen in
+    /// both images.
+    SeenBodies,
+    /// Box, recognised springs, and the highlights themselves.
+    SeenPoints,
+    /// Box and recognised springs.
+    Recognised,
+    /// Nothing: the paper's grasp, unchecked.
+    Unchecked,
 }
 
 /// A planned grasp.
@@ -541,4 +557,83 @@ mod tests {
             other => panic!("{other:?}"),
         }
     }
+}
+
+/// The path of a pick: where the open gripper starts its descent, where it closes, where it
+/// lifts to; in the cell frame and as robot poses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PickPath {
+    /// Approach start, grasp, lift: cell frame, mm.
+    pub points: [Point3<f64>; 3],
+    /// The same as robot poses (base frame).
+    pub poses: [crate::robot::Pose; 3],
+}
+
+impl PickPath {
+    /// The path of `plan` for a gripper `gripper`, in the robot frame `robot`.
+    #[must_use]
+    pub fn of(plan: &GraspPlan, gripper: &GripperConfig, robot: &RobotFromCell) -> Self {
+        let f = &plan.frame;
+        let points = [
+            f.approach_start(gripper.approach_distance_mm),
+            f.grasp,
+            f.grasp + Vector3::z() * gripper.lift_height_mm,
+        ];
+        Self {
+            points,
+            poses: [
+                robot.pose(f, &points[0]),
+                robot.pose(f, &points[1]),
+                robot.pose(f, &points[2]),
+            ],
+        }
+    }
+}
+
+/// Plans the pick of detection `index` of `output` as the trial does: the cautious obstacle
+/// models first ([`ObstacleModel`]), the paper's unchecked grasp when `collision_check` is
+/// off.
+///
+/// # Errors
+/// [`NoGrasp`] of the least cautious model tried when no approach is free.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_detection(
+    output: &PipelineOutput,
+    rect: &RectifiedRig,
+    frame: &CellFrame,
+    cell: &Cell,
+    spec: &SpringSpec,
+    gripper: &GripperConfig,
+    max_row_diff_px: f64,
+    index: usize,
+    collision_check: bool,
+) -> Result<(GraspPlan, ObstacleModel), NoGrasp> {
+    let targets = targets_in_cell(&output.detections, rect, frame);
+    if index >= targets.len() {
+        return Err(NoGrasp::TooWide);
+    }
+    if !collision_check {
+        let p = Planner::new(cell, spec, gripper, targets);
+        return p.paper_grasp(index).map(|g| (g, ObstacleModel::Unchecked));
+    }
+    let points = highlight_points(output, rect, frame, cell, spec, max_row_diff_px);
+    let mut last = Err(NoGrasp::TooWide);
+    for model in [
+        ObstacleModel::SeenBodies,
+        ObstacleModel::SeenPoints,
+        ObstacleModel::Recognised,
+    ] {
+        let mut p = Planner::new(cell, spec, gripper, targets.clone());
+        match model {
+            ObstacleModel::SeenBodies => p = p.with_points(&points, true),
+            ObstacleModel::SeenPoints => p = p.with_points(&points, false),
+            _ => {}
+        }
+        match p.plan(index) {
+            Ok(g) => return Ok((g, model)),
+            Err(e @ NoGrasp::OutsideBox { .. }) => return Err(e),
+            Err(e) => last = Err(e),
+        }
+    }
+    last
 }

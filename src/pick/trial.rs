@@ -10,10 +10,10 @@
 //! re-settles either way.
 
 use super::geometry::{
-    ObstacleKind, Placed, ToolFrame, abc_from_rotation, box_obstacles, clearance,
-    rotation_from_abc, swept_gripper,
+    ObstacleKind, Placed, RobotFromCell, ToolFrame, box_obstacles, clearance, swept_gripper,
 };
 use super::gripper::GripperConfig;
+pub use super::plan::ObstacleModel;
 use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, targets_in_cell};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
@@ -84,8 +84,8 @@ pub struct SimPickCell {
     poses: Vec<SpringPose>,
     ids: Vec<usize>,
     settle: PourSettings,
-    /// The robot base frame is the cell frame shifted by this, mm.
-    pub robot_from_cell_mm: Vector3<f64>,
+    /// Cell frame to the simulated arm's base frame.
+    pub robot_from_cell: RobotFromCell,
 }
 
 impl SimPickCell {
@@ -109,7 +109,7 @@ impl SimPickCell {
             poses,
             ids,
             settle: PourSettings::default(),
-            robot_from_cell_mm: Vector3::new(400.0, 0.0, 0.0),
+            robot_from_cell: RobotFromCell::simulated(),
         }
     }
 
@@ -153,20 +153,16 @@ impl SimPickCell {
         render_pair(&self.rig, &self.cell, &scene, seed)
     }
 
-    /// A robot pose (base frame) of a tool frame (cell frame).
+    /// A robot pose (base frame) of a tool frame (cell frame) with its tool centre at `at`.
     #[must_use]
     pub fn robot_pose(&self, frame: &ToolFrame, at: &Point3<f64>) -> Pose {
-        let p = at + self.robot_from_cell_mm;
-        let [a, b, c] = abc_from_rotation(&frame.rotation());
-        Pose::new(p.x, p.y, p.z, a, b, c)
+        self.robot_from_cell.pose(frame, at)
     }
 
     /// The tool frame (cell frame) of a robot pose.
     #[must_use]
     pub fn tool_frame(&self, pose: &Pose) -> ToolFrame {
-        let r = rotation_from_abc(pose.a_deg, pose.b_deg, pose.c_deg);
-        let p = Point3::new(pose.x_mm, pose.y_mm, pose.z_mm) - self.robot_from_cell_mm;
-        ToolFrame::from_rotation(p, &r)
+        self.robot_from_cell.tool_frame(pose)
     }
 
     fn true_springs(&self) -> Vec<(Point3<f64>, Vector3<f64>, UnitQuaternion<f64>)> {
@@ -374,21 +370,6 @@ impl Default for TrialOptions {
             override_percent: 50.0,
         }
     }
-}
-
-/// What the planner kept the gripper away from, most cautious first.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ObstacleModel {
-    /// Box, recognised springs, and the body of a spring under every other highlight seen in
-    /// both images.
-    SeenBodies,
-    /// Box, recognised springs, and the highlights themselves.
-    SeenPoints,
-    /// Box and recognised springs.
-    Recognised,
-    /// Nothing: the paper's grasp, unchecked.
-    Unchecked,
 }
 
 /// How an attempt ended.
@@ -690,9 +671,9 @@ pub fn run_once(
     let pour_s = t0.elapsed().as_secs_f64();
     let mut box_ = SimPickCell::new(rig, cell, &params.spring, &params.gripper, poses);
     let frame = CellFrame::new(rig, cell);
-    let robot = sim_robot(cell, &box_.robot_from_cell_mm, options)?;
+    let offset = box_.robot_from_cell.translation_mm;
+    let robot = sim_robot(cell, &offset, options)?;
     let b = &cell.part_box;
-    let offset = box_.robot_from_cell_mm;
     let drop = Pose::new(
         offset.x,
         offset.y + 0.5 * b.inner_size_mm[1] + 150.0,
