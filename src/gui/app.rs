@@ -713,7 +713,7 @@ impl WorkbenchApp {
             }
         };
         let frame = crate::sim::render::CellFrame::new(&self.rig, &self.cell);
-        let robot = crate::pick::geometry::RobotFromCell::of_rig(&self.rig, &self.cell);
+        let robot = crate::pick::geometry::RobotFromCell::of_rig(&self.rig, &rect, &self.cell);
         match crate::pick::plan::plan_detection(
             &result,
             &rect,

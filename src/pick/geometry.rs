@@ -155,17 +155,23 @@ impl RobotFromCell {
         }
     }
 
-    /// From the rig's camera-to-robot calibration when it has one, else [`Self::simulated`].
+    /// From the rig's camera-to-robot calibration when it has one (`robot_from_camera` maps
+    /// the left rectified frame, where detections are, into the robot's), else
+    /// [`Self::simulated`].
     #[must_use]
-    pub fn of_rig(rig: &crate::calib::StereoRig, cell: &Cell) -> Self {
+    pub fn of_rig(
+        rig: &crate::calib::StereoRig,
+        rect: &crate::calib::RectifiedRig,
+        cell: &Cell,
+    ) -> Self {
         let Some(rc) = &rig.robot_from_camera else {
             return Self::simulated();
         };
         let frame = crate::sim::render::CellFrame::new(rig, cell);
-        let r_rc = rc.rotation_matrix();
-        let camera_from_cell = frame.cell_from_camera.transpose();
-        let rotation = Rotation3::from_matrix(&(r_rc * camera_from_cell));
-        let translation = rc.apply(&frame.origin).coords;
+        let rect_from_cell = rect.rect_from_left * frame.cell_from_camera.transpose();
+        let rotation = Rotation3::from_matrix(&(rc.rotation_matrix() * rect_from_cell));
+        let origin_rect = Point3::from(rect.rect_from_left * frame.origin.coords);
+        let translation = rc.apply(&origin_rect).coords;
         Self {
             rotation,
             translation_mm: translation,
@@ -482,6 +488,40 @@ mod tests {
         let back = ToolFrame::from_rotation(down.grasp, &rotation_from_abc(abc[0], abc[1], abc[2]));
         assert!((back.approach - down.approach).norm() < 1e-9);
         assert!((back.closing - down.closing).norm() < 1e-9);
+    }
+
+    #[test]
+    fn robot_frame_from_a_calibration_maps_cell_points_like_the_chain_of_frames() {
+        use crate::calib::hand_eye::RobotFromCamera;
+        let mut rig = crate::calib::StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let rect = crate::calib::RectifiedRig::new(&rig).unwrap();
+        assert_eq!(
+            RobotFromCell::of_rig(&rig, &rect, &cell),
+            RobotFromCell::simulated()
+        );
+        // A camera looking straight down from 900 mm above the robot's base, turned 90 deg.
+        let rc = RobotFromCamera {
+            rotation: [[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]],
+            translation_mm: [350.0, 20.0, 900.0],
+            fit: None,
+        };
+        rig.robot_from_camera = Some(rc.clone());
+        let robot = RobotFromCell::of_rig(&rig, &rect, &cell);
+        let frame = crate::sim::render::CellFrame::new(&rig, &cell);
+        for p in [Point3::new(0.0, 0.0, 0.0), Point3::new(30.0, -20.0, 15.0)] {
+            let via = rc.apply(&Point3::from(
+                rect.rect_from_left * frame.to_camera(&p).coords,
+            ));
+            let direct = robot.rotation * p + robot.translation_mm;
+            assert!((via - direct).norm() < 1e-6, "{via} vs {direct}");
+        }
+        // A tool frame survives the trip through robot A, B, C.
+        let f = ToolFrame::new(Point3::new(5.0, 6.0, 7.0), Vector3::x(), -Vector3::z()).unwrap();
+        let back = robot.tool_frame(&robot.pose(&f, &f.grasp));
+        assert!((back.grasp - f.grasp).norm() < 1e-6);
+        assert!((back.approach - f.approach).norm() < 1e-6);
+        assert!((back.closing - f.closing).norm() < 1e-6);
     }
 
     #[test]
