@@ -40,6 +40,10 @@ pub struct TrialArgs {
     /// Record every cycle (pair, detections, decision, outcome) into this new folder.
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
+    /// Pick through the R3 controller (or `coilpick robot-emu`) at HOST:PORT instead of the
+    /// in-process simulated arm.
+    #[arg(long, value_name = "HOST:PORT")]
+    robot: Option<String>,
     /// One line per attempt on stderr.
     #[arg(long)]
     verbose: bool,
@@ -75,6 +79,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         seed: args.seed,
         collision_check: !args.no_collision_check,
         highlight_points: !args.no_highlight_points,
+        robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),
         ..TrialOptions::default()
     };

@@ -170,3 +170,42 @@ fn a_bad_preset_for_the_trial_is_named_in_the_error() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_trial_picks_over_a_real_socket_through_the_emulated_controller() {
+    use coilpick::robot::emu::Emulator;
+    use coilpick::robot::sim::{SimArm, SimArmConfig};
+    use std::sync::Arc;
+    let arm = Arc::new(SimArm::new(SimArmConfig {
+        time_scale: 0.001,
+        tick_s: 0.0005,
+        ..SimArmConfig::default()
+    }));
+    let mut emu = Emulator::start("127.0.0.1:0", arm).unwrap();
+    let options = TrialOptions {
+        springs: 3,
+        runs: 1,
+        seed: 5,
+        robot_address: Some(emu.addr().to_string()),
+        ..TrialOptions::default()
+    };
+    let report = trial::run(
+        &StereoRig::paper_env_a(),
+        &Cell::paper(),
+        &sim_params(),
+        &options,
+        |_, _| Ok(trial::Step::Continue),
+    )
+    .unwrap();
+    let run = &report.runs[0];
+    assert_eq!(run.picked + run.left, 3, "{}", report.table());
+    assert!(run.picked >= 1, "{}", report.table());
+    let commands = emu.commands();
+    for needle in ["EXECP1=", "EXECMVS", "HNDON1", "HNDOFF1", "PPOSF"] {
+        assert!(
+            commands.iter().any(|c| c.contains(needle)),
+            "{needle} never sent: {commands:?}"
+        );
+    }
+    emu.shutdown();
+}

@@ -17,6 +17,7 @@ pub use super::plan::ObstacleModel;
 use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, targets_in_cell};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
+use crate::robot::melfa::{MelfaClient, MelfaConfig};
 use crate::robot::sim::{SimArm, SimArmConfig};
 use crate::robot::{Driver, Gripper, Pose, RobotError, SafeDriver, Safety};
 use crate::sim::cell::Cell;
@@ -352,8 +353,11 @@ pub struct TrialOptions {
     pub retry_radius_mm: f64,
     /// Gripper open/close time, s.
     pub gripper_time_s: f64,
-    /// Speed override of the simulated arm, percent.
+    /// Speed override of the arm, percent.
     pub override_percent: f64,
+    /// Pick with the controller (or `coilpick robot-emu`) at this `host:port` over the R3
+    /// protocol instead of the in-process simulated arm; the cell still judges the picks.
+    pub robot_address: Option<String>,
 }
 
 impl Default for TrialOptions {
@@ -368,6 +372,7 @@ impl Default for TrialOptions {
             retry_radius_mm: 8.0,
             gripper_time_s: 0.3,
             override_percent: 50.0,
+            robot_address: None,
         }
     }
 }
@@ -619,31 +624,75 @@ pub enum TrialError {
     Record(#[from] super::session::SessionError),
 }
 
-/// The simulated arm behind the safety limits, set up around the cell's box.
-fn sim_robot(
-    cell: &Cell,
-    offset: &Vector3<f64>,
-    options: &TrialOptions,
-) -> Result<SafeDriver<Arc<SimArm>>, TrialError> {
-    let b = &cell.part_box;
-    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
-    let home = Pose::new(offset.x, offset.y, 400.0, 180.0, 0.0, 0.0);
-    let arm = Arc::new(SimArm::new(SimArmConfig {
-        time_scale: 0.0,
-        home,
-        ..SimArmConfig::default()
-    }));
-    let safety = Safety {
-        workspace_min_mm: [offset.x - hx - 150.0, offset.y - hy - 300.0, 0.0],
-        workspace_max_mm: [offset.x + hx + 150.0, offset.y + hy + 300.0, 500.0],
-        max_override_percent: 100.0,
-        ..Safety::default()
-    };
-    let robot = SafeDriver::new(arm, safety)?;
-    robot.connect()?;
-    robot.set_servo(true)?;
-    robot.set_override(options.override_percent)?;
-    Ok(robot)
+/// The arm a trial picks with, behind the safety limits set up around the cell's box.
+struct TrialRobot {
+    driver: Box<dyn Driver>,
+    safety: Safety,
+    /// The in-process simulated arm, whose speed model gives the motion times; `None` for a
+    /// controller over the network (its moves are timed on the wall clock).
+    sim: Option<Arc<SimArm>>,
+}
+
+impl TrialRobot {
+    fn new(cell: &Cell, offset: &Vector3<f64>, options: &TrialOptions) -> Result<Self, TrialError> {
+        let b = &cell.part_box;
+        let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+        let safety = Safety {
+            workspace_min_mm: [offset.x - hx - 150.0, offset.y - hy - 300.0, 0.0],
+            workspace_max_mm: [offset.x + hx + 150.0, offset.y + hy + 300.0, 500.0],
+            max_override_percent: 100.0,
+            ..Safety::default()
+        };
+        let (driver, sim): (Box<dyn Driver>, Option<Arc<SimArm>>) = match &options.robot_address {
+            None => {
+                let home = Pose::new(offset.x, offset.y, 400.0, 180.0, 0.0, 0.0);
+                let arm = Arc::new(SimArm::new(SimArmConfig {
+                    time_scale: 0.0,
+                    home,
+                    ..SimArmConfig::default()
+                }));
+                (
+                    Box::new(SafeDriver::new(Arc::clone(&arm), safety.clone())?),
+                    Some(arm),
+                )
+            }
+            Some(addr) => (
+                Box::new(SafeDriver::new(
+                    MelfaClient::new(MelfaConfig {
+                        addr: addr.clone(),
+                        ..MelfaConfig::default()
+                    }),
+                    safety.clone(),
+                )?),
+                None,
+            ),
+        };
+        driver.connect()?;
+        driver.set_servo(true)?;
+        driver.set_override(options.override_percent)?;
+        Ok(Self {
+            driver,
+            safety,
+            sim,
+        })
+    }
+
+    /// Moves (joint or linear) and returns the motion time, s.
+    fn go(&self, target: &Pose, linear: bool) -> Result<f64, TrialError> {
+        let predicted = self.sim.as_ref().map(|a| a.move_duration_s(target));
+        let t = Instant::now();
+        if linear {
+            self.driver.move_linear(target)?;
+        } else {
+            self.driver.move_joint(target)?;
+        }
+        Ok(predicted.unwrap_or_else(|| t.elapsed().as_secs_f64()))
+    }
+
+    /// Where the tool is, as the arm reports it.
+    fn pose(&self) -> Result<Pose, TrialError> {
+        Ok(self.driver.state()?.pose)
+    }
 }
 
 /// Runs one pile of the trial.
@@ -672,7 +721,7 @@ pub fn run_once(
     let mut box_ = SimPickCell::new(rig, cell, &params.spring, &params.gripper, poses);
     let frame = CellFrame::new(rig, cell);
     let offset = box_.robot_from_cell.translation_mm;
-    let robot = sim_robot(cell, &offset, options)?;
+    let robot = TrialRobot::new(cell, &offset, options)?;
     let b = &cell.part_box;
     let drop = Pose::new(
         offset.x,
@@ -806,35 +855,31 @@ pub fn run_once(
             settle_s: 0.0,
         };
         let limits = robot
-            .safety()
+            .safety
             .check_target(&approach_pose)
-            .and_then(|()| robot.safety().check_target(&grasp_pose))
-            .and_then(|()| robot.safety().check_target(&lift_pose));
+            .and_then(|()| robot.safety.check_target(&grasp_pose))
+            .and_then(|()| robot.safety.check_target(&lift_pose));
         let outcome = if let Err(e) = limits {
             Outcome::Failed {
                 cause: Cause::OutsideLimits,
                 detail: e.to_string(),
             }
         } else {
-            let arm = robot.inner();
-            motion_s += arm.move_duration_s(&approach_pose);
-            robot.move_joint(&approach_pose)?;
-            motion_s += arm.move_duration_s(&grasp_pose);
-            robot.move_linear(&grasp_pose)?;
-            robot.set_gripper(Gripper::Closed)?;
+            robot.driver.set_gripper(Gripper::Open)?;
+            motion_s += robot.go(&approach_pose, false)?;
+            motion_s += robot.go(&grasp_pose, true)?;
+            robot.driver.set_gripper(Gripper::Closed)?;
             motion_s += options.gripper_time_s;
             // The cell judges the grasp where the arm really is.
-            let closed_at = box_.tool_frame(&arm.pose());
+            let closed_at = box_.tool_frame(&robot.pose()?);
             let judgement = box_.judge(&closed_at, plan.opening_mm, g.approach_distance_mm);
             match judgement.result {
                 Ok(j) => {
                     let spring = box_.id(j);
-                    motion_s += arm.move_duration_s(&lift_pose);
-                    robot.move_linear(&lift_pose)?;
+                    motion_s += robot.go(&lift_pose, true)?;
                     box_.remove(j);
-                    motion_s += arm.move_duration_s(&drop);
-                    robot.move_joint(&drop)?;
-                    robot.set_gripper(Gripper::Open)?;
+                    motion_s += robot.go(&drop, false)?;
+                    robot.driver.set_gripper(Gripper::Open)?;
                     motion_s += options.gripper_time_s;
                     Outcome::Picked { spring }
                 }
@@ -852,9 +897,9 @@ pub fn run_once(
                             plan.frame.grasp.z - c.z
                         ));
                     }
-                    robot.set_gripper(Gripper::Open)?;
-                    motion_s += options.gripper_time_s + arm.move_duration_s(&approach_pose);
-                    robot.move_linear(&approach_pose)?;
+                    robot.driver.set_gripper(Gripper::Open)?;
+                    motion_s += options.gripper_time_s;
+                    motion_s += robot.go(&approach_pose, true)?;
                     box_.disturb(&judgement.touched, &mut rng);
                     Outcome::Failed { cause, detail }
                 }
