@@ -42,6 +42,9 @@ pub struct GripperConfig {
     pub yaw_step_deg: f64,
     /// Step of the shifts of the grasp point along the spring's axis tried (0, +-step), mm.
     pub axis_shift_mm: f64,
+    /// In a side grasp the fingers stay this far inside the spring's ends (a grasp point
+    /// nearer an end is moved inward), mm.
+    pub end_margin_mm: f64,
     /// A hold: largest angle between the spring's axis and the plane the fingers close in
     /// (normal to the closing direction), deg.
     pub max_misalignment_deg: f64,
@@ -69,6 +72,7 @@ impl Default for GripperConfig {
             tilt_step_deg: 15.0,
             yaw_step_deg: 15.0,
             axis_shift_mm: 5.0,
+            end_margin_mm: 3.0,
             max_misalignment_deg: 25.0,
             min_hold_depth_mm: 1.0,
             min_hold_length_mm: 4.0,
@@ -99,6 +103,7 @@ impl GripperConfig {
         Check::range("tilt_step_deg", self.tilt_step_deg, 1.0, 90.0)?;
         Check::range("yaw_step_deg", self.yaw_step_deg, 1.0, 180.0)?;
         Check::non_negative("axis_shift_mm", self.axis_shift_mm)?;
+        Check::non_negative("end_margin_mm", self.end_margin_mm)?;
         Check::range("max_misalignment_deg", self.max_misalignment_deg, 0.0, 90.0)?;
         Check::non_negative("min_hold_depth_mm", self.min_hold_depth_mm)?;
         Check::non_negative("min_hold_length_mm", self.min_hold_length_mm)?;

@@ -360,11 +360,23 @@ impl Planner {
             tilts.push(-f64::from(k) * g.tilt_step_deg);
         }
         let mut out: Vec<(f64, ToolFrame, f64)> = Vec::new();
+        let base_shift = if Self::upright(t) {
+            0.0
+        } else {
+            let half = 0.5 * self.spec.free_length_mm;
+            let along = (t.grasp - t.center).dot(&t.axis);
+            let limit = (half - 0.5 * g.finger_width_mm - g.end_margin_mm).max(0.0);
+            along.clamp(-limit, limit) - along
+        };
         let mut push = |frame: Option<ToolFrame>, shift: f64| {
             if let Some(f) = frame
                 && f.tilt_deg() <= g.max_tilt_deg + 1e-6
             {
-                out.push((f.tilt_deg() + 0.1 * shift.abs(), f.canonical(), shift));
+                out.push((
+                    f.tilt_deg() + 0.1 * (shift - base_shift).abs(),
+                    f.canonical(),
+                    shift,
+                ));
             }
         };
         if Self::upright(t) {
@@ -388,14 +400,17 @@ impl Planner {
                 .unwrap_or_else(Vector3::x);
             let axis = Unit::new_normalize(t.axis);
             let half = 0.5 * self.spec.free_length_mm;
+            // The fingers stay `end_margin_mm` inside the ends: a grasp at the paper's point
+            // near the higher end is moved inward when the fingers would overhang.
             let along = (t.grasp - t.center).dot(&t.axis);
-            let limit = (half - 0.25 * g.finger_width_mm).max(0.0);
-            let mut shifts = vec![0.0];
+            let limit = (half - 0.5 * g.finger_width_mm - g.end_margin_mm).max(0.0);
+            let base = along.clamp(-limit, limit) - along;
+            let mut shifts = vec![base];
             if g.axis_shift_mm > 0.0 {
-                shifts.extend([-g.axis_shift_mm, g.axis_shift_mm]);
+                shifts.extend([base - g.axis_shift_mm, base + g.axis_shift_mm]);
             }
             for &shift in &shifts {
-                if (along + shift).abs() > limit && shift != 0.0 {
+                if (along + shift).abs() > limit + 1e-9 {
                     continue;
                 }
                 let grasp = t.grasp + t.axis * shift;
@@ -535,6 +550,31 @@ mod tests {
             Err(NoGrasp::Blocked { closest, .. }) => assert_eq!(closest, "box wall"),
             Err(e) => panic!("{e}"),
         }
+    }
+
+    #[test]
+    fn a_grasp_near_the_higher_end_keeps_the_fingers_on_the_spring() {
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        // Inclined 30 deg along x; the paper's point 6 mm from the higher end.
+        let axis = Vector3::new(30f64.to_radians().cos(), 0.0, 30f64.to_radians().sin());
+        let center = Point3::new(0.0, 0.0, 20.0);
+        let half = 0.5 * spec.free_length_mm;
+        let t = Target {
+            detection: 0,
+            center,
+            axis,
+            grasp: center + axis * (half - 6.0),
+            mode: GraspMode::HigherEnd,
+            theta_deg: 30.0,
+        };
+        let p = Planner::new(&Cell::paper(), &spec, &g, vec![t]);
+        let plan = p.plan(0).unwrap();
+        let along = (plan.frame.grasp - center).dot(&axis);
+        let limit = half - 0.5 * g.finger_width_mm - g.end_margin_mm;
+        assert!(along <= limit + 1e-9, "{along} > {limit}");
+        assert!((along - limit).abs() < 1e-9, "moved only as far as needed: {along}");
+        assert!((plan.shift_mm - (limit - (half - 6.0))).abs() < 1e-9);
     }
 
     #[test]

@@ -165,7 +165,7 @@ pub fn fig22(report: &TrialReport) -> RgbImage {
     fill(&mut img, left + 140, 16, left + 160, 32, picked_c);
     text(&mut img, left + 168, 18, 2, black, "PICKED");
     let rates = format!(
-        "{:.0}% / {:.0}%",
+        "PER TRIAL {:.0}%  PER SPRING {:.0}%",
         100.0 * report.per_trial_success,
         100.0 * report.per_spring_success
     );
