@@ -644,6 +644,11 @@ impl WorkbenchApp {
         }
         self.frame = Some(Arc::new(frame));
         self.selection = None;
+        // A pick planned on the previous images no longer applies.
+        if self.robot.pending.take().is_some() {
+            self.info("the planned pick was cancelled: new images");
+        }
+        self.path_px.clear();
         self.sections.clear();
         self.request_detection();
     }
