@@ -28,6 +28,10 @@ pub struct TrialArgs {
     /// seen in both images.
     #[arg(long)]
     no_highlight_points: bool,
+    /// Plan with the most cautious obstacle model only: end a run when nothing is feasible
+    /// with it rather than trying the less cautious ones.
+    #[arg(long)]
+    no_fallback: bool,
     /// A run stops after this many failed picks in a row.
     #[arg(long, default_value_t = 5)]
     max_failures: usize,
@@ -79,6 +83,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         seed: args.seed,
         collision_check: !args.no_collision_check,
         highlight_points: !args.no_highlight_points,
+        fallback: !args.no_fallback,
         robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),
         ..TrialOptions::default()

@@ -573,7 +573,10 @@ mod tests {
         let along = (plan.frame.grasp - center).dot(&axis);
         let limit = half - 0.5 * g.finger_width_mm - g.end_margin_mm;
         assert!(along <= limit + 1e-9, "{along} > {limit}");
-        assert!((along - limit).abs() < 1e-9, "moved only as far as needed: {along}");
+        assert!(
+            (along - limit).abs() < 1e-9,
+            "moved only as far as needed: {along}"
+        );
         assert!((plan.shift_mm - (limit - (half - 6.0))).abs() < 1e-9);
     }
 

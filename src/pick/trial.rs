@@ -346,6 +346,9 @@ pub struct TrialOptions {
     /// Also keep the fingers away from every highlight seen in both images (springs that
     /// were not recognised), not only from the recognised springs.
     pub highlight_points: bool,
+    /// When nothing is feasible with the most cautious obstacle model, try the less cautious
+    /// ones (the highlights alone, then the recognised springs alone) before giving up.
+    pub fallback: bool,
     /// A run stops after this many failed picks in a row.
     pub max_consecutive_failures: usize,
     /// A detection within this distance of a grasp that failed earlier in the run is tried
@@ -368,6 +371,7 @@ impl Default for TrialOptions {
             seed: 1,
             collision_check: true,
             highlight_points: true,
+            fallback: true,
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
             gripper_time_s: 0.3,
@@ -764,6 +768,8 @@ pub fn run_once(
         // with the one before.
         let tiers: Vec<ObstacleModel> = if !options.collision_check {
             vec![ObstacleModel::Unchecked]
+        } else if options.highlight_points && !options.fallback {
+            vec![ObstacleModel::SeenBodies]
         } else if options.highlight_points {
             vec![
                 ObstacleModel::SeenBodies,
