@@ -53,6 +53,8 @@ pub struct PickingPanel {
     pub seed: u64,
     /// Plan collision-free approaches (off: the paper's grasp).
     pub collision_check: bool,
+    /// Fall back to less cautious obstacle models when nothing is feasible.
+    pub fallback: bool,
     /// Record the session into this folder.
     pub record_dir: Option<PathBuf>,
     worker: Option<Worker>,
@@ -72,6 +74,7 @@ impl Default for PickingPanel {
             runs: 5,
             seed: 1,
             collision_check: true,
+            fallback: true,
             record_dir: None,
             worker: None,
             attempts: Vec::new(),
@@ -125,6 +128,7 @@ impl PickingPanel {
             runs: self.runs.max(1),
             seed: self.seed,
             collision_check: self.collision_check,
+            fallback: self.fallback,
             ..TrialOptions::default()
         };
         let (tx, rx) = channel();
@@ -260,6 +264,15 @@ pub fn picking_window_ui(
                         ui.checkbox(
                             &mut panel.collision_check,
                             "collision-free approaches (off: the paper's grasp)",
+                        );
+                        ui.end_row();
+                        ui.label("");
+                        ui.add_enabled(
+                            panel.collision_check,
+                            egui::Checkbox::new(
+                                &mut panel.fallback,
+                                "when nothing is free, try less cautious obstacle models",
+                            ),
                         );
                         ui.end_row();
                         ui.label("record session");

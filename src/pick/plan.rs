@@ -147,12 +147,40 @@ pub enum ObstacleModel {
     /// Box, recognised springs, and the body of a spring under every other highlight seen in
     /// both images.
     SeenBodies,
+    /// As [`Self::SeenBodies`] with balls of half the spring's radius.
+    SeenHalfBodies,
     /// Box, recognised springs, and the highlights themselves.
     SeenPoints,
     /// Box and recognised springs.
     Recognised,
     /// Nothing: the paper's grasp, unchecked.
     Unchecked,
+}
+
+impl ObstacleModel {
+    /// The radius of the ball kept under each unrecognised highlight, mm (`None`: no balls).
+    #[must_use]
+    pub fn ball_radius_mm(self, spec: &SpringSpec) -> Option<f64> {
+        match self {
+            Self::SeenBodies => Some(0.5 * spec.outer_diameter_mm),
+            Self::SeenHalfBodies => Some(0.25 * spec.outer_diameter_mm),
+            Self::SeenPoints => Some(1.0),
+            Self::Recognised | Self::Unchecked => None,
+        }
+    }
+
+    /// The models tried in turn: the paper's unchecked grasp without `collision_check`; the
+    /// recognised springs only without `highlight_points`; else the bodies under the
+    /// highlights, and with `fallback` the less cautious models after them.
+    #[must_use]
+    pub fn tiers(collision_check: bool, highlight_points: bool, fallback: bool) -> Vec<Self> {
+        match (collision_check, highlight_points, fallback) {
+            (false, _, _) => vec![Self::Unchecked],
+            (true, false, _) => vec![Self::Recognised],
+            (true, true, false) => vec![Self::SeenBodies],
+            (true, true, true) => vec![Self::SeenBodies, Self::SeenHalfBodies],
+        }
+    }
 }
 
 /// A planned grasp.
@@ -265,15 +293,10 @@ impl Planner {
     /// each, the body of a spring whose top it is, a ball of the spring's radius centred one
     /// radius below the point. Balls centred in the target (within its cylinder and 3 mm: its
     /// own highlights that its detection did not use) are left out when planning it.
-    /// With `bodies` false only the points themselves are kept away from (balls of 1 mm): the
-    /// model of the next tier when nothing is feasible with the bodies.
+    /// `radius_mm` is the ball's radius ([`ObstacleModel::ball_radius_mm`]).
     #[must_use]
-    pub fn with_points(mut self, points: &[Point3<f64>], bodies: bool) -> Self {
-        let r = if bodies {
-            0.5 * self.spec.outer_diameter_mm
-        } else {
-            1.0
-        };
+    pub fn with_points(mut self, points: &[Point3<f64>], radius_mm: f64) -> Self {
+        let r = radius_mm;
         self.obstacles.extend(
             points
                 .iter()
@@ -661,16 +684,10 @@ pub fn plan_detection(
     }
     let points = highlight_points(output, rect, frame, cell, spec, max_row_diff_px);
     let mut last = Err(NoGrasp::TooWide);
-    for model in [
-        ObstacleModel::SeenBodies,
-        ObstacleModel::SeenPoints,
-        ObstacleModel::Recognised,
-    ] {
+    for model in ObstacleModel::tiers(true, true, true) {
         let mut p = Planner::new(cell, spec, gripper, targets.clone());
-        match model {
-            ObstacleModel::SeenBodies => p = p.with_points(&points, true),
-            ObstacleModel::SeenPoints => p = p.with_points(&points, false),
-            _ => {}
+        if let Some(r) = model.ball_radius_mm(spec) {
+            p = p.with_points(&points, r);
         }
         match p.plan(index) {
             Ok(g) => return Ok((g, model)),

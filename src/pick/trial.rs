@@ -766,19 +766,11 @@ pub fn run_once(
         }
         // Obstacle models, most cautious first: a tier is used only when nothing is feasible
         // with the one before.
-        let tiers: Vec<ObstacleModel> = if !options.collision_check {
-            vec![ObstacleModel::Unchecked]
-        } else if options.highlight_points && !options.fallback {
-            vec![ObstacleModel::SeenBodies]
-        } else if options.highlight_points {
-            vec![
-                ObstacleModel::SeenBodies,
-                ObstacleModel::SeenPoints,
-                ObstacleModel::Recognised,
-            ]
-        } else {
-            vec![ObstacleModel::Recognised]
-        };
+        let tiers = ObstacleModel::tiers(
+            options.collision_check,
+            options.highlight_points,
+            options.fallback,
+        );
         let points = if options.collision_check && options.highlight_points {
             highlight_points(
                 &output,
@@ -804,10 +796,8 @@ pub fn run_once(
         let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
         'tiers: for model in &tiers {
             planner = Planner::new(cell, &params.spring, g, targets.clone());
-            match model {
-                ObstacleModel::SeenBodies => planner = planner.with_points(&points, true),
-                ObstacleModel::SeenPoints => planner = planner.with_points(&points, false),
-                ObstacleModel::Recognised | ObstacleModel::Unchecked => {}
+            if let Some(r) = model.ball_radius_mm(&params.spring) {
+                planner = planner.with_points(&points, r);
             }
             blocked = 0;
             for &i in &order {
