@@ -617,8 +617,8 @@ pub enum TrialError {
     /// The rig could not be rectified.
     #[error("rig: {0}")]
     Calib(#[from] crate::calib::CalibError),
-    /// The simulated arm refused a request it should accept.
-    #[error("simulated arm: {0}")]
+    /// The arm (simulated, or a controller over the network) refused or failed a request.
+    #[error("robot: {0}")]
     Robot(#[from] RobotError),
     /// The safety limits of the simulated cell are invalid.
     #[error("safety limits: {0}")]
