@@ -70,8 +70,9 @@ pub fn run(args: &TrialArgs) -> Result<()> {
     };
     let params = match &args.preset {
         Some(path) => Params::load(path)?,
-        None => serde_json::from_str::<Params>(include_str!("../presets/paper-spring-sim.json"))
-            .context("the built-in preset presets/paper-spring-sim.json")?,
+        None => {
+            Params::simulated_cell().context("the built-in preset presets/paper-spring-sim.json")?
+        }
     };
     let cell = match &args.cell {
         Some(path) => Cell::load(path)?,
@@ -128,10 +129,10 @@ pub fn run(args: &TrialArgs) -> Result<()> {
             a.clearance_mm
                 .map_or_else(|| "-".to_owned(), |c| format!("{c:.1} mm")),
             what,
-            a.render_s,
-            a.detect_s,
-            a.plan_s,
-            a.motion_s
+            a.times.render_s,
+            a.times.detect_s,
+            a.times.plan_s,
+            a.times.motion_s
         );
         Ok(Step::Continue)
     })?;

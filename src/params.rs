@@ -327,6 +327,15 @@ impl Params {
         }
     }
 
+    /// The same spring with the parallax correction fitted to the simulated cell
+    /// (`presets/paper-spring-sim.json`, built in): the default of the workbench and the trial.
+    ///
+    /// # Errors
+    /// When the built-in file does not parse (a test keeps it parsing).
+    pub fn simulated_cell() -> Result<Self, serde_json::Error> {
+        serde_json::from_str(include_str!("../presets/paper-spring-sim.json"))
+    }
+
     /// Checks every value of every stage.
     ///
     /// # Errors
@@ -365,6 +374,13 @@ impl Params {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_built_in_simulated_cell_preset_parses_and_is_valid() {
+        let p = super::Params::simulated_cell().unwrap();
+        p.validate().unwrap();
+        assert_eq!(p.name, "paper-spring-sim");
+    }
+
     use super::*;
 
     #[test]

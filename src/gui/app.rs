@@ -63,8 +63,7 @@ impl Startup {
     /// cell, and the bundled sample pile.
     #[must_use]
     pub fn embedded() -> Self {
-        let params = serde_json::from_str::<Params>(super::EMBEDDED_SIM_PRESET)
-            .unwrap_or_else(|_| Params::paper());
+        let params = Params::simulated_cell().unwrap_or_else(|_| Params::paper());
         Self {
             rig: StereoRig::paper_env_a(),
             calib_path: None,

@@ -21,8 +21,6 @@ pub const SAMPLE_LEFT_PNG: &[u8] = include_bytes!("../../assets/sample/left.png"
 pub const SAMPLE_RIGHT_PNG: &[u8] = include_bytes!("../../assets/sample/right.png");
 /// The bundled sample pile's ground truth.
 pub const SAMPLE_TRUTH_JSON: &str = include_str!("../../assets/sample/truth.json");
-/// The preset fitted to the simulated cell.
-pub const EMBEDDED_SIM_PRESET: &str = include_str!("../../presets/paper-spring-sim.json");
 
 /// Errors of starting the workbench.
 #[derive(Debug, thiserror::Error)]

@@ -289,7 +289,6 @@ pub fn stereo_view_ui(
         if path_px.len() >= 2 {
             let colour = Color32::from_rgb(255, 210, 0);
             let pts: Vec<egui::Pos2> = path_px.iter().map(|p| pane.to_screen(p[i])).collect();
-            painter.add(egui::Shape::line(pts.clone(), Stroke::new(2.5, colour)));
             for (p, name) in pts.iter().zip(["approach", "grasp", "lift"]) {
                 painter.circle_stroke(*p, 5.0, Stroke::new(2.0, colour));
                 painter.text(
@@ -300,6 +299,7 @@ pub fn stereo_view_ui(
                     colour,
                 );
             }
+            painter.add(egui::Shape::line(pts, Stroke::new(2.5, colour)));
         }
     }
     if let Some(r) = result

@@ -207,6 +207,11 @@ pub struct GraspPlan {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum NoGrasp {
+    /// There is no detection of that number.
+    NoSuchDetection {
+        /// The number asked for (position in pick order).
+        index: usize,
+    },
     /// The spring is wider than the gripper opens.
     TooWide,
     /// The detection lies outside the box (a false correspondence): no spring can be there.
@@ -228,6 +233,7 @@ pub enum NoGrasp {
 impl std::fmt::Display for NoGrasp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            Self::NoSuchDetection { index } => write!(f, "no detection #{}", index + 1),
             Self::TooWide => write!(f, "the spring is wider than the gripper opens"),
             Self::OutsideBox { center_mm: c } => write!(
                 f,
@@ -548,13 +554,15 @@ mod tests {
     }
 
     #[test]
-    fn a_spring_along_the_wall_is_grasped_tilted_away_from_it_or_refused() {
+    fn a_spring_near_the_wall_is_grasped_tilted_away_from_it() {
         let spec = SpringSpec::paper();
         let cell = Cell::paper();
         let hy = 0.5 * cell.part_box.inner_size_mm[1];
         let r = 0.5 * spec.outer_diameter_mm;
-        // Lying against the +y wall, axis along x: a vertical grasp puts a finger into the wall.
-        let t = lying(0, 0.0, hy - r - 0.5, Vector3::x());
+        // Lying 8 mm from the +y wall, axis along x: a vertical grasp puts the palm (20 mm
+        // from the grasp point along the closing direction) into the wall.
+        let t = lying(0, 0.0, hy - r - 8.0, Vector3::x());
+        let t_again = t.clone();
         let p = Planner::new(&cell, &spec, &GripperConfig::default(), vec![t]);
         let paper = p.paper_grasp(0).unwrap();
         let walls = box_obstacles(&cell);
@@ -562,16 +570,21 @@ mod tests {
         let parts = swept_gripper(&paper.frame, &g, paper.opening_mm, g.approach_distance_mm);
         let (gap, _) = clearance(&parts, &walls, 5.0, |_| false);
         assert_eq!(gap, 0.0, "the paper's approach must hit the wall");
+        // Tilted so the wall-side finger comes in from the room side.
+        let plan = p.plan(0).expect("a tilted approach clears the wall");
+        let parts = swept_gripper(&plan.frame, &g, plan.opening_mm, g.approach_distance_mm);
+        let (gap, _) = clearance(&parts, &walls, 5.0, |_| false);
+        assert!(gap >= g.min_clearance_mm, "{gap}");
+        assert!(plan.frame.tilt_deg() > 1.0);
+        // Without tilts the same spring is refused, for the wall.
+        let upright_only = GripperConfig {
+            max_tilt_deg: 0.0,
+            ..GripperConfig::default()
+        };
+        let p = Planner::new(&cell, &spec, &upright_only, vec![t_again]);
         match p.plan(0) {
-            Ok(plan) => {
-                // Tilted so the wall-side finger comes in from the room side.
-                let parts = swept_gripper(&plan.frame, &g, plan.opening_mm, g.approach_distance_mm);
-                let (gap, _) = clearance(&parts, &walls, 5.0, |_| false);
-                assert!(gap >= g.min_clearance_mm, "{gap}");
-                assert!(plan.frame.tilt_deg() > 1.0);
-            }
             Err(NoGrasp::Blocked { closest, .. }) => assert_eq!(closest, "box wall"),
-            Err(e) => panic!("{e}"),
+            other => panic!("{other:?}"),
         }
     }
 
@@ -676,7 +689,7 @@ pub fn plan_detection(
 ) -> Result<(GraspPlan, ObstacleModel), NoGrasp> {
     let targets = targets_in_cell(&output.detections, rect, frame);
     if index >= targets.len() {
-        return Err(NoGrasp::TooWide);
+        return Err(NoGrasp::NoSuchDetection { index });
     }
     if !collision_check {
         let p = Planner::new(cell, spec, gripper, targets);

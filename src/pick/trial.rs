@@ -14,7 +14,7 @@ use super::geometry::{
 };
 use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
-use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, targets_in_cell};
+use super::plan::{GraspPlan, Planner, highlight_points, targets_in_cell};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
@@ -420,17 +420,8 @@ pub struct Attempt {
     pub clearance_mm: Option<f64>,
     /// How it ended.
     pub outcome: Outcome,
-    /// Wall-clock time of rendering the pair, s.
-    pub render_s: f64,
-    /// Wall-clock time of the detection, s.
-    pub detect_s: f64,
-    /// Wall-clock time of the planning, s.
-    pub plan_s: f64,
-    /// Simulated time of the arm's motion (including the gripper), s.
-    pub motion_s: f64,
-    /// Wall-clock time of re-settling the pile afterwards, s (simulation overhead, not part of
-    /// the cycle).
-    pub settle_s: f64,
+    /// What the cycle took.
+    pub times: CycleTimes,
 }
 
 /// One run: a pile emptied as far as it goes.
@@ -471,7 +462,7 @@ impl RunReport {
     }
 }
 
-/// Mean times of one cycle, s.
+/// Times of one cycle (or their means over many), s.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct CycleTimes {
     /// Rendering the stereo pair (wall clock).
@@ -519,7 +510,8 @@ impl TrialReport {
             }
         }
         let n = attempts.len().max(1) as f64;
-        let mean = |f: fn(&Attempt) -> f64| attempts.iter().map(|a| f(a)).sum::<f64>() / n;
+        let mean =
+            |f: fn(&CycleTimes) -> f64| attempts.iter().map(|a| f(&a.times)).sum::<f64>() / n;
         Self {
             collision_check,
             springs,
@@ -793,9 +785,8 @@ pub fn run_once(
         order.sort_by_key(|&i| near_failed(&targets[i].grasp));
         let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
-        let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
         'tiers: for model in &tiers {
-            planner = Planner::new(cell, &params.spring, g, targets.clone());
+            let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
             if let Some(r) = model.ball_radius_mm(&params.spring) {
                 planner = planner.with_points(&points, r);
             }
@@ -811,11 +802,7 @@ pub fn run_once(
                         chosen = Some((p, *model));
                         break 'tiers;
                     }
-                    Err(
-                        NoGrasp::TooWide | NoGrasp::Blocked { .. } | NoGrasp::OutsideBox { .. },
-                    ) => {
-                        blocked += 1;
-                    }
+                    Err(_) => blocked += 1,
                 }
             }
         }
@@ -823,7 +810,7 @@ pub fn run_once(
         let Some((plan, model)) = chosen else {
             break format!("no feasible grasp among {} detected", order.len());
         };
-        let detected = planner.targets().len();
+        let detected = targets.len();
         let grasp_pose = box_.robot_pose(&plan.frame, &plan.frame.grasp);
         let approach_pose = box_.robot_pose(
             &plan.frame,
@@ -844,11 +831,13 @@ pub fn run_once(
                 cause: Cause::MissedGrasp,
                 detail: String::new(),
             },
-            render_s,
-            detect_s,
-            plan_s,
-            motion_s: 0.0,
-            settle_s: 0.0,
+            times: CycleTimes {
+                render_s,
+                detect_s,
+                plan_s,
+                motion_s: 0.0,
+                settle_s: 0.0,
+            },
         };
         let limits = robot
             .safety
@@ -883,10 +872,7 @@ pub fn run_once(
                     if let Some(j) = judgement.hit {
                         let c = box_.centers_in_cell()[j];
                         let radius = 0.5 * params.spring.outer_diameter_mm;
-                        let seen = planner
-                            .targets()
-                            .iter()
-                            .any(|t| (t.center - c).norm() < radius);
+                        let seen = targets.iter().any(|t| (t.center - c).norm() < radius);
                         detail.push_str(&format!(
                             " ({}, centre {:.0} mm below the grasp)",
                             if seen { "detected" } else { "not detected" },
@@ -909,8 +895,8 @@ pub fn run_once(
             }
         }
         attempt.outcome = outcome;
-        attempt.motion_s = motion_s;
-        attempt.settle_s = box_.resettle();
+        attempt.times.motion_s = motion_s;
+        attempt.times.settle_s = box_.resettle();
         let step = progress(&CycleView {
             attempt: &attempt,
             left: &left,
@@ -1046,8 +1032,8 @@ mod tests {
         let cell = Cell::paper();
         let spec = SpringSpec::paper();
         let hy = 0.5 * cell.part_box.inner_size_mm[1];
-        // Lying along x against the +y wall.
-        let (box_, planner) = one_lying(0.0, hy - 0.5 * spec.outer_diameter_mm - 0.5);
+        // Lying along x 8 mm from the +y wall.
+        let (box_, planner) = one_lying(0.0, hy - 0.5 * spec.outer_diameter_mm - 8.0);
         let g = GripperConfig::default();
         let paper = planner.paper_grasp(0).unwrap();
         let j = box_.judge(&paper.frame, paper.opening_mm, g.approach_distance_mm);
@@ -1056,10 +1042,10 @@ mod tests {
             "{:?}",
             j.result
         );
-        if let Ok(plan) = planner.plan(0) {
-            let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
-            assert_eq!(j.result, Ok(0), "tilt {}", plan.frame.tilt_deg());
-        }
+        let plan = planner.plan(0).expect("a tilted approach clears the wall");
+        assert!(plan.frame.tilt_deg() > 1.0);
+        let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+        assert_eq!(j.result, Ok(0), "tilt {}", plan.frame.tilt_deg());
     }
 
     #[test]

@@ -244,6 +244,27 @@ fn run_to_rest(
     (steps, false)
 }
 
+/// Runs `world` to rest and hands back the poses of `handles` (left camera frame) with the
+/// statistics, wall time counted from `start`.
+fn settle_world(
+    world: &mut PhysicsWorld,
+    handles: &[RigidBodyHandle],
+    frame: &CellFrame,
+    settings: &PourSettings,
+    start: std::time::Instant,
+) -> (Vec<SpringPose>, SettleStats) {
+    let (steps, settled) = run_to_rest(world, handles, settings);
+    (
+        camera_poses(world, handles, frame),
+        SettleStats {
+            steps,
+            simulated_s: steps as f64 * settings.dt_s,
+            settled,
+            wall_s: start.elapsed().as_secs_f64(),
+        },
+    )
+}
+
 /// The poses of the bodies `handles`, in the left camera frame.
 fn camera_poses(
     world: &PhysicsWorld,
@@ -325,8 +346,7 @@ pub fn pour(
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
 
     // One compound shape for every spring: the wire as rendered.
-    let wire = Wire::new(spec, cell.render.segments_per_turn);
-    let shape = spring_shape(&wire);
+    let shape = wire_shape(spec, cell.render.segments_per_turn);
 
     // Spawn on a grid of cells spread over the box, one spring per cell, random orientations.
     // The jitter keeps the bounding spheres of neighbours apart: springs that start entangled
@@ -357,16 +377,7 @@ pub fn pour(
         let pose = to_physics(&Point3::new(x, y, z), &q);
         handles.push(add_spring(&mut world, &shape, pose, settings));
     }
-    let (steps, settled) = run_to_rest(&mut world, &handles, settings);
-    (
-        camera_poses(&world, &handles, &frame),
-        SettleStats {
-            steps,
-            simulated_s: steps as f64 * settings.dt_s,
-            settled,
-            wall_s: start.elapsed().as_secs_f64(),
-        },
-    )
+    settle_world(&mut world, &handles, &frame, settings, start)
 }
 
 /// Lets springs at `poses` (left camera frame) settle again: after a pick took one away or a
@@ -382,7 +393,7 @@ pub fn settle(
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
     let mut world = new_world(cell, spec, settings);
-    let shape = spring_shape(&Wire::new(spec, cell.render.segments_per_turn));
+    let shape = wire_shape(spec, cell.render.segments_per_turn);
     let handles: Vec<RigidBodyHandle> = poses
         .iter()
         .map(|p| {
@@ -390,16 +401,7 @@ pub fn settle(
             add_spring(&mut world, &shape, to_physics(&c, &q), settings)
         })
         .collect();
-    let (steps, settled) = run_to_rest(&mut world, &handles, settings);
-    (
-        camera_poses(&world, &handles, &frame),
-        SettleStats {
-            steps,
-            simulated_s: steps as f64 * settings.dt_s,
-            settled,
-            wall_s: start.elapsed().as_secs_f64(),
-        },
-    )
+    settle_world(&mut world, &handles, &frame, settings, start)
 }
 
 /// The collision shape of one spring as physics and the pick judge use it: the rendered wire
