@@ -78,6 +78,9 @@ fn known_disparity_gives_the_depth_of_equation_6() {
     let rig = StereoRig::paper_env_a();
     let mut params = Params::paper();
     params.pose.apply_parallax_correction = false;
+    // 296 px puts the row 17 mm under the reference plane, which the plausibility test would
+    // drop; this is about equation (6) alone.
+    params.pose.max_below_floor_mm = 1e6;
     // A row of 6 highlights in the left image; the right image is the left shifted by d px.
     let bars = |x: u32, y: u32| {
         let on_bar = (0..6).any(|i| {

@@ -268,3 +268,53 @@ fn no_two_settled_springs_interpenetrate() {
         -clearance
     );
 }
+
+#[test]
+fn the_inside_of_a_steep_spring_is_not_taken_for_a_spring() {
+    // Pile 16 (as `coilpick sim --seed 16` pours it): a spring 73 deg from the floor shows the
+    // inside of its far wall down its open end, a row of highlights parallel to its axis. Those
+    // highlights are hollow toward the spring's lower end, where the outside's are hollow toward
+    // the higher end, and that is what tells them apart.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = Params::simulated_cell().unwrap();
+    let (scene, _) = scene::render_pile(&rig, &cell, &params.spring, 45, 16).unwrap();
+    let judge = |params: &Params| {
+        let pipeline = Pipeline::new(&rig, params.clone()).unwrap();
+        let detections = pipeline.run(&scene.left, &scene.right).unwrap();
+        let judged = coilpick::eval::score(&detections, &scene.truth.springs, [0.0, 0.0, 1.0]);
+        let false_ones = detections.springs.len() - judged.matches.len();
+        (judged.matches.len(), false_ones)
+    };
+    let mut without = params.clone();
+    without.pose.reject_inner_wall = false;
+    let (found_without, false_without) = judge(&without);
+    let (found, false_ones) = judge(&params);
+    assert!(false_without >= 1, "the render shows no inner wall");
+    assert_eq!(false_ones, 0, "false detections remain");
+    assert_eq!(
+        found, found_without,
+        "a real spring was dropped as an inner wall"
+    );
+    // The workbench's explanation of the group says why it gave no spring.
+    let out = Pipeline::new(&rig, params.clone())
+        .unwrap()
+        .run_full(&scene.left, &scene.right)
+        .unwrap();
+    let wall = out
+        .rejected
+        .iter()
+        .find(|r| r.reason.starts_with("inner wall"))
+        .expect("an inner wall among the rejected");
+    let notes = &coilpick::vision::explain::group(
+        &out,
+        &params,
+        coilpick::vision::explain::Side::Left,
+        wall.spring.left.source_id,
+    )[0]
+    .notes;
+    assert!(
+        notes.iter().any(|n| n.contains("no spring: inner wall")),
+        "{notes:?}"
+    );
+}

@@ -529,6 +529,16 @@ pub fn group(out: &PipelineOutput, params: &Params, side: Side, id: usize) -> Ve
         sections[0]
             .notes
             .push("no partner in the other image: no spring from this group".to_owned());
+    } else if let Some(r) = out.rejected.iter().find(|r| {
+        r.spring.kind == super::SpringKind::Side
+            && match side {
+                Side::Left => r.spring.left.source_id == id,
+                Side::Right => r.spring.right.source_id == id,
+            }
+    }) {
+        sections[0]
+            .notes
+            .push(format!("corresponding, but no spring: {}", r.reason));
     }
     sections
 }

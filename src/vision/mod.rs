@@ -110,6 +110,8 @@ pub struct PipelineOutput {
     pub expected_disparity_px: f64,
     /// The springs found, in pick order, with timings.
     pub detections: Detections,
+    /// Correspondences dropped as no spring, with the reason.
+    pub rejected: Vec<output::Rejected>,
 }
 
 /// The pipeline for one rig and one preset. Build once, run on many pairs.
@@ -244,7 +246,7 @@ impl Pipeline {
         let stereo_ms = ms_since(t);
 
         let t = Instant::now();
-        let springs = output::springs(
+        let (springs, rejected) = output::springs(
             &self.rig,
             &self.params,
             (&lside, &rside),
@@ -274,6 +276,7 @@ impl Pipeline {
             end_face_matches,
             expected_disparity_px: expected,
             detections,
+            rejected,
         })
     }
 }

@@ -34,9 +34,33 @@ pub struct PoseConfig {
     pub point_sigma_mm: f64,
     /// Use the triangulated 3D axis (needs at least 3 corresponding highlights).
     pub use_stereo_axis: bool,
-    /// Drop a side spring found right under a higher parallel one: the inner wire seen through
-    /// the gaps of a coil.
+    /// Drop a side spring that is the inner wall of another seen through it: parallel, about two
+    /// coil radii straight behind it across its axis (through the gaps between the turns, or
+    /// down the open end of a steep spring).
     pub suppress_see_through: bool,
+    /// How far, mm, such an inner-wall spring may sit off the line straight behind the other
+    /// (across the axis, sideways to the view) and still be dropped. Real parallel neighbours
+    /// lie a coil diameter to the side.
+    pub see_through_lateral_mm: f64,
+    /// Drop a spring whose body would reach more than this far below the reference plane
+    /// (the floor of the box), mm: a false correspondence, since no spring lies in the floor.
+    /// Keep it above the depth error before `a, b, c` are fitted: uncorrected highlights read up
+    /// to about half the coil radius behind the surface. A large value keeps them all.
+    pub max_below_floor_mm: f64,
+    /// Beyond the paper: drop a side spring whose highlights curve the wrong way for an outer
+    /// surface. Each turn seen from the cameras is an ellipse about the axis, and a highlight is
+    /// a piece of it, hollow toward the axis: on the outside of an inclined spring (the side
+    /// facing the cameras) the pieces are hollow toward the higher end, on the inside wall seen
+    /// down the open end (or through the gaps) toward the lower end. Taken for an outer surface,
+    /// such an inner wall gives a spring displaced by about a coil diameter.
+    pub reject_inner_wall: bool,
+    /// The mean signed `h_cm` (equation (3)) of a group's highlights, positive when hollow toward
+    /// the higher end, below which the group counts as an inner wall: set it to minus this.
+    /// Only springs inclined by at least `inner_wall_min_theta_deg` are judged.
+    pub inner_wall_min_curvature: f64,
+    /// Inclination from which the test above applies, degrees: lying springs have almost
+    /// straight highlights and no higher end.
+    pub inner_wall_min_theta_deg: f64,
 }
 
 impl Default for PoseConfig {
@@ -51,6 +75,11 @@ impl Default for PoseConfig {
             point_sigma_mm: 0.4,
             use_stereo_axis: true,
             suppress_see_through: true,
+            see_through_lateral_mm: 3.0,
+            max_below_floor_mm: 8.0,
+            reject_inner_wall: true,
+            inner_wall_min_curvature: 0.02,
+            inner_wall_min_theta_deg: 20.0,
         }
     }
 }
@@ -67,6 +96,25 @@ impl PoseConfig {
         Check::finite("parallax_e_px", self.parallax_e_px)?;
         Check::positive("span_sigma_mm", self.span_sigma_mm)?;
         Check::positive("point_sigma_mm", self.point_sigma_mm)?;
+        Check::range(
+            "see_through_lateral_mm",
+            self.see_through_lateral_mm,
+            0.0,
+            50.0,
+        )?;
+        Check::range("max_below_floor_mm", self.max_below_floor_mm, 0.0, 1e6)?;
+        Check::range(
+            "inner_wall_min_curvature",
+            self.inner_wall_min_curvature,
+            0.0,
+            10.0,
+        )?;
+        Check::range(
+            "inner_wall_min_theta_deg",
+            self.inner_wall_min_theta_deg,
+            0.0,
+            90.0,
+        )?;
         Ok(())
     }
 
