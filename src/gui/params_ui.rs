@@ -107,6 +107,10 @@ fn field_ui(ui: &mut egui::Ui, doc: Option<&FieldDoc>, name: &str, value: &mut V
                 }
             });
         }
+        Value::Null => {
+            ui.label("none (set it in the preset file)")
+                .on_hover_text(text);
+        }
         other => {
             ui.label(other.to_string());
         }

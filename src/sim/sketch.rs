@@ -209,7 +209,7 @@ fn draw_spring(
     for i in 0..n {
         let s = -0.5 * span + f64::from(i) * spec.pitch_mm;
         let on_axis = c + a * s;
-        let p = surface_point(&on_axis, &a, spec);
+        let p = surface_point(&on_axis, &a, spec, None);
         // The wire runs across the axis, perpendicular to the surface normal.
         let normal = (on_axis - p).normalize();
         let wire = a.cross(&normal).normalize();

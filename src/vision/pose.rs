@@ -61,6 +61,10 @@ pub struct PoseConfig {
     /// Inclination from which the test above applies, degrees: lying springs have almost
     /// straight highlights and no higher end.
     pub inner_wall_min_theta_deg: f64,
+    /// Where the light is, mm, in the left camera frame of the detections: a highlight lies where
+    /// the surface normal halves the directions to the camera and to the light. `null`: at the
+    /// cameras (the paper's assumption; a light 70 mm beside them moves highlights about 0.4 mm).
+    pub light_mm: Option<[f64; 3]>,
 }
 
 impl Default for PoseConfig {
@@ -80,6 +84,7 @@ impl Default for PoseConfig {
             reject_inner_wall: true,
             inner_wall_min_curvature: 0.02,
             inner_wall_min_theta_deg: 20.0,
+            light_mm: None,
         }
     }
 }
@@ -311,7 +316,8 @@ pub fn side_pose(
     }
     let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2);
     let axis = (h_image * (sign * theta.cos()) - n * theta.sin()).normalize();
-    let center = axis_center(&surface, &axis, spring);
+    let light = config.light_mm.map(Point3::from);
+    let center = axis_center(&surface, &axis, spring, light.as_ref());
     Some(Pose {
         height_mm: rig.reference_plane.height_mm(&center),
         center,
@@ -327,19 +333,40 @@ pub fn side_pose(
     })
 }
 
-/// The axis point under a side highlight: the highlight lies on top of the wire, where the
-/// surface faces the camera, `R_coil |v_perp| + r_wire` from the axis along the view ray's
-/// component perpendicular to the axis.
-#[must_use]
-pub fn axis_center(surface: &Point3<f64>, axis: &Vector3<f64>, spring: &SpringSpec) -> Point3<f64> {
-    let view = surface.coords.normalize();
-    let perp = view - axis * axis.dot(&view);
-    let len = perp.norm();
-    if len < 1e-9 {
-        return *surface;
+/// The surface normal at a highlight at `surface`: halfway between the directions to the
+/// camera (the origin) and to the light (`None`: at the camera, the normal faces the camera).
+fn highlight_normal(surface: &Point3<f64>, light_mm: Option<&Point3<f64>>) -> Vector3<f64> {
+    let to_camera = -surface.coords.normalize();
+    match light_mm.and_then(|l| (l - surface).try_normalize(1e-9)) {
+        Some(to_light) => (to_camera + to_light)
+            .try_normalize(1e-9)
+            .unwrap_or(to_camera),
+        None => to_camera,
     }
-    let offset = spring.coil_radius_mm() * len + 0.5 * spring.wire_diameter_mm;
-    surface + perp / len * offset
+}
+
+/// The axis point under a side highlight. A highlight lies where the wire's surface normal `n`
+/// halves the directions to the camera and to the light (the mirror condition); with the light
+/// at the camera `n` is the reversed view ray. The wire's centre is `r_wire` behind the surface
+/// along `n`. The wire's cross-section normals lie in the plane of the axis and the radial
+/// direction, so the radial direction is `n`'s component across the axis, and the axis lies
+/// `R_coil` from the wire's centre against it. For a lying spring under the camera that is
+/// `R_coil + r_wire` straight down; for an inclined one the wire is seen from above its top and
+/// the axis lies a full coil radius across.
+#[must_use]
+pub fn axis_center(
+    surface: &Point3<f64>,
+    axis: &Vector3<f64>,
+    spring: &SpringSpec,
+    light_mm: Option<&Point3<f64>>,
+) -> Point3<f64> {
+    let n = highlight_normal(surface, light_mm);
+    let wire_center = surface - n * (0.5 * spring.wire_diameter_mm);
+    let radial = n - axis * axis.dot(&n);
+    match radial.try_normalize(1e-9) {
+        Some(r) => wire_center - r * spring.coil_radius_mm(),
+        None => wire_center,
+    }
 }
 
 /// The highlight point that [`axis_center`] maps back to the axis: the inverse, for drawn
@@ -349,18 +376,16 @@ pub fn surface_point(
     center: &Point3<f64>,
     axis: &Vector3<f64>,
     spring: &SpringSpec,
+    light_mm: Option<&Point3<f64>>,
 ) -> Point3<f64> {
-    // Fixed-point iteration: the view ray depends on the surface point itself.
+    // Fixed-point iteration: the normal depends on the surface point itself.
     let mut p = *center;
-    for _ in 0..8 {
-        let view = p.coords.normalize();
-        let perp = view - axis * axis.dot(&view);
-        let len = perp.norm();
-        if len < 1e-9 {
-            return p;
-        }
-        let offset = spring.coil_radius_mm() * len + 0.5 * spring.wire_diameter_mm;
-        p = center - perp / len * offset;
+    for _ in 0..16 {
+        let n = highlight_normal(&p, light_mm);
+        let radial = (n - axis * axis.dot(&n))
+            .try_normalize(1e-9)
+            .map_or_else(Vector3::zeros, |r| r * spring.coil_radius_mm());
+        p = center + radial + n * (0.5 * spring.wire_diameter_mm);
     }
     p
 }
@@ -499,11 +524,13 @@ mod tests {
         let spring = SpringSpec::paper();
         let center = Point3::new(40.0, -20.0, 760.0);
         let axis = Vector3::new(0.8, 0.1, -0.4).normalize();
-        let s = surface_point(&center, &axis, &spring);
-        assert!((axis_center(&s, &axis, &spring) - center).norm() < 1e-6);
+        for light in [None, Some(Point3::new(25.5, -70.0, 0.0))] {
+            let s = surface_point(&center, &axis, &spring, light.as_ref());
+            assert!((axis_center(&s, &axis, &spring, light.as_ref()) - center).norm() < 1e-6);
+        }
         // A lying spring under the camera: the highlight is one outer radius above the axis.
         let flat = Vector3::x();
-        let s = surface_point(&Point3::new(0.0, 0.0, 760.0), &flat, &spring);
+        let s = surface_point(&Point3::new(0.0, 0.0, 760.0), &flat, &spring, None);
         assert!((s.z - (760.0 - 9.0)).abs() < 1e-9);
     }
 
