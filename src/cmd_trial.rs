@@ -35,6 +35,9 @@ pub struct TrialArgs {
     /// A run stops after this many failed picks in a row.
     #[arg(long, default_value_t = 5)]
     max_failures: usize,
+    /// A place where grasps failed is tried at most this many times in a run.
+    #[arg(long, default_value_t = 2)]
+    max_tries_per_place: usize,
     /// Print the report as JSON on stdout (every attempt included).
     #[arg(long)]
     json: bool,
@@ -87,6 +90,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         fallback: !args.no_fallback,
         robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),
+        max_tries_per_place: args.max_tries_per_place.max(1),
         ..TrialOptions::default()
     };
     eprintln!(

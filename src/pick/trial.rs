@@ -354,6 +354,10 @@ pub struct TrialOptions {
     /// A detection within this distance of a grasp that failed earlier in the run is tried
     /// only after all others, mm.
     pub retry_radius_mm: f64,
+    /// A place (a detection within `retry_radius_mm` of grasps that failed earlier in the run)
+    /// is tried at most this many times in a run: grasping again what came up empty or hit a
+    /// neighbour, with the same images, fails the same way.
+    pub max_tries_per_place: usize,
     /// Gripper open/close time, s.
     pub gripper_time_s: f64,
     /// Speed override of the arm, percent.
@@ -374,6 +378,7 @@ impl Default for TrialOptions {
             fallback: true,
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
+            max_tries_per_place: 2,
             gripper_time_s: 0.3,
             override_percent: 50.0,
             robot_address: None,
@@ -775,14 +780,15 @@ pub fn run_once(
         } else {
             Vec::new()
         };
-        // Pick order: highest first, grasps that failed earlier in the run last.
-        let near_failed = |p: &Point3<f64>| {
-            failed_grasps
-                .iter()
-                .any(|f| (f - p).norm() < options.retry_radius_mm)
-        };
-        let mut order: Vec<usize> = (0..targets.len()).collect();
-        order.sort_by_key(|&i| near_failed(&targets[i].grasp));
+        // Pick order: highest first, grasps that failed earlier in the run last, and places
+        // that failed `max_tries_per_place` times not at all.
+        let grasps: Vec<Point3<f64>> = targets.iter().map(|t| t.grasp).collect();
+        let (order, given_up) = pick_order(
+            &grasps,
+            &failed_grasps,
+            options.retry_radius_mm,
+            options.max_tries_per_place,
+        );
         let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
         'tiers: for model in &tiers {
@@ -808,7 +814,16 @@ pub fn run_once(
         }
         let plan_s = t.elapsed().as_secs_f64();
         let Some((plan, model)) = chosen else {
-            break format!("no feasible grasp among {} detected", order.len());
+            break if given_up > 0 {
+                format!(
+                    "no feasible grasp among {} detected ({given_up} more given up after {} \
+                     failed tries each)",
+                    order.len(),
+                    options.max_tries_per_place.max(1)
+                )
+            } else {
+                format!("no feasible grasp among {} detected", order.len())
+            };
         };
         let detected = targets.len();
         let grasp_pose = box_.robot_pose(&plan.frame, &plan.frame.grasp);
@@ -959,9 +974,49 @@ pub fn run(
     ))
 }
 
+/// The order in which to try the detections whose grasp points are `grasps` (already highest
+/// first): those near grasps that failed earlier in the run (within `radius_mm`) after the
+/// others, fewest failures first; those near `max_tries` or more failures not at all. Returns the
+/// order and how many were given up.
+#[must_use]
+pub fn pick_order(
+    grasps: &[Point3<f64>],
+    failed: &[Point3<f64>],
+    radius_mm: f64,
+    max_tries: usize,
+) -> (Vec<usize>, usize) {
+    let failures_near = |p: &Point3<f64>| {
+        failed
+            .iter()
+            .filter(|f| (*f - p).norm() < radius_mm)
+            .count()
+    };
+    let mut order: Vec<usize> = (0..grasps.len())
+        .filter(|&i| failures_near(&grasps[i]) < max_tries.max(1))
+        .collect();
+    let given_up = grasps.len() - order.len();
+    order.sort_by_key(|&i| failures_near(&grasps[i]));
+    (order, given_up)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_place_that_failed_twice_is_not_tried_again() {
+        let p = |x: f64| Point3::new(x, 0.0, 40.0);
+        let grasps = [p(0.0), p(30.0), p(60.0)];
+        // Nothing failed yet: highest first, as given.
+        assert_eq!(pick_order(&grasps, &[], 8.0, 2), (vec![0, 1, 2], 0));
+        // One failure 3 mm from the first: it goes last.
+        assert_eq!(pick_order(&grasps, &[p(3.0)], 8.0, 2), (vec![1, 2, 0], 0));
+        // Two there and one at the third: the first is given up, the third goes last.
+        let failed = [p(3.0), p(-2.0), p(61.0)];
+        assert_eq!(pick_order(&grasps, &failed, 8.0, 2), (vec![1, 2], 1));
+        // Far failures do not count.
+        assert_eq!(pick_order(&grasps, &[p(15.0)], 8.0, 2), (vec![0, 1, 2], 0));
+    }
     use crate::pick::plan::Target;
     use crate::vision::grasp::GraspMode;
 
