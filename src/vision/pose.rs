@@ -360,13 +360,22 @@ pub fn axis_center(
     spring: &SpringSpec,
     light_mm: Option<&Point3<f64>>,
 ) -> Point3<f64> {
+    surface - surface_offset(surface, axis, spring, light_mm)
+}
+
+/// From the axis to a highlight at `surface`: `R_coil` along the radial direction and `r_wire`
+/// along the normal (see [`axis_center`]).
+fn surface_offset(
+    surface: &Point3<f64>,
+    axis: &Vector3<f64>,
+    spring: &SpringSpec,
+    light_mm: Option<&Point3<f64>>,
+) -> Vector3<f64> {
     let n = highlight_normal(surface, light_mm);
-    let wire_center = surface - n * (0.5 * spring.wire_diameter_mm);
-    let radial = n - axis * axis.dot(&n);
-    match radial.try_normalize(1e-9) {
-        Some(r) => wire_center - r * spring.coil_radius_mm(),
-        None => wire_center,
-    }
+    let radial = (n - axis * axis.dot(&n))
+        .try_normalize(1e-9)
+        .map_or_else(Vector3::zeros, |r| r * spring.coil_radius_mm());
+    radial + n * (0.5 * spring.wire_diameter_mm)
 }
 
 /// The highlight point that [`axis_center`] maps back to the axis: the inverse, for drawn
@@ -381,11 +390,7 @@ pub fn surface_point(
     // Fixed-point iteration: the normal depends on the surface point itself.
     let mut p = *center;
     for _ in 0..16 {
-        let n = highlight_normal(&p, light_mm);
-        let radial = (n - axis * axis.dot(&n))
-            .try_normalize(1e-9)
-            .map_or_else(Vector3::zeros, |r| r * spring.coil_radius_mm());
-        p = center + radial + n * (0.5 * spring.wire_diameter_mm);
+        p = center + surface_offset(&p, axis, spring, light_mm);
     }
     p
 }
