@@ -283,6 +283,9 @@ fn live_cameras_from_video_files_feed_the_pipeline() {
 fn snapshots_of_the_main_screen_and_the_detail_panel() {
     let mut h = harness(sample_startup());
     settle(&mut h);
+    // The sample pile has matched groups that are no spring (inner walls, below the floor):
+    // the status bar counts them.
+    assert!(h.query_by_label_contains("dropped as no spring").is_some());
     h.snapshot("main_screen");
     h.state_mut().select(Some(Selection::Spring(0)));
     h.run_steps(3);

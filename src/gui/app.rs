@@ -1511,6 +1511,27 @@ impl WorkbenchApp {
                     c.group_matches,
                     c.end_face_matches
                 ));
+                if !r.rejected.is_empty() {
+                    let reasons: Vec<String> = r
+                        .rejected
+                        .iter()
+                        .map(|x| {
+                            let source = match x.spring.kind {
+                                crate::vision::SpringKind::Side => "group",
+                                crate::vision::SpringKind::EndFace => "end face",
+                            };
+                            format!(
+                                "left {source} {} (h {:.1} mm, theta {:.0} deg): {}",
+                                x.spring.left.source_id,
+                                x.spring.height_mm,
+                                x.spring.theta_deg,
+                                x.reason
+                            )
+                        })
+                        .collect();
+                    ui.label(format!("· {} dropped as no spring", r.rejected.len()))
+                        .on_hover_text(reasons.join("\n"));
+                }
                 ui.separator();
                 if self.stable {
                     ui.label("timings hidden (snapshot test)");
