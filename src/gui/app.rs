@@ -1512,25 +1512,23 @@ impl WorkbenchApp {
                     c.end_face_matches
                 ));
                 if !r.rejected.is_empty() {
-                    let reasons: Vec<String> = r
-                        .rejected
-                        .iter()
-                        .map(|x| {
-                            let source = match x.spring.kind {
-                                crate::vision::SpringKind::Side => "group",
-                                crate::vision::SpringKind::EndFace => "end face",
-                            };
-                            format!(
-                                "left {source} {} (h {:.1} mm, theta {:.0} deg): {}",
-                                x.spring.left.source_id,
-                                x.spring.height_mm,
-                                x.spring.theta_deg,
-                                x.reason
-                            )
-                        })
-                        .collect();
+                    // The reasons are formatted only while the label is hovered, not every frame.
                     ui.label(format!("· {} dropped as no spring", r.rejected.len()))
-                        .on_hover_text(reasons.join("\n"));
+                        .on_hover_ui(|ui| {
+                            for x in &r.rejected {
+                                let source = match x.spring.kind {
+                                    crate::vision::SpringKind::Side => "group",
+                                    crate::vision::SpringKind::EndFace => "end face",
+                                };
+                                ui.label(format!(
+                                    "left {source} {} (h {:.1} mm, theta {:.0} deg): {}",
+                                    x.spring.left.source_id,
+                                    x.spring.height_mm,
+                                    x.spring.theta_deg,
+                                    x.reason
+                                ));
+                            }
+                        });
                 }
                 ui.separator();
                 if self.stable {

@@ -231,11 +231,12 @@ pub fn springs(
         ) else {
             continue;
         };
-        let hollow = hollow_toward_higher_end(rig, &pose, &left.highlights.items, &m.pairs);
-        let inner_wall = params.pose.reject_inner_wall
+        // Judged only where it applies: an inclined spring whose higher end stereo told.
+        let hollow = (params.pose.reject_inner_wall
             && pose.axis_sign_known
-            && pose.theta_deg >= params.pose.inner_wall_min_theta_deg
-            && hollow < -params.pose.inner_wall_min_curvature;
+            && pose.theta_deg >= params.pose.inner_wall_min_theta_deg)
+            .then(|| hollow_toward_higher_end(rig, &pose, &left.highlights.items, &m.pairs))
+            .filter(|h| *h < -params.pose.inner_wall_min_curvature);
         let share = m.pairs.len() as f64 / lg.members.len().max(rg.members.len()).max(1) as f64;
         let confidence = share * m.template_score.unwrap_or(1.0);
         let method = match m.method {
@@ -260,7 +261,7 @@ pub fn springs(
                 source_id: m.right_group,
             },
         );
-        if inner_wall {
+        if let Some(hollow) = hollow {
             rejected.push(Rejected {
                 reason: format!(
                     "inner wall: its highlights are hollow toward the lower end (mean signed h_cm \
