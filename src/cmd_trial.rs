@@ -38,6 +38,15 @@ pub struct TrialArgs {
     /// A place where grasps failed is tried at most this many times in a run.
     #[arg(long, default_value_t = 2)]
     max_tries_per_place: usize,
+    /// When nothing detected can be grasped, or after `--max-failures` failed picks in a row,
+    /// stir the pile with the closed gripper up to this many times in a row (0: never, as the
+    /// paper); a pick that holds resets the count.
+    #[arg(long, default_value_t = 3)]
+    max_stirs: usize,
+    /// Descend unguarded, as the paper's arm: through whatever is in the way instead of
+    /// stopping at the first contact (the preset's `gripper.guarded_descent`).
+    #[arg(long)]
+    unguarded: bool,
     /// Print the report as JSON on stdout (every attempt included).
     #[arg(long)]
     json: bool,
@@ -71,12 +80,15 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         Some(path) => calib::load_rig(path)?,
         None => StereoRig::paper_env_a(),
     };
-    let params = match &args.preset {
+    let mut params = match &args.preset {
         Some(path) => Params::load(path)?,
         None => {
             Params::simulated_cell().context("the built-in preset presets/paper-spring-sim.json")?
         }
     };
+    if args.unguarded {
+        params.gripper.guarded_descent = false;
+    }
     let cell = match &args.cell {
         Some(path) => Cell::load(path)?,
         None => Cell::paper(),
@@ -91,6 +103,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),
         max_tries_per_place: args.max_tries_per_place.max(1),
+        max_stirs: args.max_stirs,
         ..TrialOptions::default()
     };
     eprintln!(

@@ -52,6 +52,13 @@ pub struct GripperConfig {
     pub min_hold_depth_mm: f64,
     /// A hold: the length of axis between the fingers, at least, mm.
     pub min_hold_length_mm: f64,
+    /// The arm descends guarded (a force-sensing or compliant wrist): it stops at the first
+    /// contact instead of pushing on to the grasp point. False: the descent runs through
+    /// whatever is in the way, as the paper's did.
+    pub guarded_descent: bool,
+    /// A guarded descent that stops at most this far above the grasp point still closes there
+    /// (the fingertips still reach past the spring's axis); one stopped higher retreats, mm.
+    pub guard_close_within_mm: f64,
 }
 
 impl Default for GripperConfig {
@@ -76,6 +83,8 @@ impl Default for GripperConfig {
             max_misalignment_deg: 25.0,
             min_hold_depth_mm: 1.0,
             min_hold_length_mm: 4.0,
+            guarded_descent: true,
+            guard_close_within_mm: 3.0,
         }
     }
 }
@@ -107,6 +116,7 @@ impl GripperConfig {
         Check::range("max_misalignment_deg", self.max_misalignment_deg, 0.0, 90.0)?;
         Check::non_negative("min_hold_depth_mm", self.min_hold_depth_mm)?;
         Check::non_negative("min_hold_length_mm", self.min_hold_length_mm)?;
+        Check::non_negative("guard_close_within_mm", self.guard_close_within_mm)?;
         if self.tip_depth_mm >= self.finger_length_mm {
             return Err(FieldError {
                 field: "tip_depth_mm".to_owned(),

@@ -6,6 +6,7 @@ pub mod gripper;
 pub mod plan;
 pub mod plot;
 pub mod session;
+pub mod stir;
 pub mod trial;
 
 pub use gripper::GripperConfig;

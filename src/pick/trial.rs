@@ -10,18 +10,20 @@
 //! re-settles either way.
 
 use super::geometry::{
-    ObstacleKind, Placed, RobotFromCell, ToolFrame, box_obstacles, clearance, swept_gripper,
+    GripperPart, ObstacleKind, Placed, RobotFromCell, ToolFrame, box_obstacles, clearance,
+    swept_gripper,
 };
 use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
-use super::plan::{GraspPlan, Planner, highlight_points, targets_in_cell};
+use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, targets_in_cell};
+use super::stir::{StirPlan, plan_stir};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
 use crate::robot::sim::{SimArm, SimArmConfig};
 use crate::robot::{Driver, Gripper, Pose, RobotError, SafeDriver, Safety};
 use crate::sim::cell::Cell;
-use crate::sim::physics::{self, PourSettings, cell_pose};
+use crate::sim::physics::{self, PourSettings, StirPath, cell_pose};
 use crate::sim::render::{CellFrame, Scene, SpringPose, render_pair};
 use crate::vision::{Pipeline, VisionError};
 use image::GrayImage;
@@ -176,6 +178,69 @@ impl SimPickCell {
             .collect()
     }
 
+    /// The box and the true springs as obstacles (spring `j` as `ObstacleKind::Spring(j)`).
+    fn obstacles(
+        &self,
+        springs: &[(Point3<f64>, Vector3<f64>, UnitQuaternion<f64>)],
+    ) -> Vec<Placed> {
+        let half = 0.5 * self.spec.free_length_mm;
+        let reach = half.hypot(0.5 * self.spec.outer_diameter_mm) + self.spec.wire_diameter_mm;
+        let mut obstacles = box_obstacles(&self.cell);
+        for (j, (c, _, q)) in springs.iter().enumerate() {
+            obstacles.push(Placed::shape(
+                ObstacleKind::Spring(j),
+                self.wire.clone(),
+                *c,
+                q,
+                reach,
+            ));
+        }
+        obstacles
+    }
+
+    /// Where a guarded descent stops: the open gripper (`opening_mm`) moves along its approach
+    /// over `travel_mm` toward `frame` and stops at the first contact, as an arm with a force
+    /// sensing or compliant wrist does. `None` when nothing is touched before the grasp;
+    /// else how far short of the grasp it stopped (mm, to 0.05 mm, a little before the
+    /// contact) and what it touched.
+    #[must_use]
+    pub fn first_contact(
+        &self,
+        frame: &ToolFrame,
+        opening_mm: f64,
+        travel_mm: f64,
+    ) -> Option<(f64, GripperPart, ObstacleKind)> {
+        let g = &self.gripper;
+        let obstacles = self.obstacles(&self.true_springs());
+        let at = |short: f64| {
+            let f = ToolFrame {
+                grasp: frame.grasp - frame.approach * short,
+                ..*frame
+            };
+            let parts = swept_gripper(&f, g, opening_mm, (travel_mm - short).max(0.0));
+            clearance(&parts, &obstacles, 0.01, |_| false)
+        };
+        let (gap, what) = at(0.0);
+        if gap > 0.0 {
+            return None;
+        }
+        // Bisection on how far short: `lo` collides, `hi` is free (or the start).
+        let (mut lo, mut hi) = (0.0, travel_mm);
+        let mut contact = what;
+        while hi - lo > 0.05 {
+            let mid = 0.5 * (lo + hi);
+            let (gap, what) = at(mid);
+            if gap > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+                contact = what;
+            }
+        }
+        let (part, kind) = contact.unwrap_or((GripperPart::Palm, ObstacleKind::Wall));
+        Some((hi, part, kind))
+    }
+
     /// Judges a gripper that descended open (`opening_mm`) along its approach over
     /// `travel_mm` to `frame` and closed there.
     #[must_use]
@@ -225,16 +290,7 @@ impl SimPickCell {
                 held = Some((j, length));
             }
         }
-        let mut obstacles = box_obstacles(&self.cell);
-        for (j, (c, _, q)) in springs.iter().enumerate() {
-            obstacles.push(Placed::shape(
-                ObstacleKind::Spring(j),
-                self.wire.clone(),
-                *c,
-                q,
-                reach,
-            ));
-        }
+        let obstacles = self.obstacles(&springs);
         let parts = swept_gripper(frame, g, opening_mm, travel_mm);
         let held_kind = held.map(|(j, _)| ObstacleKind::Spring(j));
         let mut touched = Vec::new();
@@ -290,6 +346,96 @@ impl SimPickCell {
             touched,
             hit,
         }
+    }
+
+    /// Judges a guarded descent that stopped at `contact` (from [`Self::first_contact`]: how
+    /// far short of the grasp, on what), the arm now at `stopped_at`. Stopped higher than
+    /// `guard_close_within_mm` above the grasp, the gripper retreats without closing and the
+    /// pick fails for what it touched (which it does not push: the guard stops at the touch);
+    /// lower, it closes there and holds what the fingers reach, unless a finger rests on the
+    /// very spring it closes on.
+    #[must_use]
+    pub fn judge_guarded(
+        &self,
+        stopped_at: &ToolFrame,
+        opening_mm: f64,
+        travel_mm: f64,
+        contact: (f64, GripperPart, ObstacleKind),
+    ) -> Judgement {
+        let (short, part, kind) = contact;
+        let hit = match kind {
+            ObstacleKind::Spring(j) => Some(j),
+            _ => None,
+        };
+        let what = match kind {
+            ObstacleKind::Spring(j) => format!("spring {}", self.ids[j]),
+            other => other.to_string(),
+        };
+        if short > self.gripper.guard_close_within_mm {
+            let cause = match kind {
+                ObstacleKind::Floor | ObstacleKind::Wall => Cause::BoxWall,
+                ObstacleKind::Spring(_) | ObstacleKind::Seen => Cause::Neighbour,
+            };
+            return Judgement {
+                result: Err((
+                    cause,
+                    format!("{part:?} stopped on the {what} {short:.1} mm above the grasp"),
+                )),
+                touched: Vec::new(),
+                hit,
+            };
+        }
+        let mut judgement = self.judge(stopped_at, opening_mm, (travel_mm - short).max(0.0));
+        if let (Ok(held), Some(k)) = (&judgement.result, hit)
+            && *held == k
+        {
+            judgement.result = Err((
+                Cause::MissedGrasp,
+                format!("a finger landed on spring {}", self.ids[k]),
+            ));
+        }
+        judgement.hit = judgement.hit.or(hit);
+        judgement
+    }
+
+    /// The tool frame of the closed gripper with its fingertips at `tip` sweeping along
+    /// `direction` (fingers closing along it, approach straight down).
+    fn stir_frame(&self, tip: &Point3<f64>, direction: &Vector3<f64>) -> Option<ToolFrame> {
+        let tcp = tip + Vector3::z() * self.gripper.tip_depth_mm;
+        ToolFrame::new(tcp, *direction, -Vector3::z())
+    }
+
+    /// Where the guarded descent of the closed gripper at the start of `plan` stops: the
+    /// fingertips' height, at least the sweep's (`plan.tip_height_mm`), mm.
+    #[must_use]
+    pub fn stir_entry_mm(&self, plan: &StirPlan) -> f64 {
+        let start = Point3::from(plan.start_mm);
+        let Some(frame) = self.stir_frame(&start, &Vector3::from(plan.direction)) else {
+            return plan.tip_height_mm;
+        };
+        let travel = (self.cell.part_box.wall_height_mm + 20.0 - plan.tip_height_mm).max(0.0);
+        match self.first_contact(&frame, 0.0, travel) {
+            Some((short, _, _)) => plan.tip_height_mm + short,
+            None => plan.tip_height_mm,
+        }
+    }
+
+    /// Pushes the closed fingers along `path` through the pile and lets it settle; wall-clock
+    /// seconds taken.
+    pub fn stir(&mut self, path: &StirPath) -> f64 {
+        if self.poses.is_empty() {
+            return 0.0;
+        }
+        let (poses, stats) = physics::stir(
+            &self.rig,
+            &self.cell,
+            &self.spec,
+            &self.poses,
+            path,
+            &self.settle,
+        );
+        self.poses = poses;
+        stats.wall_s
     }
 
     /// Takes spring `i` out of the box.
@@ -358,6 +504,13 @@ pub struct TrialOptions {
     /// is tried at most this many times in a run: grasping again what came up empty or hit a
     /// neighbour, with the same images, fails the same way.
     pub max_tries_per_place: usize,
+    /// When nothing detected can be grasped (or `max_consecutive_failures` picks in a row
+    /// failed), stir the pile with the closed gripper ([`super::stir`]) up to this many times
+    /// in a row before the run ends; a pick that holds resets the count. 0: never stir, as
+    /// the paper. Only with `collision_check`.
+    pub max_stirs: usize,
+    /// Speed of the gripper through the pile while stirring, mm/s.
+    pub stir_speed_mm_s: f64,
     /// Gripper open/close time, s.
     pub gripper_time_s: f64,
     /// Speed override of the arm, percent.
@@ -379,6 +532,8 @@ impl Default for TrialOptions {
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
             max_tries_per_place: 2,
+            max_stirs: 3,
+            stir_speed_mm_s: 100.0,
             gripper_time_s: 0.3,
             override_percent: 50.0,
             robot_address: None,
@@ -429,6 +584,28 @@ pub struct Attempt {
     pub times: CycleTimes,
 }
 
+/// One stir of the pile.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StirRecord {
+    /// Pick attempts made in the run before it.
+    pub after_attempts: usize,
+    /// Springs in the box.
+    pub springs_in_box: usize,
+    /// Springs detected in the image that led to it.
+    pub detected: usize,
+    /// Why: nothing feasible, or failed picks in a row.
+    pub why: String,
+    /// The sweep.
+    pub plan: StirPlan,
+    /// Simulated motion time, s.
+    pub motion_s: f64,
+    /// Wall-clock time of the physics (push and re-settle), s.
+    pub physics_s: f64,
+    /// Smallest gap between two springs' wires after it, mm (negative: they interpenetrate;
+    /// a check on the physics, as for the poured pile).
+    pub pile_clearance_mm: f64,
+}
+
 /// One run: a pile emptied as far as it goes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunReport {
@@ -438,6 +615,8 @@ pub struct RunReport {
     pub springs: usize,
     /// Every attempt, in order.
     pub attempts: Vec<Attempt>,
+    /// Every stir, in order.
+    pub stirs: Vec<StirRecord>,
     /// Springs picked.
     pub picked: usize,
     /// Springs left in the box.
@@ -499,6 +678,10 @@ pub struct TrialReport {
     pub failures: BTreeMap<Cause, usize>,
     /// Mean time per attempt.
     pub cycle: CycleTimes,
+    /// Stirs over all runs.
+    pub stirs: usize,
+    /// Mean simulated motion time of a stir, s.
+    pub stir_motion_s: f64,
 }
 
 impl TrialReport {
@@ -517,9 +700,14 @@ impl TrialReport {
         let n = attempts.len().max(1) as f64;
         let mean =
             |f: fn(&CycleTimes) -> f64| attempts.iter().map(|a| f(&a.times)).sum::<f64>() / n;
+        let stirs: Vec<&StirRecord> = runs.iter().flat_map(|r| &r.stirs).collect();
+        let stir_motion_s =
+            stirs.iter().map(|s| s.motion_s).sum::<f64>() / stirs.len().max(1) as f64;
         Self {
             collision_check,
             springs,
+            stirs: stirs.len(),
+            stir_motion_s,
             per_trial_success: picked as f64 / attempts.len().max(1) as f64,
             per_spring_success: picked as f64 / poured.max(1) as f64,
             failures,
@@ -538,7 +726,7 @@ impl TrialReport {
     #[must_use]
     pub fn table(&self) -> String {
         let mut s = format!(
-            "collision check: {}\n{:>4} {:>6} {:>8} {:>7} {:>5} {:>10}  end\n",
+            "collision check: {}\n{:>4} {:>6} {:>8} {:>6} {:>7} {:>5} {:>10}  end\n",
             if self.collision_check {
                 "on"
             } else {
@@ -547,16 +735,18 @@ impl TrialReport {
             "run",
             "seed",
             "attempts",
+            "stirs",
             "picked",
             "left",
             "undetected"
         );
         for (k, r) in self.runs.iter().enumerate() {
             s.push_str(&format!(
-                "{:>4} {:>6} {:>8} {:>7} {:>5} {:>10}  {}\n",
+                "{:>4} {:>6} {:>8} {:>6} {:>7} {:>5} {:>10}  {}\n",
                 k + 1,
                 r.seed,
                 r.attempts.len(),
+                r.stirs.len(),
                 r.picked,
                 r.left,
                 r.left_not_detected,
@@ -580,6 +770,12 @@ impl TrialReport {
              motion {:.2} s (simulated); re-settling {:.2} s (simulation only)\n",
             c.render_s, c.detect_s, c.plan_s, c.motion_s, c.settle_s
         ));
+        if self.stirs > 0 {
+            s.push_str(&format!(
+                "stirs: {} (motion {:.2} s each, simulated)\n",
+                self.stirs, self.stir_motion_s
+            ));
+        }
         s
     }
 }
@@ -739,12 +935,36 @@ pub fn run_once(
     let mut consecutive = 0usize;
     let max_attempts = 3 * options.springs + 10;
     let mut last_targets = Vec::new();
+    let mut last_steel: Vec<Point3<f64>> = Vec::new();
+    let mut stirs: Vec<StirRecord> = Vec::new();
+    let mut stirs_in_a_row = 0usize;
     let end = loop {
         if box_.is_empty() {
             break "box empty".to_owned();
         }
         if consecutive >= options.max_consecutive_failures {
-            break format!("{consecutive} failed picks in a row");
+            let why = format!("{consecutive} failed picks in a row");
+            if options.collision_check && stirs_in_a_row < options.max_stirs {
+                let record = stir_once(
+                    &mut box_,
+                    &robot,
+                    cell,
+                    params,
+                    options,
+                    &last_steel,
+                    stirs.len(),
+                    why.clone(),
+                    attempts.len(),
+                    last_targets.len(),
+                )?;
+                if let Some(r) = record {
+                    stirs.push(r);
+                    stirs_in_a_row += 1;
+                    consecutive = 0;
+                    continue;
+                }
+            }
+            break why;
         }
         if attempts.len() >= max_attempts {
             break format!("{max_attempts} attempts");
@@ -758,17 +978,7 @@ pub fn run_once(
         let t = Instant::now();
         let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
         last_targets = targets.clone();
-        if targets.is_empty() {
-            break "nothing detected".to_owned();
-        }
-        // Obstacle models, most cautious first: a tier is used only when nothing is feasible
-        // with the one before.
-        let tiers = ObstacleModel::tiers(
-            options.collision_check,
-            options.highlight_points,
-            options.fallback,
-        );
-        let points = if options.collision_check && options.highlight_points {
+        let points = if options.collision_check {
             highlight_points(
                 &output,
                 pipeline.rig(),
@@ -780,6 +990,36 @@ pub fn run_once(
         } else {
             Vec::new()
         };
+        if targets.is_empty() {
+            let why = "nothing detected".to_owned();
+            if options.collision_check && stirs_in_a_row < options.max_stirs {
+                let record = stir_once(
+                    &mut box_,
+                    &robot,
+                    cell,
+                    params,
+                    options,
+                    &points,
+                    stirs.len(),
+                    why.clone(),
+                    attempts.len(),
+                    0,
+                )?;
+                if let Some(r) = record {
+                    stirs.push(r);
+                    stirs_in_a_row += 1;
+                    continue;
+                }
+            }
+            break why;
+        }
+        // Obstacle models, most cautious first: a tier is used only when nothing is feasible
+        // with the one before.
+        let tiers = ObstacleModel::tiers(
+            options.collision_check,
+            options.highlight_points,
+            options.fallback,
+        );
         // Pick order: highest first, grasps that failed earlier in the run last, and places
         // that failed `max_tries_per_place` times not at all.
         let grasps: Vec<Point3<f64>> = targets.iter().map(|t| t.grasp).collect();
@@ -791,9 +1031,14 @@ pub fn run_once(
         );
         let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
+        // What blocked each detection with the last model tried: "spring", "box wall", ...
+        let mut blockers: BTreeMap<String, usize> = BTreeMap::new();
         'tiers: for model in &tiers {
+            blockers.clear();
             let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
-            if let Some(r) = model.ball_radius_mm(&params.spring) {
+            if options.highlight_points
+                && let Some(r) = model.ball_radius_mm(&params.spring)
+            {
                 planner = planner.with_points(&points, r);
             }
             blocked = 0;
@@ -808,22 +1053,68 @@ pub fn run_once(
                         chosen = Some((p, *model));
                         break 'tiers;
                     }
-                    Err(_) => blocked += 1,
+                    Err(e) => {
+                        blocked += 1;
+                        let what = match e {
+                            NoGrasp::Blocked { closest, .. } if closest.starts_with("spring") => {
+                                "a detected spring".to_owned()
+                            }
+                            NoGrasp::Blocked { closest, .. } => closest,
+                            NoGrasp::OutsideBox { .. } => "outside the box".to_owned(),
+                            other => other.to_string(),
+                        };
+                        *blockers.entry(what).or_insert(0) += 1;
+                    }
                 }
             }
         }
         let plan_s = t.elapsed().as_secs_f64();
+        let steel: Vec<Point3<f64>> = points
+            .iter()
+            .copied()
+            .chain(
+                targets
+                    .iter()
+                    .map(|t| t.center + Vector3::z() * (0.5 * params.spring.outer_diameter_mm)),
+            )
+            .collect();
+        last_steel.clone_from(&steel);
         let Some((plan, model)) = chosen else {
-            break if given_up > 0 {
+            let by: Vec<String> = blockers.iter().map(|(k, n)| format!("{k} {n}")).collect();
+            let by = by.join(", ");
+            let why = if given_up > 0 {
                 format!(
-                    "no feasible grasp among {} detected ({given_up} more given up after {} \
-                     failed tries each)",
+                    "no feasible grasp among {} detected (closest to: {by}; {given_up} more \
+                     given up after {} failed tries each)",
                     order.len(),
                     options.max_tries_per_place.max(1)
                 )
             } else {
-                format!("no feasible grasp among {} detected", order.len())
+                format!(
+                    "no feasible grasp among {} detected (closest to: {by})",
+                    order.len()
+                )
             };
+            if options.collision_check && stirs_in_a_row < options.max_stirs {
+                let record = stir_once(
+                    &mut box_,
+                    &robot,
+                    cell,
+                    params,
+                    options,
+                    &steel,
+                    stirs.len(),
+                    why.clone(),
+                    attempts.len(),
+                    targets.len(),
+                )?;
+                if let Some(r) = record {
+                    stirs.push(r);
+                    stirs_in_a_row += 1;
+                    continue;
+                }
+            }
+            break why;
         };
         let detected = targets.len();
         let grasp_pose = box_.robot_pose(&plan.frame, &plan.frame.grasp);
@@ -867,12 +1158,32 @@ pub fn run_once(
         } else {
             robot.driver.set_gripper(Gripper::Open)?;
             motion_s += robot.go(&approach_pose, false)?;
-            motion_s += robot.go(&grasp_pose, true)?;
-            robot.driver.set_gripper(Gripper::Closed)?;
-            motion_s += options.gripper_time_s;
+            // A guarded descent stops at the first contact, which the cell knows.
+            let contact = if g.guarded_descent {
+                box_.first_contact(&plan.frame, plan.opening_mm, g.approach_distance_mm)
+            } else {
+                None
+            };
+            let stop_pose = contact.map_or(grasp_pose, |(short, _, _)| {
+                box_.robot_pose(
+                    &plan.frame,
+                    &(plan.frame.grasp - plan.frame.approach * short),
+                )
+            });
+            motion_s += robot.go(&stop_pose, true)?;
             // The cell judges the grasp where the arm really is.
-            let closed_at = box_.tool_frame(&robot.pose()?);
-            let judgement = box_.judge(&closed_at, plan.opening_mm, g.approach_distance_mm);
+            let stopped_at = box_.tool_frame(&robot.pose()?);
+            let closes = contact.is_none_or(|(short, _, _)| short <= g.guard_close_within_mm);
+            if closes {
+                robot.driver.set_gripper(Gripper::Closed)?;
+                motion_s += options.gripper_time_s;
+            }
+            let judgement = match contact {
+                Some(c) => {
+                    box_.judge_guarded(&stopped_at, plan.opening_mm, g.approach_distance_mm, c)
+                }
+                None => box_.judge(&stopped_at, plan.opening_mm, g.approach_distance_mm),
+            };
             match judgement.result {
                 Ok(j) => {
                     let spring = box_.id(j);
@@ -894,8 +1205,10 @@ pub fn run_once(
                             plan.frame.grasp.z - c.z
                         ));
                     }
-                    robot.driver.set_gripper(Gripper::Open)?;
-                    motion_s += options.gripper_time_s;
+                    if closes {
+                        robot.driver.set_gripper(Gripper::Open)?;
+                        motion_s += options.gripper_time_s;
+                    }
                     motion_s += robot.go(&approach_pose, true)?;
                     box_.disturb(&judgement.touched, &mut rng);
                     Outcome::Failed { cause, detail }
@@ -903,7 +1216,10 @@ pub fn run_once(
             }
         };
         match &outcome {
-            Outcome::Picked { .. } => consecutive = 0,
+            Outcome::Picked { .. } => {
+                consecutive = 0;
+                stirs_in_a_row = 0;
+            }
             Outcome::Failed { .. } => {
                 consecutive += 1;
                 failed_grasps.push(plan.frame.grasp);
@@ -941,9 +1257,70 @@ pub fn run_once(
         left: box_.len(),
         left_not_detected,
         attempts,
+        stirs,
         end,
         pour_s,
     })
+}
+
+/// Stirs the pile once ([`plan_stir`], the `k`-th stir of the run, through `steel`): the
+/// arm moves the closed gripper down at the start (guarded: it stops on the first spring),
+/// across and up, within the safety limits, and the cell pushes the springs and re-settles.
+/// `None` when no sweep fits or one of its poses is outside the limits (nothing moved).
+#[allow(clippy::too_many_arguments)]
+fn stir_once(
+    box_: &mut SimPickCell,
+    robot: &TrialRobot,
+    cell: &Cell,
+    params: &Params,
+    options: &TrialOptions,
+    steel: &[Point3<f64>],
+    k: usize,
+    why: String,
+    after_attempts: usize,
+    detected: usize,
+) -> Result<Option<StirRecord>, TrialError> {
+    let g = &params.gripper;
+    let margin = g.min_clearance_mm.max(1.0) + 2.0;
+    let Some(mut plan) = plan_stir(cell, &params.spring, g, steel, k, margin) else {
+        return Ok(None);
+    };
+    plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+    let dir = Vector3::from(plan.direction);
+    let Some(frame) = ToolFrame::new(Point3::origin(), dir, -Vector3::z()) else {
+        return Ok(None);
+    };
+    let tcp = |tip: &Point3<f64>| tip + Vector3::z() * g.tip_depth_mm;
+    let tips = plan.tip_path();
+    let above = cell.part_box.wall_height_mm + 20.0;
+    let mut poses = Vec::new();
+    let first = tips[0];
+    poses.push(box_.robot_pose(&frame, &tcp(&Point3::new(first.x, first.y, above))));
+    poses.extend(tips.iter().map(|t| box_.robot_pose(&frame, &tcp(t))));
+    let last = tips[tips.len() - 1];
+    poses.push(box_.robot_pose(&frame, &tcp(&Point3::new(last.x, last.y, above))));
+    if poses.iter().any(|p| robot.safety.check_target(p).is_err()) {
+        return Ok(None);
+    }
+    robot.driver.set_gripper(Gripper::Closed)?;
+    let mut motion_s = options.gripper_time_s;
+    for (i, p) in poses.iter().enumerate() {
+        motion_s += robot.go(p, i > 0)?;
+    }
+    let path = plan.path(g, cell, options.stir_speed_mm_s);
+    let physics_s = box_.stir(&path);
+    let pile_clearance_mm =
+        physics::min_clearance_mm(&params.spring, cell.render.segments_per_turn, box_.poses());
+    Ok(Some(StirRecord {
+        pile_clearance_mm,
+        after_attempts,
+        springs_in_box: box_.len(),
+        detected,
+        why,
+        plan,
+        motion_s,
+        physics_s,
+    }))
 }
 
 /// Runs the whole trial: `options.runs` piles, seeds `seed`, `seed + 1`, ...
@@ -1101,6 +1478,126 @@ mod tests {
         assert!(plan.frame.tilt_deg() > 1.0);
         let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
         assert_eq!(j.result, Ok(0), "tilt {}", plan.frame.tilt_deg());
+    }
+
+    /// Two springs lying along x: the target at the origin with its axis `lift_mm` above a
+    /// spring radius (as if resting on something), a neighbour on the floor at `dy`.
+    fn target_over_neighbour(lift_mm: f64, dy: f64) -> SimPickCell {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let r = 0.5 * spec.outer_diameter_mm;
+        let frame = CellFrame::new(&rig, &cell);
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &Vector3::x()).unwrap();
+        let poses = vec![
+            physics::to_camera_pose(&frame, &Point3::new(0.0, 0.0, r + lift_mm), &q),
+            physics::to_camera_pose(&frame, &Point3::new(0.0, dy, r), &q),
+        ];
+        SimPickCell::new(&rig, &cell, &spec, &GripperConfig::default(), poses)
+    }
+
+    #[test]
+    fn a_guarded_descent_stops_on_a_neighbour_and_closes_only_when_low_enough() {
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let r = 0.5 * spec.outer_diameter_mm;
+        let opening = g.opening_mm(spec.outer_diameter_mm).unwrap();
+        // The neighbour right under the finger on the -y side.
+        let finger_y = -(0.5 * opening + 0.5 * g.finger_thickness_mm);
+        // Fingertips `tip_depth_mm` below the target's axis meet the neighbour's top (2 r)
+        // this far short of the grasp: 2 r - (r + lift - tip_depth).
+        for short_expected in [2.0, 6.0] {
+            let lift = r + g.tip_depth_mm - short_expected;
+            let cell = target_over_neighbour(lift, finger_y);
+            let frame =
+                ToolFrame::new(Point3::new(0.0, 0.0, r + lift), Vector3::y(), -Vector3::z())
+                    .unwrap();
+            let (short, part, kind) = cell
+                .first_contact(&frame, opening, g.approach_distance_mm)
+                .expect("the finger meets the neighbour");
+            assert_eq!(kind, ObstacleKind::Spring(1));
+            assert_eq!(part, GripperPart::FingerMinus);
+            assert!(
+                (short - short_expected).abs() < 0.3,
+                "{short} vs {short_expected}"
+            );
+            let stopped = ToolFrame {
+                grasp: frame.grasp - frame.approach * short,
+                ..frame
+            };
+            let j = cell.judge_guarded(
+                &stopped,
+                opening,
+                g.approach_distance_mm,
+                (short, part, kind),
+            );
+            if short <= g.guard_close_within_mm {
+                assert_eq!(j.result, Ok(0), "{short}: {:?}", j.result);
+            } else {
+                assert!(
+                    matches!(&j.result, Err((Cause::Neighbour, d)) if d.contains("stopped")),
+                    "{short}: {:?}",
+                    j.result
+                );
+                assert!(j.touched.is_empty(), "a guarded stop pushes nothing");
+            }
+            // Unguarded, the same descent runs into the neighbour.
+            let j = cell.judge(&frame, opening, g.approach_distance_mm);
+            assert!(
+                matches!(j.result, Err((Cause::Neighbour, _))),
+                "{short}: {:?}",
+                j.result
+            );
+        }
+        // Nothing in the way: no contact.
+        let cell = target_over_neighbour(0.0, 60.0);
+        let frame = ToolFrame::new(Point3::new(0.0, 0.0, r), Vector3::y(), -Vector3::z()).unwrap();
+        assert_eq!(
+            cell.first_contact(&frame, opening, g.approach_distance_mm),
+            None
+        );
+    }
+
+    #[test]
+    fn stirring_pushes_the_springs_in_its_way_and_leaves_the_pile_sound() {
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let cell = Cell::paper();
+        let r = 0.5 * spec.outer_diameter_mm;
+        // Two springs lying along y across the sweep's line (y = 0, along +x).
+        let rig = StereoRig::paper_env_a();
+        let frame = CellFrame::new(&rig, &cell);
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &Vector3::y()).unwrap();
+        let poses: Vec<SpringPose> = [-20.0, 25.0]
+            .iter()
+            .map(|x| physics::to_camera_pose(&frame, &Point3::new(*x, 0.0, r), &q))
+            .collect();
+        let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
+        let before = box_.centers_in_cell();
+        let steel: Vec<Point3<f64>> = before.iter().map(|c| c + Vector3::z() * r).collect();
+        let mut plan = plan_stir(&cell, &spec, &g, &steel, 0, 3.0).unwrap();
+        // The sweep starts next to the -x wall, where nothing lies: the descent is not stopped.
+        plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+        assert!(
+            (plan.entry_tip_mm - plan.tip_height_mm).abs() < 1e-9,
+            "{plan:?}"
+        );
+        assert!((plan.tip_height_mm - r).abs() < 1e-9);
+        box_.stir(&plan.path(&g, &cell, 100.0));
+        let after = box_.centers_in_cell();
+        let (hx, hy) = (
+            0.5 * cell.part_box.inner_size_mm[0],
+            0.5 * cell.part_box.inner_size_mm[1],
+        );
+        for (b, a) in before.iter().zip(&after) {
+            assert!(a.x - b.x > 5.0, "pushed along the sweep: {b} -> {a}");
+            assert!(
+                a.x.abs() < hx && a.y.abs() < hy && a.z > 0.0,
+                "in the box: {a}"
+            );
+        }
+        let gap = physics::min_clearance_mm(&spec, cell.render.segments_per_turn, box_.poses());
+        assert!(gap > -0.2, "the springs interpenetrate by {gap} mm");
     }
 
     #[test]

@@ -404,6 +404,101 @@ pub fn settle(
     settle_world(&mut world, &handles, &frame, settings, start)
 }
 
+/// A tool pushed through the pile: boxes aligned with the cell's axes (centre offset from the
+/// tool's origin, half sizes), the origin moved along `path_mm` (cell frame) at `speed_mm_s`,
+/// as the closed gripper of an arm stirring the pile.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StirPath {
+    /// The tool's boxes: centre relative to the tool's origin and half sizes along the cell's
+    /// x, y, z, mm.
+    pub boxes_mm: Vec<([f64; 3], [f64; 3])>,
+    /// Way points of the tool's origin, cell frame, mm.
+    pub path_mm: Vec<Point3<f64>>,
+    /// Speed along the path, mm/s.
+    pub speed_mm_s: f64,
+}
+
+impl StirPath {
+    /// Length of the path, mm.
+    #[must_use]
+    pub fn length_mm(&self) -> f64 {
+        self.path_mm.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+    }
+
+    /// Where the tool's centre is `s_mm` along the path (clamped to its ends).
+    #[must_use]
+    pub fn at(&self, s_mm: f64) -> Option<Point3<f64>> {
+        let mut left = s_mm.max(0.0);
+        for w in self.path_mm.windows(2) {
+            let d = (w[1] - w[0]).norm();
+            if left <= d && d > 0.0 {
+                return Some(w[0] + (w[1] - w[0]) * (left / d));
+            }
+            left -= d;
+        }
+        self.path_mm.last().copied()
+    }
+}
+
+/// Pushes the tool of `stir` through the springs at `poses` (left camera frame), then lets
+/// them settle: the tool is a kinematic body (it moves as commanded whatever it meets) and
+/// stays at the path's end while the pile comes to rest. Returns the new poses, in the same
+/// order.
+#[must_use]
+pub fn stir(
+    rig: &StereoRig,
+    cell: &Cell,
+    spec: &SpringSpec,
+    poses: &[SpringPose],
+    stir: &StirPath,
+    settings: &PourSettings,
+) -> (Vec<SpringPose>, SettleStats) {
+    let start = std::time::Instant::now();
+    let frame = CellFrame::new(rig, cell);
+    let mut world = new_world(cell, spec, settings);
+    let shape = wire_shape(spec, cell.render.segments_per_turn);
+    let handles: Vec<RigidBodyHandle> = poses
+        .iter()
+        .map(|p| {
+            let (c, q) = cell_pose(&frame, p);
+            add_spring(&mut world, &shape, to_physics(&c, &q), settings)
+        })
+        .collect();
+    let Some(first) = stir.path_mm.first() else {
+        return settle_world(&mut world, &handles, &frame, settings, start);
+    };
+    let parts: Vec<(Pose, SharedShape)> = stir
+        .boxes_mm
+        .iter()
+        .map(|(c, h)| {
+            (
+                Pose::from_translation(v(c[0], c[1], c[2])),
+                SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
+            )
+        })
+        .collect();
+    if parts.is_empty() {
+        return settle_world(&mut world, &handles, &frame, settings, start);
+    }
+    let (tool, _) = world.insert(
+        RigidBodyBuilder::kinematic_position_based().translation(v(first.x, first.y, first.z)),
+        ColliderBuilder::new(SharedShape::compound(parts)).friction(settings.friction as f32),
+    );
+    let length = stir.length_mm();
+    let steps = (length / (stir.speed_mm_s.max(1.0) * settings.dt_s)).ceil() as usize;
+    for k in 1..=steps {
+        let s = length * k as f64 / steps as f64;
+        if let Some(p) = stir.at(s) {
+            world.bodies[tool].set_next_kinematic_translation(v(p.x, p.y, p.z));
+        }
+        world.step();
+    }
+    let (rest, mut stats) = settle_world(&mut world, &handles, &frame, settings, start);
+    stats.steps += steps;
+    stats.simulated_s += steps as f64 * settings.dt_s;
+    (rest, stats)
+}
+
 /// The collision shape of one spring as physics and the pick judge use it: the rendered wire
 /// (`segments_per_turn` pieces per turn) as a compound of capsules and cut hulls, in the
 /// spring's local frame (axis along z, centred), millimetres.

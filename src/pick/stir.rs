@@ -1,0 +1,240 @@
+//! Stirring the pile (beyond the paper): when no detected spring can be grasped without
+//! collision, the closed gripper sweeps once straight across the box through the crowded top
+//! of the pile, so the springs spread out and others come into view. Real bin-picking cells do
+//! the same (or shake the bin); the simulated cell pushes the springs with a kinematic body
+//! ([`crate::sim::physics::stir`]).
+
+use super::gripper::GripperConfig;
+use crate::params::SpringSpec;
+use crate::sim::cell::Cell;
+use crate::sim::physics::StirPath;
+use nalgebra::{Point3, Vector3};
+use serde::Serialize;
+
+/// A planned sweep of the closed gripper across the box.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StirPlan {
+    /// Where the fingertips enter the pile, cell frame, mm.
+    pub start_mm: [f64; 3],
+    /// Where the sweep ends, cell frame, mm.
+    pub end_mm: [f64; 3],
+    /// Unit direction of the sweep, cell frame.
+    pub direction: [f64; 3],
+    /// Height of the fingertips above the box floor during the sweep, mm.
+    pub tip_height_mm: f64,
+    /// Points of steel (seen or recognised) in the band the sweep goes through.
+    pub crowd: usize,
+    /// Height of the fingertips where the descent at the start stopped (a guarded descent
+    /// stops on the first spring it touches), at least `tip_height_mm`; from there the sweep
+    /// slopes down to `tip_height_mm` at one in two, mm.
+    pub entry_tip_mm: f64,
+}
+
+impl StirPlan {
+    /// The closed gripper as boxes along the cell's axes, relative to the middle of the
+    /// fingertips: the fingers (their width across the sweep, both thicknesses along it, their
+    /// length up) and the palm above them; centre and half sizes, mm.
+    #[must_use]
+    pub fn tool_boxes_mm(&self, gripper: &GripperConfig) -> Vec<([f64; 3], [f64; 3])> {
+        let along_x = self.direction[0].abs() >= self.direction[1].abs();
+        let orient = |along: f64, across: f64, up: f64| {
+            if along_x {
+                [along, across, up]
+            } else {
+                [across, along, up]
+            }
+        };
+        let l = gripper.finger_length_mm;
+        let [px, py, pz] = gripper.palm_size_mm;
+        vec![
+            (
+                [0.0, 0.0, 0.5 * l],
+                orient(
+                    gripper.finger_thickness_mm,
+                    0.5 * gripper.finger_width_mm,
+                    0.5 * l,
+                ),
+            ),
+            (
+                [0.0, 0.0, l + 0.5 * pz],
+                orient(0.5 * px, 0.5 * py, 0.5 * pz),
+            ),
+        ]
+    }
+
+    /// The path of the fingertips for the physics: down from above the walls onto the
+    /// start, across, and up again, at `speed_mm_s`.
+    #[must_use]
+    pub fn path(&self, gripper: &GripperConfig, cell: &Cell, speed_mm_s: f64) -> StirPath {
+        let tips = self.tip_path();
+        let above = cell.part_box.wall_height_mm + 10.0;
+        let (s, e) = (tips[0], tips[tips.len() - 1]);
+        let mut path = vec![Point3::new(s.x, s.y, above.max(s.z))];
+        path.extend(tips.iter().copied());
+        path.push(Point3::new(e.x, e.y, above.max(e.z)));
+        StirPath {
+            boxes_mm: self.tool_boxes_mm(gripper),
+            path_mm: path,
+            speed_mm_s,
+        }
+    }
+
+    /// The fingertips' path in the pile: the entry point, where the slope from the entry
+    /// height reaches the sweep height (when the entry is higher), the end; cell frame, mm.
+    #[must_use]
+    pub fn tip_path(&self) -> Vec<Point3<f64>> {
+        let start = Point3::from(self.start_mm);
+        let end = Point3::from(self.end_mm);
+        let dir = Vector3::from(self.direction);
+        let entry = Point3::new(start.x, start.y, self.entry_tip_mm.max(self.tip_height_mm));
+        let drop = entry.z - self.tip_height_mm;
+        let length = (end - start).norm();
+        if drop <= 1e-6 {
+            return vec![entry, end];
+        }
+        let ramp = (2.0 * drop).min(0.5 * length);
+        vec![entry, start + dir * ramp, end]
+    }
+}
+
+/// Plans the `k`-th stir of a run: sweeps alternate between the box's x and y directions (and
+/// their sense), from next to one wall to two spring diameters short of the other; the line is the one, of those the fingers fit along with `margin_mm` to the
+/// walls, through the most steel in a band one spring diameter wide; the fingertips go one
+/// spring diameter below the top of the steel in that band (its 80th percentile height), no
+/// lower than a spring radius above the floor. `steel_mm` are the points known to be steel: highlights seen in both images and
+/// the tops of recognised springs (cell frame). `None` when the box is too small for the
+/// fingers.
+#[must_use]
+pub fn plan_stir(
+    cell: &Cell,
+    spec: &SpringSpec,
+    gripper: &GripperConfig,
+    steel_mm: &[Point3<f64>],
+    k: usize,
+    margin_mm: f64,
+) -> Option<StirPlan> {
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let along_x = k.is_multiple_of(2);
+    let forward = (k / 2).is_multiple_of(2);
+    // Half sizes of the block along the sweep and across it.
+    let (h_along, h_across) = (gripper.finger_thickness_mm, 0.5 * gripper.finger_width_mm);
+    let (len_half, wid_half) = if along_x { (hx, hy) } else { (hy, hx) };
+    // The palm, above the fingers, is wider: it stays inside the walls too.
+    let [palm_along, palm_across, _] = gripper.palm_size_mm.map(|v| 0.5 * v);
+    let reach_along = len_half - h_along.max(palm_along) - margin_mm;
+    let reach_across = wid_half - h_across.max(palm_across) - margin_mm;
+    if reach_along <= 0.0 || reach_across < 0.0 {
+        return None;
+    }
+    let band = 0.5 * spec.outer_diameter_mm + h_across;
+    let across_of = |p: &Point3<f64>| if along_x { p.y } else { p.x };
+    // Candidate lines every 2 mm across the box: the line through the most steel in its band,
+    // then centred on that steel.
+    let n = (2.0 * reach_across / 2.0).floor() as i32;
+    let mut best: Option<(usize, f64)> = None;
+    for i in 0..=n {
+        let c = -reach_across + 2.0 * f64::from(i);
+        let count = steel_mm
+            .iter()
+            .filter(|p| (across_of(p) - c).abs() <= band)
+            .count();
+        // Most steel; among equals the line nearest the middle.
+        if best.is_none_or(|(bc, bx)| count > bc || (count == bc && c.abs() < bx.abs())) {
+            best = Some((count, c));
+        }
+    }
+    let (crowd, c) = best?;
+    // Centred on the steel it found.
+    let inside: Vec<f64> = steel_mm
+        .iter()
+        .map(across_of)
+        .filter(|a| (a - c).abs() <= band)
+        .collect();
+    let c = if inside.is_empty() {
+        c
+    } else {
+        (inside.iter().sum::<f64>() / inside.len() as f64).clamp(-reach_across, reach_across)
+    };
+    // The top of the steel in the band: its 80th percentile height, so that a few false
+    // pairings of highlights (which can triangulate far above the pile) do not lift the sweep
+    // over it.
+    let mut heights: Vec<f64> = steel_mm
+        .iter()
+        .filter(|p| (across_of(p) - c).abs() <= band)
+        .map(|p| p.z)
+        .collect();
+    heights.sort_by(f64::total_cmp);
+    let top = if heights.is_empty() {
+        0.0
+    } else {
+        heights[((0.8 * heights.len() as f64) as usize).min(heights.len() - 1)]
+    };
+    let tip = (top - spec.outer_diameter_mm).max(0.5 * spec.outer_diameter_mm);
+    let sense = if forward { 1.0 } else { -1.0 };
+    // The sweep ends two spring diameters short of the far wall: pushing the springs into
+    // the wall would squeeze them (a real arm stalls there).
+    let end_along = (reach_along - 2.0 * spec.outer_diameter_mm).max(0.0);
+    let (start, end, dir) = if along_x {
+        (
+            [-sense * reach_along, c, tip],
+            [sense * end_along, c, tip],
+            [sense, 0.0, 0.0],
+        )
+    } else {
+        (
+            [c, -sense * reach_along, tip],
+            [c, sense * end_along, tip],
+            [0.0, sense, 0.0],
+        )
+    };
+    Some(StirPlan {
+        start_mm: start,
+        end_mm: end,
+        direction: dir,
+        tip_height_mm: tip,
+        crowd,
+        entry_tip_mm: tip,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_goes_through_the_crowd_and_keeps_off_the_walls() {
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let (hx, hy) = (
+            0.5 * cell.part_box.inner_size_mm[0],
+            0.5 * cell.part_box.inner_size_mm[1],
+        );
+        // A heap near y = 30 mm, 40 mm high; one spring elsewhere.
+        let mut steel: Vec<Point3<f64>> = (0..10)
+            .map(|i| Point3::new(-40.0 + 8.0 * f64::from(i), 30.0, 40.0))
+            .collect();
+        steel.push(Point3::new(0.0, -50.0, 18.0));
+        let s = plan_stir(&cell, &spec, &g, &steel, 0, 3.0).unwrap();
+        assert!(
+            (s.start_mm[1] - 30.0).abs() <= 0.5 * spec.outer_diameter_mm,
+            "{s:?}"
+        );
+        assert_eq!(s.crowd, 10);
+        assert!((s.tip_height_mm - (40.0 - spec.outer_diameter_mm)).abs() < 1e-9);
+        for p in [s.start_mm, s.end_mm] {
+            for (c, half) in s.tool_boxes_mm(&g) {
+                assert!((p[0] + c[0]).abs() + half[0] <= hx - 3.0 + 1e-9, "{p:?}");
+                assert!((p[1] + c[1]).abs() + half[1] <= hy - 3.0 + 1e-9, "{p:?}");
+            }
+        }
+        // The next stir goes the other way across.
+        let s1 = plan_stir(&cell, &spec, &g, &steel, 1, 3.0).unwrap();
+        assert!(s1.direction[1].abs() > 0.99);
+        // A low pile: no lower than a spring radius above the floor.
+        let flat = [Point3::new(0.0, 0.0, 18.0)];
+        let s = plan_stir(&cell, &spec, &g, &flat, 0, 3.0).unwrap();
+        assert!((s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9);
+    }
+}
