@@ -5,7 +5,7 @@ use clap::Args;
 use coilpick::calib::{self, StereoRig};
 use coilpick::params::Params;
 use coilpick::pick::session::SessionWriter;
-use coilpick::pick::trial::{self, Outcome, Step, TrialOptions};
+use coilpick::pick::trial::{self, Decision, Outcome, Step, TrialOptions};
 use coilpick::sim::Cell;
 use std::path::PathBuf;
 
@@ -28,10 +28,10 @@ pub struct TrialArgs {
     /// seen in both images.
     #[arg(long)]
     no_highlight_points: bool,
-    /// Plan with the most cautious obstacle model only: end a run when nothing is feasible
-    /// with it rather than trying the less cautious ones.
+    /// When nothing is feasible with the most cautious obstacle model, try a less cautious
+    /// one (half-size bodies under the unrecognised highlights) before stirring or giving up.
     #[arg(long)]
-    no_fallback: bool,
+    fallback: bool,
     /// A run stops after this many failed picks in a row.
     #[arg(long, default_value_t = 5)]
     max_failures: usize,
@@ -99,7 +99,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         seed: args.seed,
         collision_check: !args.no_collision_check,
         highlight_points: !args.no_highlight_points,
-        fallback: !args.no_fallback,
+        fallback: args.fallback,
         robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),
         max_tries_per_place: args.max_tries_per_place.max(1),
@@ -121,12 +121,32 @@ pub fn run(args: &TrialArgs) -> Result<()> {
     };
     let report = trial::run(&rig, &cell, &params, &options, |run, c| {
         if let Some(rec) = recorder.as_mut() {
-            rec.record(run + 1, c.left, c.right, c.detections, c.attempt)?;
+            rec.record(run + 1, c.left, c.right, c.detections, &c.decision)?;
         }
-        let a = c.attempt;
         if !verbose {
             return Ok(Step::Continue);
         }
+        let a = match c.decision {
+            Decision::Pick(a) => a,
+            Decision::Stir(s) => {
+                let p = &s.plan;
+                eprintln!(
+                    "run {} | {:2} in box | STIR from ({:.0}, {:.0}) to ({:.0}, {:.0}) mm, \
+                     fingertips {:.0} mm above the floor (entered at {:.0}) | {} | physics {:.1} s",
+                    run + 1,
+                    s.springs_in_box,
+                    p.start_mm[0],
+                    p.start_mm[1],
+                    p.end_mm[0],
+                    p.end_mm[1],
+                    p.tip_height_mm,
+                    p.entry_tip_mm,
+                    s.why,
+                    s.physics_s
+                );
+                return Ok(Step::Continue);
+            }
+        };
         let what = match &a.outcome {
             Outcome::Picked { spring } => format!("picked spring {spring}"),
             Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),

@@ -32,7 +32,11 @@ fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
     })
     .unwrap();
     let run = &report.runs[0];
-    assert_eq!(seen, run.attempts.len(), "progress once per attempt");
+    assert_eq!(
+        seen,
+        run.attempts.len() + run.stirs.len(),
+        "progress once per cycle, pick or stir"
+    );
     assert_eq!(run.picked + run.left, 6, "{}", report.table());
     let picked: Vec<usize> = run
         .attempts
@@ -76,7 +80,10 @@ fn stop_ends_the_trial_after_the_cycle_in_progress() {
     })
     .unwrap();
     assert_eq!(report.runs.len(), 1);
-    assert_eq!(report.runs[0].attempts.len(), 1);
+    assert_eq!(
+        report.runs[0].attempts.len() + report.runs[0].stirs.len(),
+        1
+    );
     assert_eq!(report.runs[0].end, "stopped");
 }
 

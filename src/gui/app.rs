@@ -1765,6 +1765,12 @@ fn recorded_cycle_beside(left: &Path) -> Option<String> {
     match crate::pick::session::read_cycle(dir) {
         Ok(rec) => {
             let a = &rec.attempt;
+            if let Some(why) = a["why"].as_str() {
+                return Some(format!(
+                    "run {} cycle {}: stirred the pile ({why})",
+                    rec.run, rec.cycle
+                ));
+            }
             let outcome = match a["outcome"]["result"].as_str() {
                 Some("picked") => format!("picked spring {}", a["outcome"]["spring"]),
                 Some("failed") => format!(

@@ -6,7 +6,7 @@
 use crate::StereoRig;
 use crate::params::Params;
 use crate::pick::session::SessionWriter;
-use crate::pick::trial::{self, Attempt, Outcome, Step, TrialOptions, TrialReport};
+use crate::pick::trial::{self, Attempt, Decision, Outcome, Step, TrialOptions, TrialReport};
 use crate::sim::Cell;
 use egui::{Color32, RichText};
 use egui_plot::{Bar, BarChart, Legend, Plot};
@@ -55,6 +55,8 @@ pub struct PickingPanel {
     pub collision_check: bool,
     /// Fall back to less cautious obstacle models when nothing is feasible.
     pub fallback: bool,
+    /// Stirs of the pile in a row when nothing is graspable (0: never).
+    pub max_stirs: usize,
     /// Record the session into this folder.
     pub record_dir: Option<PathBuf>,
     worker: Option<Worker>,
@@ -74,7 +76,8 @@ impl Default for PickingPanel {
             runs: 5,
             seed: 1,
             collision_check: true,
-            fallback: true,
+            fallback: false,
+            max_stirs: 3,
             record_dir: None,
             worker: None,
             attempts: Vec::new(),
@@ -129,6 +132,7 @@ impl PickingPanel {
             seed: self.seed,
             collision_check: self.collision_check,
             fallback: self.fallback,
+            max_stirs: self.max_stirs,
             ..TrialOptions::default()
         };
         let (tx, rx) = channel();
@@ -139,14 +143,16 @@ impl PickingPanel {
         std::thread::spawn(move || {
             let result = trial::run(&rig, &cell, &params, &options, |run, c| {
                 if let Some(rec) = recorder.as_mut() {
-                    rec.record(run + 1, c.left, c.right, c.detections, c.attempt)?;
+                    rec.record(run + 1, c.left, c.right, c.detections, &c.decision)?;
                 }
-                let _ = tx.send(Msg::Cycle {
-                    run,
-                    attempt: Box::new(c.attempt.clone()),
-                    left: c.left.clone(),
-                    right: c.right.clone(),
-                });
+                if let Decision::Pick(attempt) = c.decision {
+                    let _ = tx.send(Msg::Cycle {
+                        run,
+                        attempt: Box::new(attempt.clone()),
+                        left: c.left.clone(),
+                        right: c.right.clone(),
+                    });
+                }
                 wake.request_repaint();
                 Ok(if stop_flag.load(Ordering::SeqCst) {
                     Step::Stop
@@ -275,6 +281,16 @@ pub fn picking_window_ui(
                             ),
                         );
                         ui.end_row();
+                        ui.label("stirs in a row");
+                        ui.add_enabled(
+                            panel.collision_check,
+                            egui::DragValue::new(&mut panel.max_stirs).range(0..=10),
+                        )
+                        .on_hover_text(
+                            "when nothing detected can be grasped, sweep the closed gripper \
+                             through the pile up to this many times in a row (0: never)",
+                        );
+                        ui.end_row();
                         ui.label("record session");
                         ui.horizontal(|ui| {
                             let text = panel
@@ -319,9 +335,10 @@ pub fn picking_window_ui(
             }
             if let Some(r) = &panel.report {
                 ui.label(format!(
-                    "per-trial success {:.1} % · per-spring success {:.1} %",
+                    "per-trial success {:.1} % · per-spring success {:.1} % · {} stirs",
                     100.0 * r.per_trial_success,
-                    100.0 * r.per_spring_success
+                    100.0 * r.per_spring_success,
+                    r.stirs
                 ));
                 let causes: Vec<String> = r
                     .failures

@@ -6,7 +6,7 @@
 //! and each cycle is assembled in a hidden folder renamed to its final name when complete.
 //! An existing session is never overwritten: recording into a folder that holds cycles fails.
 
-use super::trial::Attempt;
+use super::trial::Decision;
 use crate::vision::output::Detections;
 use image::GrayImage;
 use serde::{Deserialize, Serialize};
@@ -57,7 +57,8 @@ pub struct CycleRecord {
     pub cycle: usize,
     /// The detections of the pair.
     pub detections: Detections,
-    /// The decision and the outcome (as in the trial's JSON report).
+    /// The decision and the outcome, as in the trial's JSON report: a pick attempt, or a
+    /// stir of the pile (with `why` and `plan`).
     pub attempt: serde_json::Value,
 }
 
@@ -142,7 +143,7 @@ impl SessionWriter {
         left: &GrayImage,
         right: &GrayImage,
         detections: &Detections,
-        attempt: &Attempt,
+        decision: &Decision<'_>,
     ) -> Result<PathBuf, SessionError> {
         let n = self.cycles + 1;
         let name = format!("cycle-{n:04}");
@@ -166,7 +167,7 @@ impl SessionWriter {
             run,
             cycle: n,
             detections: detections.clone(),
-            attempt: serde_json::to_value(attempt).map_err(|e| SessionError::Format {
+            attempt: serde_json::to_value(decision).map_err(|e| SessionError::Format {
                 path: tmp.join("cycle.json"),
                 message: e.to_string(),
             })?,

@@ -74,6 +74,9 @@ pub struct Judgement {
     pub touched: Vec<usize>,
     /// The spring a collision was with (index into the current springs), if one was.
     pub hit: Option<usize>,
+    /// The gripper closed fully: nothing between the fingers (what the arm itself can tell,
+    /// from the fingers' stroke).
+    pub closed_empty: bool,
 }
 
 /// The simulated cell a simulated arm picks from.
@@ -341,10 +344,12 @@ impl SimPickCell {
                 Some((j, _)) => Ok(j),
             }
         };
+        let closed_empty = gap > 0.0 && held.is_none();
         Judgement {
             result,
             touched,
             hit,
+            closed_empty,
         }
     }
 
@@ -383,6 +388,7 @@ impl SimPickCell {
                 )),
                 touched: Vec::new(),
                 hit,
+                closed_empty: false,
             };
         }
         let mut judgement = self.judge(stopped_at, opening_mm, (travel_mm - short).max(0.0));
@@ -528,7 +534,7 @@ impl Default for TrialOptions {
             seed: 1,
             collision_check: true,
             highlight_points: true,
-            fallback: true,
+            fallback: false,
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
             max_tries_per_place: 2,
@@ -780,10 +786,20 @@ impl TrialReport {
     }
 }
 
+/// What a cycle decided, and how it went.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Decision<'a> {
+    /// A pick attempt.
+    Pick(&'a Attempt),
+    /// A stir of the pile, when nothing could be grasped.
+    Stir(&'a StirRecord),
+}
+
 /// One finished cycle, as the progress callback sees it.
 pub struct CycleView<'a> {
-    /// The attempt.
-    pub attempt: &'a Attempt,
+    /// The pick attempt or the stir.
+    pub decision: Decision<'a>,
     /// The left image it was planned on.
     pub left: &'a GrayImage,
     /// The right image.
@@ -935,42 +951,17 @@ pub fn run_once(
     let mut consecutive = 0usize;
     let max_attempts = 3 * options.springs + 10;
     let mut last_targets = Vec::new();
-    let mut last_steel: Vec<Point3<f64>> = Vec::new();
     let mut stirs: Vec<StirRecord> = Vec::new();
     let mut stirs_in_a_row = 0usize;
     let end = loop {
         if box_.is_empty() {
             break "box empty".to_owned();
         }
-        if consecutive >= options.max_consecutive_failures {
-            let why = format!("{consecutive} failed picks in a row");
-            if options.collision_check && stirs_in_a_row < options.max_stirs {
-                let record = stir_once(
-                    &mut box_,
-                    &robot,
-                    cell,
-                    params,
-                    options,
-                    &last_steel,
-                    stirs.len(),
-                    why.clone(),
-                    attempts.len(),
-                    last_targets.len(),
-                )?;
-                if let Some(r) = record {
-                    stirs.push(r);
-                    stirs_in_a_row += 1;
-                    consecutive = 0;
-                    continue;
-                }
-            }
-            break why;
-        }
         if attempts.len() >= max_attempts {
             break format!("{max_attempts} attempts");
         }
         let t = Instant::now();
-        let (left, right) = box_.render(seed * 1000 + attempts.len() as u64);
+        let (left, right) = box_.render(seed * 1000 + (attempts.len() + stirs.len()) as u64);
         let render_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let output = pipeline.run_full(&left, &right)?;
@@ -990,29 +981,6 @@ pub fn run_once(
         } else {
             Vec::new()
         };
-        if targets.is_empty() {
-            let why = "nothing detected".to_owned();
-            if options.collision_check && stirs_in_a_row < options.max_stirs {
-                let record = stir_once(
-                    &mut box_,
-                    &robot,
-                    cell,
-                    params,
-                    options,
-                    &points,
-                    stirs.len(),
-                    why.clone(),
-                    attempts.len(),
-                    0,
-                )?;
-                if let Some(r) = record {
-                    stirs.push(r);
-                    stirs_in_a_row += 1;
-                    continue;
-                }
-            }
-            break why;
-        }
         // Obstacle models, most cautious first: a tier is used only when nothing is feasible
         // with the one before.
         let tiers = ObstacleModel::tiers(
@@ -1033,56 +1001,55 @@ pub fn run_once(
         let mut blocked = 0;
         // What blocked each detection with the last model tried: "spring", "box wall", ...
         let mut blockers: BTreeMap<String, usize> = BTreeMap::new();
-        'tiers: for model in &tiers {
-            blockers.clear();
-            let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
-            if options.highlight_points
-                && let Some(r) = model.ball_radius_mm(&params.spring)
-            {
-                planner = planner.with_points(&points, r);
-            }
-            blocked = 0;
-            for &i in &order {
-                let plan = if *model == ObstacleModel::Unchecked {
-                    planner.paper_grasp(i)
-                } else {
-                    planner.plan(i)
-                };
-                match plan {
-                    Ok(p) => {
-                        chosen = Some((p, *model));
-                        break 'tiers;
-                    }
-                    Err(e) => {
-                        blocked += 1;
-                        let what = match e {
-                            NoGrasp::Blocked { closest, .. } if closest.starts_with("spring") => {
-                                "a detected spring".to_owned()
-                            }
-                            NoGrasp::Blocked { closest, .. } => closest,
-                            NoGrasp::OutsideBox { .. } => "outside the box".to_owned(),
-                            other => other.to_string(),
-                        };
-                        *blockers.entry(what).or_insert(0) += 1;
+        let too_many_failures = consecutive >= options.max_consecutive_failures;
+        if !too_many_failures {
+            'tiers: for model in &tiers {
+                blockers.clear();
+                let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
+                if options.highlight_points
+                    && let Some(r) = model.ball_radius_mm(&params.spring)
+                {
+                    planner = planner.with_points(&points, r);
+                }
+                blocked = 0;
+                for &i in &order {
+                    let plan = if *model == ObstacleModel::Unchecked {
+                        planner.paper_grasp(i)
+                    } else {
+                        planner.plan(i)
+                    };
+                    match plan {
+                        Ok(p) => {
+                            chosen = Some((p, *model));
+                            break 'tiers;
+                        }
+                        Err(e) => {
+                            blocked += 1;
+                            let what = match e {
+                                NoGrasp::Blocked { closest, .. }
+                                    if closest.starts_with("spring") =>
+                                {
+                                    "a detected spring".to_owned()
+                                }
+                                NoGrasp::Blocked { closest, .. } => closest,
+                                NoGrasp::OutsideBox { .. } => "outside the box".to_owned(),
+                                other => other.to_string(),
+                            };
+                            *blockers.entry(what).or_insert(0) += 1;
+                        }
                     }
                 }
             }
         }
         let plan_s = t.elapsed().as_secs_f64();
-        let steel: Vec<Point3<f64>> = points
-            .iter()
-            .copied()
-            .chain(
-                targets
-                    .iter()
-                    .map(|t| t.center + Vector3::z() * (0.5 * params.spring.outer_diameter_mm)),
-            )
-            .collect();
-        last_steel.clone_from(&steel);
         let Some((plan, model)) = chosen else {
             let by: Vec<String> = blockers.iter().map(|(k, n)| format!("{k} {n}")).collect();
             let by = by.join(", ");
-            let why = if given_up > 0 {
+            let why = if too_many_failures {
+                format!("{consecutive} failed picks in a row")
+            } else if targets.is_empty() {
+                "nothing detected".to_owned()
+            } else if given_up > 0 {
                 format!(
                     "no feasible grasp among {} detected (closest to: {by}; {given_up} more \
                      given up after {} failed tries each)",
@@ -1095,26 +1062,50 @@ pub fn run_once(
                     order.len()
                 )
             };
-            if options.collision_check && stirs_in_a_row < options.max_stirs {
-                let record = stir_once(
-                    &mut box_,
-                    &robot,
-                    cell,
-                    params,
-                    options,
-                    &steel,
-                    stirs.len(),
-                    why.clone(),
-                    attempts.len(),
-                    targets.len(),
-                )?;
-                if let Some(r) = record {
-                    stirs.push(r);
-                    stirs_in_a_row += 1;
-                    continue;
-                }
+            if !(options.collision_check && stirs_in_a_row < options.max_stirs) {
+                break why;
             }
-            break why;
+            // Stir: what is known to be steel, the unrecognised highlights and the tops of the
+            // recognised springs, shows where the pile is crowded.
+            let steel: Vec<Point3<f64>> = points
+                .iter()
+                .copied()
+                .chain(
+                    targets
+                        .iter()
+                        .map(|t| t.center + Vector3::z() * (0.5 * params.spring.outer_diameter_mm)),
+                )
+                .collect();
+            let Some(record) = stir_once(
+                &mut box_,
+                &robot,
+                cell,
+                params,
+                options,
+                &steel,
+                stirs.len(),
+                why.clone(),
+                attempts.len(),
+                targets.len(),
+            )?
+            else {
+                break why;
+            };
+            stirs_in_a_row += 1;
+            consecutive = 0;
+            // The pile has changed: places that failed may hold springs now.
+            failed_grasps.clear();
+            let step = progress(&CycleView {
+                decision: Decision::Stir(&record),
+                left: &left,
+                right: &right,
+                detections: &output.detections,
+            })?;
+            stirs.push(record);
+            if step == Step::Stop {
+                break "stopped".to_owned();
+            }
+            continue;
         };
         let detected = targets.len();
         let grasp_pose = box_.robot_pose(&plan.frame, &plan.frame.grasp);
@@ -1150,6 +1141,7 @@ pub fn run_once(
             .check_target(&approach_pose)
             .and_then(|()| robot.safety.check_target(&grasp_pose))
             .and_then(|()| robot.safety.check_target(&lift_pose));
+        let mut closed_empty = false;
         let outcome = if let Err(e) = limits {
             Outcome::Failed {
                 cause: Cause::OutsideLimits,
@@ -1184,6 +1176,7 @@ pub fn run_once(
                 }
                 None => box_.judge(&stopped_at, plan.opening_mm, g.approach_distance_mm),
             };
+            closed_empty = judgement.closed_empty;
             match judgement.result {
                 Ok(j) => {
                     let spring = box_.id(j);
@@ -1222,14 +1215,21 @@ pub fn run_once(
             }
             Outcome::Failed { .. } => {
                 consecutive += 1;
-                failed_grasps.push(plan.frame.grasp);
+                // A grasp that closed on nothing is not tried again at that place until the
+                // pile changes: the same images give the same phantom.
+                let tries = if closed_empty {
+                    options.max_tries_per_place.max(1)
+                } else {
+                    1
+                };
+                failed_grasps.extend(std::iter::repeat_n(plan.frame.grasp, tries));
             }
         }
         attempt.outcome = outcome;
         attempt.times.motion_s = motion_s;
         attempt.times.settle_s = box_.resettle();
         let step = progress(&CycleView {
-            attempt: &attempt,
+            decision: Decision::Pick(&attempt),
             left: &left,
             right: &right,
             detections: &output.detections,
