@@ -182,6 +182,27 @@ fn new_world(cell: &Cell, spec: &SpringSpec, settings: &PourSettings) -> Physics
     world
 }
 
+/// A world (as [`new_world`]) holding springs at `poses` (left camera frame), and their
+/// bodies in the same order.
+fn world_with(
+    cell: &Cell,
+    spec: &SpringSpec,
+    frame: &CellFrame,
+    poses: &[SpringPose],
+    settings: &PourSettings,
+) -> (PhysicsWorld, Vec<RigidBodyHandle>) {
+    let mut world = new_world(cell, spec, settings);
+    let shape = wire_shape(spec, cell.render.segments_per_turn);
+    let handles = poses
+        .iter()
+        .map(|p| {
+            let (c, q) = cell_pose(frame, p);
+            add_spring(&mut world, &shape, to_physics(&c, &q), settings)
+        })
+        .collect();
+    (world, handles)
+}
+
 /// Adds one spring (the wire compound `shape`) at `pose` (cell frame).
 fn add_spring(
     world: &mut PhysicsWorld,
@@ -392,15 +413,7 @@ pub fn settle(
 ) -> (Vec<SpringPose>, SettleStats) {
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
-    let mut world = new_world(cell, spec, settings);
-    let shape = wire_shape(spec, cell.render.segments_per_turn);
-    let handles: Vec<RigidBodyHandle> = poses
-        .iter()
-        .map(|p| {
-            let (c, q) = cell_pose(&frame, p);
-            add_spring(&mut world, &shape, to_physics(&c, &q), settings)
-        })
-        .collect();
+    let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
     settle_world(&mut world, &handles, &frame, settings, start)
 }
 
@@ -455,15 +468,7 @@ pub fn stir(
 ) -> (Vec<SpringPose>, SettleStats) {
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
-    let mut world = new_world(cell, spec, settings);
-    let shape = wire_shape(spec, cell.render.segments_per_turn);
-    let handles: Vec<RigidBodyHandle> = poses
-        .iter()
-        .map(|p| {
-            let (c, q) = cell_pose(&frame, p);
-            add_spring(&mut world, &shape, to_physics(&c, &q), settings)
-        })
-        .collect();
+    let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
     let Some(first) = stir.path_mm.first() else {
         return settle_world(&mut world, &handles, &frame, settings, start);
     };
