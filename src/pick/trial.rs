@@ -948,6 +948,11 @@ pub fn run_once(
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x5eed);
     let mut attempts = Vec::new();
     let mut failed_grasps: Vec<Point3<f64>> = Vec::new();
+    // Grasps that closed on nothing: phantoms of the detector, which a stir seldom moves.
+    let mut empty_grasps: Vec<Point3<f64>> = Vec::new();
+    // Where guarded descents touched steel the cameras did not show, until the pile is
+    // stirred: the planner keeps the fingers away from the body under each.
+    let mut felt: Vec<Point3<f64>> = Vec::new();
     let mut consecutive = 0usize;
     let max_attempts = 3 * options.springs + 10;
     let mut last_targets = Vec::new();
@@ -991,9 +996,10 @@ pub fn run_once(
         // Pick order: highest first, grasps that failed earlier in the run last, and places
         // that failed `max_tries_per_place` times not at all.
         let grasps: Vec<Point3<f64>> = targets.iter().map(|t| t.grasp).collect();
+        let failed: Vec<Point3<f64>> = failed_grasps.iter().chain(&empty_grasps).copied().collect();
         let (order, given_up) = pick_order(
             &grasps,
-            &failed_grasps,
+            &failed,
             options.retry_radius_mm,
             options.max_tries_per_place,
         );
@@ -1010,6 +1016,9 @@ pub fn run_once(
                     && let Some(r) = model.ball_radius_mm(&params.spring)
                 {
                     planner = planner.with_points(&points, r);
+                }
+                if options.collision_check && !felt.is_empty() {
+                    planner = planner.with_points(&felt, 0.5 * params.spring.outer_diameter_mm);
                 }
                 blocked = 0;
                 for &i in &order {
@@ -1095,6 +1104,7 @@ pub fn run_once(
             consecutive = 0;
             // The pile has changed: places that failed may hold springs now.
             failed_grasps.clear();
+            felt.clear();
             let step = progress(&CycleView {
                 decision: Decision::Stir(&record),
                 left: &left,
@@ -1166,6 +1176,18 @@ pub fn run_once(
             // The cell judges the grasp where the arm really is.
             let stopped_at = box_.tool_frame(&robot.pose()?);
             let closes = contact.is_none_or(|(short, _, _)| short <= g.guard_close_within_mm);
+            // The arm felt where it stopped: the bottom of the part that touched.
+            if let Some((_, part, kind)) = contact
+                && !matches!(kind, ObstacleKind::Floor | ObstacleKind::Wall)
+            {
+                let x = 0.5 * plan.opening_mm + 0.5 * g.finger_thickness_mm;
+                let (x, z) = match part {
+                    GripperPart::FingerMinus => (-x, g.tip_depth_mm),
+                    GripperPart::FingerPlus => (x, g.tip_depth_mm),
+                    GripperPart::Palm => (0.0, g.tip_depth_mm - g.finger_length_mm),
+                };
+                felt.push(stopped_at.to_cell(x, 0.0, z));
+            }
             if closes {
                 robot.driver.set_gripper(Gripper::Closed)?;
                 motion_s += options.gripper_time_s;
@@ -1215,14 +1237,16 @@ pub fn run_once(
             }
             Outcome::Failed { .. } => {
                 consecutive += 1;
-                // A grasp that closed on nothing is not tried again at that place until the
-                // pile changes: the same images give the same phantom.
-                let tries = if closed_empty {
-                    options.max_tries_per_place.max(1)
+                // A grasp that closed on nothing is not tried again at that place: the same
+                // images give the same phantom, and a stir seldom moves what makes it.
+                if closed_empty {
+                    empty_grasps.extend(std::iter::repeat_n(
+                        plan.frame.grasp,
+                        options.max_tries_per_place.max(1),
+                    ));
                 } else {
-                    1
-                };
-                failed_grasps.extend(std::iter::repeat_n(plan.frame.grasp, tries));
+                    failed_grasps.push(plan.frame.grasp);
+                }
             }
         }
         attempt.outcome = outcome;
@@ -1282,10 +1306,23 @@ fn stir_once(
 ) -> Result<Option<StirRecord>, TrialError> {
     let g = &params.gripper;
     let margin = g.min_clearance_mm.max(1.0) + 2.0;
-    let Some(mut plan) = plan_stir(cell, &params.spring, g, steel, k, margin) else {
+    // The same line swept either way (stir k and k + 2): from the end where the guarded
+    // descent gets lower.
+    let mut plan: Option<StirPlan> = None;
+    for k in [k, k + 2] {
+        if let Some(mut p) = plan_stir(cell, &params.spring, g, steel, k, margin) {
+            p.entry_tip_mm = box_.stir_entry_mm(&p);
+            if plan
+                .as_ref()
+                .is_none_or(|b| p.entry_tip_mm < b.entry_tip_mm - 1e-9)
+            {
+                plan = Some(p);
+            }
+        }
+    }
+    let Some(plan) = plan else {
         return Ok(None);
     };
-    plan.entry_tip_mm = box_.stir_entry_mm(&plan);
     let dir = Vector3::from(plan.direction);
     let Some(frame) = ToolFrame::new(Point3::origin(), dir, -Vector3::z()) else {
         return Ok(None);
