@@ -261,6 +261,12 @@ struct FitArgs {
     /// Also fit the e sin^2(phi) term (beyond the paper's equation (8)).
     #[arg(long)]
     with_e: bool,
+    /// With --sim: take each true height from a simulated robot touch-off instead of the
+    /// simulator's truth: the arm's closed gripper descends, guarded, onto the detected
+    /// centre and stops on the spring; the axis lies a spring radius (over cos theta) under
+    /// the fingertips.
+    #[arg(long, requires = "sim")]
+    touch_off: bool,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -735,6 +741,8 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         None => Vec::new(),
     };
     let sim_count = args.sim.unwrap_or(0);
+    let mut touch_errors: Vec<f64> = Vec::new();
+    let mut touch_misses = 0usize;
     for k in 0..sim_count {
         let theta: f64 = if k % 2 == 0 {
             rng.random_range(0.0..8.0)
@@ -778,13 +786,50 @@ fn fit_command(args: &FitArgs) -> Result<()> {
             .filter(|(d, _)| *d <= coilpick::eval::MATCH_RADIUS_MM)
             .min_by(|a, b| a.0.total_cmp(&b.0));
         let Some((_, s)) = nearest else { continue };
+        let true_height_mm = if args.touch_off {
+            let one = coilpick::vision::output::Detections {
+                springs: vec![s.clone()],
+                ..detections.clone()
+            };
+            let frame = coilpick::sim::render::CellFrame::new(&rig, &cell);
+            let Some(t) = coilpick::pick::plan::targets_in_cell(&one, rect, &frame).pop() else {
+                continue;
+            };
+            let arm = coilpick::pick::trial::SimPickCell::new(
+                &rig,
+                &cell,
+                &params.spring,
+                &params.gripper,
+                vec![pose],
+            );
+            let Some(tip_mm) = arm.touch_off_mm(t.center.x, t.center.y) else {
+                touch_misses += 1;
+                continue;
+            };
+            let cos = t.theta_deg.to_radians().cos().max(0.3);
+            let h = tip_mm - 0.5 * params.spring.outer_diameter_mm / cos;
+            touch_errors.push(h - truth.height_mm);
+            h
+        } else {
+            truth.height_mm
+        };
         samples.push(MeasuredSample {
             disparity_px: s.disparity_px,
             phi_deg: s.phi_deg,
             height_mm: s.height_mm,
-            true_height_mm: truth.height_mm,
+            true_height_mm,
             focal_baseline_px_mm: focal_baseline,
         });
+    }
+    if args.touch_off {
+        let n = touch_errors.len().max(1) as f64;
+        let mean = touch_errors.iter().sum::<f64>() / n;
+        let mean_abs = touch_errors.iter().map(|e| e.abs()).sum::<f64>() / n;
+        eprintln!(
+            "coilpick fit: {} touch-offs (and {touch_misses} that reached the floor): touched \
+             height minus truth {mean:+.2} mm mean, {mean_abs:.2} mm mean absolute",
+            touch_errors.len()
+        );
     }
     if let Some(path) = &args.save_samples {
         coilpick::fit::save_samples(path, &samples)?;

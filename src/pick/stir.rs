@@ -25,8 +25,8 @@ pub struct StirPlan {
     /// Points of steel (seen or recognised) in the band the sweep goes through.
     pub crowd: usize,
     /// Height of the fingertips where the descent at the start stopped (a guarded descent
-    /// stops on the first spring it touches), at least `tip_height_mm`; the sweep then runs at
-    /// this height, mm.
+    /// stops on the first spring it touches), at least `tip_height_mm`; from there the sweep
+    /// slopes down to `tip_height_mm` at one in two, mm.
     pub entry_tip_mm: f64,
 }
 
@@ -79,16 +79,21 @@ impl StirPlan {
         }
     }
 
-    /// The fingertips' path in the pile: from the entry point straight across to the end, at
-    /// the entry height when the descent stopped above the sweep's height (pushing down into
-    /// a pile squeezes springs into each other; pushing across lets them roll over each
-    /// other); cell frame, mm.
+    /// The fingertips' path in the pile: the entry point, where the slope from the entry
+    /// height reaches the sweep height at one in two (when the descent stopped higher), the
+    /// end; cell frame, mm.
     #[must_use]
     pub fn tip_path(&self) -> Vec<Point3<f64>> {
-        let z = self.entry_tip_mm.max(self.tip_height_mm);
-        let [sx, sy, _] = self.start_mm;
-        let [ex, ey, _] = self.end_mm;
-        vec![Point3::new(sx, sy, z), Point3::new(ex, ey, z)]
+        let start = Point3::from(self.start_mm);
+        let end = Point3::from(self.end_mm);
+        let entry = Point3::new(start.x, start.y, self.entry_tip_mm.max(self.tip_height_mm));
+        let drop = entry.z - self.tip_height_mm;
+        let length = (end - start).norm();
+        if drop <= 1e-6 || length <= 0.0 {
+            return vec![entry, end];
+        }
+        let ramp = (2.0 * drop).min(0.5 * length);
+        vec![entry, start + (end - start) * (ramp / length), end]
     }
 }
 

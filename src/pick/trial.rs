@@ -426,6 +426,21 @@ impl SimPickCell {
         }
     }
 
+    /// A robot touch-off at `(x, y)` (cell frame, mm): the closed gripper descends straight
+    /// down, guarded, from above the walls; the height of its fingertips where it stops, mm
+    /// above the floor. `None` when it reaches the floor untouched.
+    #[must_use]
+    pub fn touch_off_mm(&self, x_mm: f64, y_mm: f64) -> Option<f64> {
+        // Tool centre point `tip_depth_mm` above the floor: the fingertips on the floor.
+        let tcp = Point3::new(x_mm, y_mm, self.gripper.tip_depth_mm);
+        let frame = ToolFrame::new(tcp, Vector3::x(), -Vector3::z())?;
+        let travel = self.cell.part_box.wall_height_mm + 40.0;
+        match self.first_contact(&frame, 0.0, travel)? {
+            (short, _, ObstacleKind::Floor) if short < 0.1 => None,
+            (short, _, _) => Some(short),
+        }
+    }
+
     /// Pushes the closed fingers along `path` through the pile and lets it settle; wall-clock
     /// seconds taken.
     pub fn stir(&mut self, path: &StirPath) -> f64 {
