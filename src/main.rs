@@ -263,8 +263,8 @@ struct FitArgs {
     with_e: bool,
     /// With --sim: take each true height from a simulated robot touch-off instead of the
     /// simulator's truth: the arm's closed gripper descends, guarded, onto the detected
-    /// centre and stops on the spring; the axis lies a spring radius (over cos theta) under
-    /// the fingertips.
+    /// centre and stops on the spring; the axis lies a spring radius over cos theta (and the
+    /// fingers' half thickness up the slope) under the fingertips.
     #[arg(long, requires = "sim")]
     touch_off: bool,
     /// Print the result as JSON.
@@ -802,12 +802,18 @@ fn fit_command(args: &FitArgs) -> Result<()> {
                 &params.gripper,
                 vec![pose],
             );
-            let Some(tip_mm) = arm.touch_off_mm(t.center.x, t.center.y) else {
+            // The narrow side of the closed fingers along the axis.
+            let along = nalgebra::Vector3::new(t.axis.x, t.axis.y, 0.0);
+            let Some(tip_mm) = arm.touch_off_mm(t.center.x, t.center.y, &along) else {
                 touch_misses += 1;
                 continue;
             };
-            let cos = t.theta_deg.to_radians().cos().max(0.3);
-            let h = tip_mm - 0.5 * params.spring.outer_diameter_mm / cos;
+            let theta = t.theta_deg.to_radians().min(70f64.to_radians());
+            // The axis under the fingertips: a coil radius over cos theta, and the fingers'
+            // half thickness up the slope.
+            let h = tip_mm
+                - 0.5 * params.spring.outer_diameter_mm / theta.cos()
+                - params.gripper.finger_thickness_mm * theta.tan();
             touch_errors.push(h - truth.height_mm);
             h
         } else {

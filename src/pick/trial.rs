@@ -426,14 +426,18 @@ impl SimPickCell {
         }
     }
 
-    /// A robot touch-off at `(x, y)` (cell frame, mm): the closed gripper descends straight
-    /// down, guarded, from above the walls; the height of its fingertips where it stops, mm
-    /// above the floor. `None` when it reaches the floor untouched.
+    /// A robot touch-off at `(x, y)` (cell frame, mm): the closed gripper, its fingers closing
+    /// along `closing` (horizontal), descends straight down, guarded, from above the walls;
+    /// the height of its fingertips where it stops, mm above the floor. `None` when it
+    /// reaches the floor untouched. The closed fingers are `2 finger_thickness_mm` along
+    /// `closing` and `finger_width_mm` across: on a spring inclined by theta along `closing`
+    /// they stop `finger_thickness_mm tan(theta)` above the surface over the centre.
     #[must_use]
-    pub fn touch_off_mm(&self, x_mm: f64, y_mm: f64) -> Option<f64> {
+    pub fn touch_off_mm(&self, x_mm: f64, y_mm: f64, closing: &Vector3<f64>) -> Option<f64> {
         // Tool centre point `tip_depth_mm` above the floor: the fingertips on the floor.
         let tcp = Point3::new(x_mm, y_mm, self.gripper.tip_depth_mm);
-        let frame = ToolFrame::new(tcp, Vector3::x(), -Vector3::z())?;
+        let frame = ToolFrame::new(tcp, *closing, -Vector3::z())
+            .or_else(|| ToolFrame::new(tcp, Vector3::x(), -Vector3::z()))?;
         let travel = self.cell.part_box.wall_height_mm + 40.0;
         match self.first_contact(&frame, 0.0, travel)? {
             (short, _, ObstacleKind::Floor) if short < 0.1 => None,
