@@ -1615,6 +1615,22 @@ mod tests {
     }
 
     #[test]
+    fn a_touch_off_stops_on_the_top_of_a_lying_spring_and_reaches_the_floor_beside_it() {
+        let spec = SpringSpec::paper();
+        let (box_, _) = one_lying(0.0, 0.0);
+        // Along the axis, the closed fingers rest on the turns' tops, a coil diameter up
+        // (or a little lower, between two turns).
+        let top = box_
+            .touch_off_mm(0.0, 0.0, &Vector3::x())
+            .expect("it touches the spring");
+        assert!(
+            top <= spec.outer_diameter_mm + 0.01 && top > spec.outer_diameter_mm - 0.6,
+            "{top}"
+        );
+        assert_eq!(box_.touch_off_mm(50.0, 40.0, &Vector3::x()), None);
+    }
+
+    #[test]
     fn stirring_pushes_the_springs_in_its_way_and_leaves_the_pile_sound() {
         let spec = SpringSpec::paper();
         let g = GripperConfig::default();
