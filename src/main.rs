@@ -741,6 +741,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         None => Vec::new(),
     };
     let sim_count = args.sim.unwrap_or(0);
+    let cell_frame = coilpick::sim::render::CellFrame::new(&rig, &cell);
     let mut touch_errors: Vec<f64> = Vec::new();
     let mut touch_misses = 0usize;
     for k in 0..sim_count {
@@ -777,24 +778,18 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         let nearest = detections
             .springs
             .iter()
-            .filter(|s| s.kind == coilpick::vision::SpringKind::Side)
-            .map(|s| {
+            .enumerate()
+            .filter(|(_, s)| s.kind == coilpick::vision::SpringKind::Side)
+            .map(|(i, s)| {
                 let e =
                     nalgebra::Vector3::from(s.center_mm) - nalgebra::Vector3::from(truth.center_mm);
-                (e.norm(), s)
+                (e.norm(), i, s)
             })
-            .filter(|(d, _)| *d <= coilpick::eval::MATCH_RADIUS_MM)
+            .filter(|(d, _, _)| *d <= coilpick::eval::MATCH_RADIUS_MM)
             .min_by(|a, b| a.0.total_cmp(&b.0));
-        let Some((_, s)) = nearest else { continue };
+        let Some((_, i, s)) = nearest else { continue };
         let true_height_mm = if args.touch_off {
-            let one = coilpick::vision::output::Detections {
-                springs: vec![s.clone()],
-                ..detections.clone()
-            };
-            let frame = coilpick::sim::render::CellFrame::new(&rig, &cell);
-            let Some(t) = coilpick::pick::plan::targets_in_cell(&one, rect, &frame).pop() else {
-                continue;
-            };
+            let targets = coilpick::pick::plan::targets_in_cell(&detections, rect, &cell_frame);
             let arm = coilpick::pick::trial::SimPickCell::new(
                 &rig,
                 &cell,
@@ -802,18 +797,10 @@ fn fit_command(args: &FitArgs) -> Result<()> {
                 &params.gripper,
                 vec![pose],
             );
-            // The narrow side of the closed fingers along the axis.
-            let along = nalgebra::Vector3::new(t.axis.x, t.axis.y, 0.0);
-            let Some(tip_mm) = arm.touch_off_mm(t.center.x, t.center.y, &along) else {
+            let Some(h) = targets.get(i).and_then(|t| arm.touch_off_axis_height_mm(t)) else {
                 touch_misses += 1;
                 continue;
             };
-            let theta = t.theta_deg.to_radians().min(70f64.to_radians());
-            // The axis under the fingertips: a coil radius over cos theta, and the fingers'
-            // half thickness up the slope.
-            let h = tip_mm
-                - 0.5 * params.spring.outer_diameter_mm / theta.cos()
-                - params.gripper.finger_thickness_mm * theta.tan();
             touch_errors.push(h - truth.height_mm);
             h
         } else {

@@ -62,8 +62,8 @@ impl StirPlan {
         ]
     }
 
-    /// The path of the fingertips for the physics: down from above the walls onto the
-    /// start, across, and up again, at `speed_mm_s`.
+    /// The path of the fingertips, for the physics and the arm alike: down from above the
+    /// walls onto the start, across, and up again, at `speed_mm_s`.
     #[must_use]
     pub fn path(&self, gripper: &GripperConfig, cell: &Cell, speed_mm_s: f64) -> StirPath {
         let tips = self.tip_path();
@@ -98,12 +98,13 @@ impl StirPlan {
 }
 
 /// Plans the `k`-th stir of a run: sweeps alternate between the box's x and y directions (and
-/// their sense), from next to one wall to two spring diameters short of the other; the line is the one, of those the fingers fit along with `margin_mm` to the
-/// walls, through the most steel in a band one spring diameter wide; the fingertips go one
-/// spring diameter below the top of the steel in that band (its 80th percentile height), no
-/// lower than a spring radius above the floor. `steel_mm` are the points known to be steel: highlights seen in both images and
-/// the tops of recognised springs (cell frame). `None` when the box is too small for the
-/// fingers.
+/// their sense), from next to one wall to two spring diameters short of the other. The line
+/// is the one, of those the fingers and palm fit along with `margin_mm` to the walls, through
+/// the most steel in a band one spring diameter wide; the fingertips go one spring diameter
+/// below the top of the steel in that band (its 80th percentile height), no lower than a
+/// spring radius above the floor. `steel_mm` are the points known to be steel: highlights
+/// seen in both images and the tops of recognised springs (cell frame). `None` when the box
+/// is too small for the gripper.
 #[must_use]
 pub fn plan_stir(
     cell: &Cell,
@@ -131,7 +132,7 @@ pub fn plan_stir(
     let across_of = |p: &Point3<f64>| if along_x { p.y } else { p.x };
     // Candidate lines every 2 mm across the box: the line through the most steel in its band,
     // then centred on that steel.
-    let n = (2.0 * reach_across / 2.0).floor() as i32;
+    let n = reach_across.floor() as i32;
     let mut best: Option<(usize, f64)> = None;
     for i in 0..=n {
         let c = -reach_across + 2.0 * f64::from(i);

@@ -52,6 +52,15 @@ pub enum Cause {
 }
 
 impl Cause {
+    /// The cause of a gripper meeting `kind` on the way down.
+    #[must_use]
+    pub fn of_collision(kind: ObstacleKind) -> Self {
+        match kind {
+            ObstacleKind::Floor | ObstacleKind::Wall => Self::BoxWall,
+            ObstacleKind::Spring(_) | ObstacleKind::Seen => Self::Neighbour,
+        }
+    }
+
     /// The name used in reports.
     #[must_use]
     pub fn name(self) -> &'static str {
@@ -179,6 +188,14 @@ impl SimPickCell {
                 (c, q * Vector3::z(), q)
             })
             .collect()
+    }
+
+    /// An obstacle in words: `spring N` with the spring's number in the poured pile.
+    fn name_of(&self, kind: ObstacleKind) -> String {
+        match kind {
+            ObstacleKind::Spring(j) => format!("spring {}", self.ids[j]),
+            other => other.to_string(),
+        }
     }
 
     /// The box and the true springs as obstacles (spring `j` as `ObstacleKind::Spring(j)`).
@@ -314,15 +331,10 @@ impl SimPickCell {
                 (super::geometry::GripperPart::Palm, ObstacleKind::Wall),
                 |w| w,
             );
-            let cause = match kind {
-                ObstacleKind::Floor | ObstacleKind::Wall => Cause::BoxWall,
-                ObstacleKind::Spring(_) | ObstacleKind::Seen => Cause::Neighbour,
-            };
-            let what = match kind {
-                ObstacleKind::Spring(j) => format!("spring {}", self.ids[j]),
-                other => other.to_string(),
-            };
-            Err((cause, format!("{part:?} hit the {what} on the way down")))
+            Err((
+                Cause::of_collision(kind),
+                format!("{part:?} hit the {} on the way down", self.name_of(kind)),
+            ))
         } else {
             match held {
                 None => Err((
@@ -372,19 +384,14 @@ impl SimPickCell {
             ObstacleKind::Spring(j) => Some(j),
             _ => None,
         };
-        let what = match kind {
-            ObstacleKind::Spring(j) => format!("spring {}", self.ids[j]),
-            other => other.to_string(),
-        };
         if short > self.gripper.guard_close_within_mm {
-            let cause = match kind {
-                ObstacleKind::Floor | ObstacleKind::Wall => Cause::BoxWall,
-                ObstacleKind::Spring(_) | ObstacleKind::Seen => Cause::Neighbour,
-            };
             return Judgement {
                 result: Err((
-                    cause,
-                    format!("{part:?} stopped on the {what} {short:.1} mm above the grasp"),
+                    Cause::of_collision(kind),
+                    format!(
+                        "{part:?} stopped on the {} {short:.1} mm above the grasp",
+                        self.name_of(kind)
+                    ),
                 )),
                 touched: Vec::new(),
                 hit,
@@ -443,6 +450,23 @@ impl SimPickCell {
             (short, _, ObstacleKind::Floor) if short < 0.1 => None,
             (short, _, _) => Some(short),
         }
+    }
+
+    /// A touch-off on the detected spring `target` (cell frame): [`Self::touch_off_mm`] over
+    /// its centre with the fingers' narrow side along its axis; the height of the axis under
+    /// the fingertips, mm: a coil radius over cos theta and the fingers' half thickness up the
+    /// slope below them (theta from the detection, at most 70 deg, where the slope term is
+    /// already larger than the coil). `None` when the fingers reach the floor.
+    #[must_use]
+    pub fn touch_off_axis_height_mm(&self, target: &super::plan::Target) -> Option<f64> {
+        let along = Vector3::new(target.axis.x, target.axis.y, 0.0);
+        let tip_mm = self.touch_off_mm(target.center.x, target.center.y, &along)?;
+        let theta = target.theta_deg.to_radians().clamp(0.0, 70f64.to_radians());
+        Some(
+            tip_mm
+                - 0.5 * self.spec.outer_diameter_mm / theta.cos()
+                - self.gripper.finger_thickness_mm * theta.tan(),
+        )
     }
 
     /// Pushes the closed fingers along `path` through the pile and lets it settle; wall-clock
@@ -1342,19 +1366,20 @@ fn stir_once(
     let Some(plan) = plan else {
         return Ok(None);
     };
+    // The arm follows the fingertips' path the physics pushes the pile along.
+    let path = plan.path(g, cell, options.stir_speed_mm_s);
     let dir = Vector3::from(plan.direction);
-    let Some(frame) = ToolFrame::new(Point3::origin(), dir, -Vector3::z()) else {
+    let Some(poses) = path
+        .path_mm
+        .iter()
+        .map(|tip| {
+            box_.stir_frame(tip, &dir)
+                .map(|f| box_.robot_pose(&f, &f.grasp))
+        })
+        .collect::<Option<Vec<Pose>>>()
+    else {
         return Ok(None);
     };
-    let tcp = |tip: &Point3<f64>| tip + Vector3::z() * g.tip_depth_mm;
-    let tips = plan.tip_path();
-    let above = cell.part_box.wall_height_mm + 20.0;
-    let mut poses = Vec::new();
-    let first = tips[0];
-    poses.push(box_.robot_pose(&frame, &tcp(&Point3::new(first.x, first.y, above))));
-    poses.extend(tips.iter().map(|t| box_.robot_pose(&frame, &tcp(t))));
-    let last = tips[tips.len() - 1];
-    poses.push(box_.robot_pose(&frame, &tcp(&Point3::new(last.x, last.y, above))));
     if poses.iter().any(|p| robot.safety.check_target(p).is_err()) {
         return Ok(None);
     }
@@ -1363,7 +1388,6 @@ fn stir_once(
     for (i, p) in poses.iter().enumerate() {
         motion_s += robot.go(p, i > 0)?;
     }
-    let path = plan.path(g, cell, options.stir_speed_mm_s);
     let physics_s = box_.stir(&path);
     let pile_clearance_mm =
         physics::min_clearance_mm(&params.spring, cell.render.segments_per_turn, box_.poses());
@@ -1628,6 +1652,13 @@ mod tests {
             "{top}"
         );
         assert_eq!(box_.touch_off_mm(50.0, 40.0, &Vector3::x()), None);
+        // The axis under the fingertips: a coil radius lower.
+        let (_, planner) = one_lying(0.0, 0.0);
+        let axis = box_
+            .touch_off_axis_height_mm(&planner.targets()[0])
+            .expect("it touches the spring");
+        let r = 0.5 * spec.outer_diameter_mm;
+        assert!(axis <= r + 0.01 && axis > r - 0.6, "{axis}");
     }
 
     #[test]
