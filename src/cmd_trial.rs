@@ -43,6 +43,18 @@ pub struct TrialArgs {
     /// paper); a pick that holds resets the count.
     #[arg(long, default_value_t = 3)]
     max_stirs: usize,
+    /// The largest force the arm stirs the pile with, N; where the pile holds the gripper
+    /// back harder it rises over the jam.
+    #[arg(long, default_value_t = coilpick::pick::trial::STIR_MAX_FORCE_N)]
+    stir_force: f64,
+    /// Stir as hard as it takes (a kinematic tool), as before the force limit: the gripper
+    /// can squeeze springs into each other against the walls.
+    #[arg(long, conflicts_with = "stir_force")]
+    kinematic_stir: bool,
+    /// Do not nudge a detected spring whose grasp a wall or neighbour blocks (press the closed
+    /// fingers on it and draw it away) before stirring the whole pile.
+    #[arg(long)]
+    no_nudge: bool,
     /// Descend unguarded, as the paper's arm: through whatever is in the way instead of
     /// stopping at the first contact (the preset's `gripper.guarded_descent`).
     #[arg(long)]
@@ -104,6 +116,8 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         max_consecutive_failures: args.max_failures.max(1),
         max_tries_per_place: args.max_tries_per_place.max(1),
         max_stirs: args.max_stirs,
+        stir_max_force_n: (!args.kinematic_stir).then_some(args.stir_force.max(0.1)),
+        nudge: !args.no_nudge,
         ..TrialOptions::default()
     };
     eprintln!(
@@ -131,10 +145,15 @@ pub fn run(args: &TrialArgs) -> Result<()> {
             Decision::Stir(s) => {
                 let p = &s.plan;
                 eprintln!(
-                    "run {} | {:2} in box | STIR from ({:.0}, {:.0}) to ({:.0}, {:.0}) mm, \
-                     fingertips {:.0} mm above the floor (entered at {:.0}) | {} | physics {:.1} s",
+                    "run {} | {:2} in box | {} from ({:.0}, {:.0}) to ({:.0}, {:.0}) mm, \
+                     fingertips {:.0} mm above the floor (entered at {:.0}) | {} | \
+                     pushed up to {:.1} N, rose up to {:.0} mm over jams{} | physics {:.1} s",
                     run + 1,
                     s.springs_in_box,
+                    match p.kind {
+                        coilpick::pick::stir::StirKind::Sweep => "STIR",
+                        coilpick::pick::stir::StirKind::Nudge => "NUDGE",
+                    },
                     p.start_mm[0],
                     p.start_mm[1],
                     p.end_mm[0],
@@ -142,6 +161,9 @@ pub fn run(args: &TrialArgs) -> Result<()> {
                     p.tip_height_mm,
                     p.entry_tip_mm,
                     s.why,
+                    s.peak_force_n,
+                    s.max_lift_mm,
+                    if s.stalled { ", stopped on a jam" } else { "" },
                     s.physics_s
                 );
                 return Ok(Step::Continue);

@@ -57,6 +57,10 @@ pub struct PickingPanel {
     pub fallback: bool,
     /// Stirs of the pile in a row when nothing is graspable (0: never).
     pub max_stirs: usize,
+    /// Nudge a detected spring whose grasp a wall or neighbour blocks before stirring.
+    pub nudge: bool,
+    /// The largest force the arm stirs and nudges with, N.
+    pub stir_force_n: f64,
     /// Record the session into this folder.
     pub record_dir: Option<PathBuf>,
     worker: Option<Worker>,
@@ -78,6 +82,8 @@ impl Default for PickingPanel {
             collision_check: true,
             fallback: false,
             max_stirs: 3,
+            nudge: true,
+            stir_force_n: crate::pick::trial::STIR_MAX_FORCE_N,
             record_dir: None,
             worker: None,
             attempts: Vec::new(),
@@ -133,6 +139,8 @@ impl PickingPanel {
             collision_check: self.collision_check,
             fallback: self.fallback,
             max_stirs: self.max_stirs,
+            nudge: self.nudge,
+            stir_max_force_n: Some(self.stir_force_n.max(0.1)),
             ..TrialOptions::default()
         };
         let (tx, rx) = channel();
@@ -289,6 +297,31 @@ pub fn picking_window_ui(
                         .on_hover_text(
                             "when nothing detected can be grasped, sweep the closed gripper \
                              through the pile up to this many times in a row (0: never)",
+                        );
+                        ui.end_row();
+                        ui.label("");
+                        ui.add_enabled(
+                            panel.collision_check,
+                            egui::Checkbox::new(
+                                &mut panel.nudge,
+                                "nudge springs a wall or neighbour blocks, before stirring",
+                            ),
+                        )
+                        .on_hover_text(
+                            "press the closed fingers on the blocked spring and draw it away \
+                             from the wall or the neighbour, once per place until a pick holds",
+                        );
+                        ui.end_row();
+                        ui.label("stir force");
+                        ui.add_enabled(
+                            panel.collision_check,
+                            egui::DragValue::new(&mut panel.stir_force_n)
+                                .range(1.0..=100.0)
+                                .suffix(" N"),
+                        )
+                        .on_hover_text(
+                            "the largest force the arm pushes the pile with; where the springs \
+                             hold the gripper back harder it rises over them",
                         );
                         ui.end_row();
                         ui.label("record session");

@@ -67,6 +67,72 @@ pub fn targets_in_cell(
         .collect()
 }
 
+/// Whether each of `targets` (cell frame) can rest where it was detected: on the floor (its
+/// lowest point at most a spring radius above it), against a wall (its body within a spring
+/// radius of one), or on steel whose top is near its underside: a point of `steel_mm` (seen
+/// highlights that no detection used) or the top of another detection, at most a spring
+/// diameter from the axis across and between a spring diameter under the underside and a
+/// radius over it. A detection that could only float is a false one (two springs'
+/// highlights paired wrongly, far above what is there); a real spring always rests on
+/// something, though what it rests on may be out of view.
+#[must_use]
+pub fn resting(
+    targets: &[Target],
+    steel_mm: &[Point3<f64>],
+    cell: &Cell,
+    spec: &SpringSpec,
+) -> Vec<bool> {
+    let r = 0.5 * spec.outer_diameter_mm;
+    let half = 0.5 * spec.free_length_mm;
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    // The tops of the detections, five points along each.
+    let tops: Vec<(usize, Point3<f64>)> = targets
+        .iter()
+        .enumerate()
+        .flat_map(|(j, t)| {
+            [-1.0, -0.5, 0.0, 0.5, 1.0]
+                .map(|k| (j, t.center + t.axis * (k * half) + Vector3::z() * r))
+        })
+        .collect();
+    targets
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let theta = t
+                .theta_deg
+                .to_radians()
+                .clamp(0.0, std::f64::consts::FRAC_PI_2);
+            let low = t.center.z - half * theta.sin() - r * theta.cos();
+            if low <= r {
+                return true;
+            }
+            // Horizontal reach of the body from its centre along x and y.
+            let (ax, ay) = (half * t.axis.x.abs() + r, half * t.axis.y.abs() + r);
+            if t.center.x.abs() + ax >= hx - r || t.center.y.abs() + ay >= hy - r {
+                return true;
+            }
+            let (a, e) = (t.center - t.axis * half, t.center + t.axis * half);
+            let across = |p: &Point3<f64>| {
+                let d = e.xy() - a.xy();
+                let l2 = d.norm_squared();
+                let u = if l2 > 1e-12 {
+                    ((p.xy() - a.xy()).dot(&d) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.5
+                };
+                (p.xy() - (a.xy() + d * u)).norm()
+            };
+            let under = |p: &Point3<f64>| {
+                p.z >= low - spec.outer_diameter_mm
+                    && p.z <= low + r
+                    && across(p) <= spec.outer_diameter_mm
+            };
+            steel_mm.iter().any(under) || tops.iter().any(|(j, p)| *j != i && under(p))
+        })
+        .collect()
+}
+
 /// Points of steel seen in both images that belong to no recognised spring, cell frame: each
 /// left highlight not used by a detection, paired with the right highlight on the same rows
 /// (within `max_row_diff_px`) most like it in area, triangulated, kept when inside the box
@@ -225,6 +291,9 @@ pub enum NoGrasp {
         clearance_mm: f64,
         /// What it was to (`box floor`, `box wall`, `spring N`).
         closest: String,
+        /// The same as an obstacle kind (`None`: nothing came closer than the cap).
+        #[serde(skip)]
+        kind: Option<ObstacleKind>,
         /// Approaches tried.
         tried: usize,
     },
@@ -244,6 +313,7 @@ impl std::fmt::Display for NoGrasp {
                 clearance_mm,
                 closest,
                 tried,
+                ..
             } => write!(
                 f,
                 "all {tried} approaches blocked; best keeps {clearance_mm:.1} mm from the {closest}"
@@ -475,7 +545,7 @@ impl Planner {
         // The target itself sits between the fingers, `approach_clearance_mm` from each.
         let target_min = (g.min_clearance_mm.min(g.approach_clearance_mm) - 0.5).max(0.0);
         let mut best: Option<GraspPlan> = None;
-        let mut best_blocked = (f64::NEG_INFINITY, String::from("nothing"));
+        let mut best_blocked = (f64::NEG_INFINITY, String::from("nothing"), None);
         let tried = candidates.len();
         for (frame, shift) in candidates {
             let parts = swept_gripper(&frame, g, opening, g.approach_distance_mm);
@@ -494,6 +564,7 @@ impl Planner {
                     best_blocked = (
                         gap,
                         closest.map_or_else(|| "nothing".to_owned(), |c| c.1.to_string()),
+                        closest.map(|c| c.1),
                     );
                 }
                 continue;
@@ -516,6 +587,7 @@ impl Planner {
         best.ok_or(NoGrasp::Blocked {
             clearance_mm: best_blocked.0.max(0.0),
             closest: best_blocked.1,
+            kind: best_blocked.2,
             tried,
         })
     }
@@ -524,6 +596,44 @@ impl Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_detection_rests_on_the_floor_a_wall_or_steel_under_it_and_a_floating_one_does_not() {
+        let spec = SpringSpec::paper();
+        let cell = Cell::paper();
+        let r = 0.5 * spec.outer_diameter_mm;
+        let lying_at = |detection, x: f64, y: f64, z: f64| Target {
+            detection,
+            center: Point3::new(x, y, z),
+            axis: Vector3::x(),
+            grasp: Point3::new(x, y, z + r),
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        };
+        // On the floor; one lying on it; one 43 mm over that with nothing between.
+        let targets = vec![
+            lying_at(0, 0.0, 0.0, r),
+            lying_at(1, 2.0, 3.0, 3.0 * r + 0.5),
+            lying_at(2, 4.0, -2.0, 70.0),
+        ];
+        let rest = resting(&targets, &[], &cell, &spec);
+        assert_eq!(rest, vec![true, true, false]);
+        // A seen highlight under the third, at its underside: now it can rest there.
+        let rest = resting(
+            &targets,
+            &[Point3::new(10.0, -4.0, 70.0 - r - 1.0)],
+            &cell,
+            &spec,
+        );
+        assert_eq!(rest, vec![true, true, true]);
+        // ... but not one beside it, more than a spring diameter off its axis.
+        let rest = resting(&targets, &[Point3::new(10.0, 30.0, 70.0 - r)], &cell, &spec);
+        assert!(!rest[2]);
+        // Leaning on a wall: high up, but its body reaches the wall.
+        let hx = 0.5 * cell.part_box.inner_size_mm[0];
+        let wall = [lying_at(0, hx - 0.5 * spec.free_length_mm - r, 0.0, 40.0)];
+        assert_eq!(resting(&wall, &[], &cell, &spec), vec![true]);
+    }
 
     fn lying(detection: usize, x: f64, y: f64, axis: Vector3<f64>) -> Target {
         let spec = SpringSpec::paper();

@@ -11,15 +11,25 @@ use crate::sim::physics::StirPath;
 use nalgebra::Point3;
 use serde::Serialize;
 
-/// A planned sweep of the closed gripper across the box.
+/// A force-limited sweep stops when the fingers lag this far behind the commanded path, mm:
+/// the arm's protective stop on a jam.
+pub const STALL_LAG_MM: f64 = 5.0;
+
+/// A planned sweep of the closed gripper across the box, or a nudge of one spring.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StirPlan {
+    /// A sweep across the box ([`plan_stir`]) or a nudge of one spring ([`plan_nudge`]).
+    pub kind: StirKind,
     /// Where the fingertips enter the pile, cell frame, mm.
     pub start_mm: [f64; 3],
     /// Where the sweep ends, cell frame, mm.
     pub end_mm: [f64; 3],
     /// Unit direction of the sweep, cell frame.
     pub direction: [f64; 3],
+    /// The direction the closed fingers close along (horizontal, cell frame): along the
+    /// sweep, so the fingers push with their narrow side; across it for a nudge, so that the
+    /// palm's narrow side is toward the wall the spring is drawn from.
+    pub closing: [f64; 3],
     /// Height of the fingertips above the box floor during the sweep, mm.
     pub tip_height_mm: f64,
     /// Points of steel (seen or recognised) in the band the sweep goes through.
@@ -30,13 +40,24 @@ pub struct StirPlan {
     pub entry_tip_mm: f64,
 }
 
+/// What a [`StirPlan`] does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StirKind {
+    /// A sweep across the box through the crowded top of the pile.
+    Sweep,
+    /// The closed fingers pressed on top of one spring and drawn away from what blocks its
+    /// grasp (a wall or a neighbour), rolling it along.
+    Nudge,
+}
+
 impl StirPlan {
     /// The closed gripper as boxes along the cell's axes, relative to the middle of the
-    /// fingertips: the fingers (their width across the sweep, both thicknesses along it, their
+    /// fingertips: the fingers (both thicknesses along `closing`, their width across, their
     /// length up) and the palm above them; centre and half sizes, mm.
     #[must_use]
     pub fn tool_boxes_mm(&self, gripper: &GripperConfig) -> Vec<([f64; 3], [f64; 3])> {
-        let along_x = self.direction[0].abs() >= self.direction[1].abs();
+        let along_x = self.closing[0].abs() >= self.closing[1].abs();
         let orient = |along: f64, across: f64, up: f64| {
             if along_x {
                 [along, across, up]
@@ -63,9 +84,16 @@ impl StirPlan {
     }
 
     /// The path of the fingertips, for the physics and the arm alike: down from above the
-    /// walls onto the start, across, and up again, at `speed_mm_s`.
+    /// walls onto the start, across, and up again, at `speed_mm_s`, pushing with at most
+    /// `max_force_n` (`None`: as hard as it takes); a jam stops it ([`STALL_LAG_MM`]).
     #[must_use]
-    pub fn path(&self, gripper: &GripperConfig, cell: &Cell, speed_mm_s: f64) -> StirPath {
+    pub fn path(
+        &self,
+        gripper: &GripperConfig,
+        cell: &Cell,
+        speed_mm_s: f64,
+        max_force_n: Option<f64>,
+    ) -> StirPath {
         let tips = self.tip_path();
         let above = cell.part_box.wall_height_mm + 10.0;
         let (s, e) = (tips[0], tips[tips.len() - 1]);
@@ -76,6 +104,8 @@ impl StirPlan {
             boxes_mm: self.tool_boxes_mm(gripper),
             path_mm: path,
             speed_mm_s,
+            max_force_n,
+            stall_lag_mm: STALL_LAG_MM,
         }
     }
 
@@ -190,13 +220,99 @@ pub fn plan_stir(
         )
     };
     Some(StirPlan {
+        kind: StirKind::Sweep,
         start_mm: start,
         end_mm: end,
         direction: dir,
+        closing: dir,
         tip_height_mm: tip,
         crowd,
         entry_tip_mm: tip,
     })
+}
+
+/// Plans a nudge of a spring whose grasp is blocked: the closed fingers, closing across
+/// `away` (a horizontal unit vector along a box axis), come down on top of the spring at
+/// `center_mm` (cell frame) and are drawn `1.5` spring diameters along `away`, rolling the
+/// spring off the wall or the neighbour behind it. The fingers and the palm keep `margin_mm`
+/// from the walls; the press point moves off the spring's centre for that by at most a coil
+/// radius. The descent onto it is guarded and goes no lower than a spring diameter under
+/// `top_mm` (the spring's estimated top); the sweep's height is set from where it stopped
+/// ([`StirPlan::press_below_entry`]). `None` when the fingers cannot reach the spring's top,
+/// or `away` is not along a box axis.
+#[must_use]
+pub fn plan_nudge(
+    cell: &Cell,
+    spec: &SpringSpec,
+    gripper: &GripperConfig,
+    center_mm: &Point3<f64>,
+    top_mm: f64,
+    away: &[f64; 3],
+    margin_mm: f64,
+) -> Option<StirPlan> {
+    let along_x = away[0].abs() > 0.99 && away[1].abs() < 1e-6;
+    let along_y = away[1].abs() > 0.99 && away[0].abs() < 1e-6;
+    if !(along_x || along_y) {
+        return None;
+    }
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let closing = if along_x {
+        [0.0, 1.0, 0.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let lowest = (top_mm - spec.outer_diameter_mm).max(1.0);
+    let mut plan = StirPlan {
+        kind: StirKind::Nudge,
+        start_mm: [center_mm.x, center_mm.y, lowest],
+        end_mm: [center_mm.x, center_mm.y, lowest],
+        direction: *away,
+        closing,
+        tip_height_mm: lowest,
+        crowd: 1,
+        entry_tip_mm: lowest,
+    };
+    // How far the tool reaches from its fingertips' centre along x and y.
+    let (mut rx, mut ry) = (0.0_f64, 0.0_f64);
+    for (c, h) in plan.tool_boxes_mm(gripper) {
+        rx = rx.max(c[0].abs() + h[0]);
+        ry = ry.max(c[1].abs() + h[1]);
+    }
+    let (lx, ly) = (hx - rx - margin_mm, hy - ry - margin_mm);
+    if lx <= 0.0 || ly <= 0.0 {
+        return None;
+    }
+    let start = Point3::new(
+        center_mm.x.clamp(-lx, lx),
+        center_mm.y.clamp(-ly, ly),
+        lowest,
+    );
+    if (start.xy() - center_mm.xy()).norm() > spec.coil_radius_mm() {
+        return None;
+    }
+    let length = 1.5 * spec.outer_diameter_mm;
+    let end = Point3::new(
+        (start.x + away[0] * length).clamp(-lx, lx),
+        (start.y + away[1] * length).clamp(-ly, ly),
+        lowest,
+    );
+    if (end - start).norm() < 0.5 * spec.outer_diameter_mm {
+        return None;
+    }
+    plan.start_mm = start.into();
+    plan.end_mm = end.into();
+    Some(plan)
+}
+
+impl StirPlan {
+    /// A nudge's sweep height from where its descent stopped (`entry_tip_mm`): pressed
+    /// `press_mm` into the spring, so the arm's force control holds the fingers down on it.
+    pub fn press_below_entry(&mut self, press_mm: f64) {
+        self.tip_height_mm = (self.entry_tip_mm - press_mm).max(0.0);
+        self.start_mm[2] = self.tip_height_mm;
+        self.end_mm[2] = self.tip_height_mm;
+    }
 }
 
 #[cfg(test)]

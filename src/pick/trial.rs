@@ -15,8 +15,9 @@ use super::geometry::{
 };
 use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
-use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, targets_in_cell};
-use super::stir::{StirPlan, plan_stir};
+use super::plan::Target;
+use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, resting, targets_in_cell};
+use super::stir::{StirPlan, plan_nudge, plan_stir};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
@@ -411,11 +412,11 @@ impl SimPickCell {
         judgement
     }
 
-    /// The tool frame of the closed gripper with its fingertips at `tip` sweeping along
-    /// `direction` (fingers closing along it, approach straight down).
-    fn stir_frame(&self, tip: &Point3<f64>, direction: &Vector3<f64>) -> Option<ToolFrame> {
+    /// The tool frame of the closed gripper with its fingertips at `tip`, the fingers closing
+    /// along `closing` (horizontal), approach straight down.
+    fn stir_frame(&self, tip: &Point3<f64>, closing: &Vector3<f64>) -> Option<ToolFrame> {
         let tcp = tip + Vector3::z() * self.gripper.tip_depth_mm;
-        ToolFrame::new(tcp, *direction, -Vector3::z())
+        ToolFrame::new(tcp, *closing, -Vector3::z())
     }
 
     /// Where the guarded descent of the closed gripper at the start of `plan` stops: the
@@ -423,7 +424,7 @@ impl SimPickCell {
     #[must_use]
     pub fn stir_entry_mm(&self, plan: &StirPlan) -> f64 {
         let start = Point3::from(plan.start_mm);
-        let Some(frame) = self.stir_frame(&start, &Vector3::from(plan.direction)) else {
+        let Some(frame) = self.stir_frame(&start, &Vector3::from(plan.closing)) else {
             return plan.tip_height_mm;
         };
         let travel = (self.cell.part_box.wall_height_mm + 20.0 - plan.tip_height_mm).max(0.0);
@@ -469,11 +470,11 @@ impl SimPickCell {
         )
     }
 
-    /// Pushes the closed fingers along `path` through the pile and lets it settle; wall-clock
-    /// seconds taken.
-    pub fn stir(&mut self, path: &StirPath) -> f64 {
+    /// Pushes the closed fingers along `path` through the pile and lets it settle; how it
+    /// went (`None`: the box is empty, nothing was done).
+    pub fn stir(&mut self, path: &StirPath) -> Option<physics::StirStats> {
         if self.poses.is_empty() {
-            return 0.0;
+            return None;
         }
         let (poses, stats) = physics::stir(
             &self.rig,
@@ -484,7 +485,7 @@ impl SimPickCell {
             &self.settle,
         );
         self.poses = poses;
-        stats.wall_s
+        Some(stats)
     }
 
     /// Takes spring `i` out of the box.
@@ -527,6 +528,12 @@ impl SimPickCell {
     }
 }
 
+/// The default force limit of a stir, N: some four hundred times what it takes to slide one
+/// spring over steel (12 g, friction 0.4: 0.05 N), so entangled rows of springs move. In the
+/// simulated cell it leaves the wires apart (seed 1, eight sweeps: gaps of -0.01 to -0.03 mm,
+/// as poured); 40 N pressed two wires 0.98 mm into each other.
+pub const STIR_MAX_FORCE_N: f64 = 20.0;
+
 /// Settings of a trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialOptions {
@@ -558,8 +565,14 @@ pub struct TrialOptions {
     /// in a row before the run ends; a pick that holds resets the count. 0: never stir, as
     /// the paper. Only with `collision_check`.
     pub max_stirs: usize,
+    /// Before stirring, nudge a detected spring whose grasp a wall or a neighbour blocks
+    /// away from it ([`plan_nudge`]). Only with `collision_check`.
+    pub nudge: bool,
     /// Speed of the gripper through the pile while stirring, mm/s.
     pub stir_speed_mm_s: f64,
+    /// The largest force the arm pushes the pile with while stirring, N (`None`: as hard as
+    /// it takes, a kinematic tool); a jam stops the sweep.
+    pub stir_max_force_n: Option<f64>,
     /// Gripper open/close time, s.
     pub gripper_time_s: f64,
     /// Speed override of the arm, percent.
@@ -582,7 +595,9 @@ impl Default for TrialOptions {
             retry_radius_mm: 8.0,
             max_tries_per_place: 2,
             max_stirs: 3,
+            nudge: true,
             stir_speed_mm_s: 100.0,
+            stir_max_force_n: Some(STIR_MAX_FORCE_N),
             gripper_time_s: 0.3,
             override_percent: 50.0,
             robot_address: None,
@@ -653,6 +668,14 @@ pub struct StirRecord {
     /// Smallest gap between two springs' wires after it, mm (negative: they interpenetrate;
     /// a check on the physics, as for the poured pile).
     pub pile_clearance_mm: f64,
+    /// How far along its path the gripper got, mm (from above the walls, down, across, up).
+    pub swept_mm: f64,
+    /// Whether the sweep stopped on a jam (the force limit) before its end.
+    pub stalled: bool,
+    /// The largest force the gripper pushed with, N.
+    pub peak_force_n: f64,
+    /// The most the gripper rose over its path where the pile held it back, mm.
+    pub max_lift_mm: f64,
 }
 
 /// One run: a pile emptied as far as it goes.
@@ -1001,6 +1024,8 @@ pub fn run_once(
     let mut last_targets = Vec::new();
     let mut stirs: Vec<StirRecord> = Vec::new();
     let mut stirs_in_a_row = 0usize;
+    // Where springs were nudged since the last pick that held.
+    let mut nudged: Vec<Point3<f64>> = Vec::new();
     let end = loop {
         if box_.is_empty() {
             break "box empty".to_owned();
@@ -1040,20 +1065,28 @@ pub fn run_once(
         // that failed `max_tries_per_place` times not at all.
         let grasps: Vec<Point3<f64>> = targets.iter().map(|t| t.grasp).collect();
         let failed: Vec<Point3<f64>> = failed_grasps.iter().chain(&empty_grasps).copied().collect();
-        let (order, given_up) = pick_order(
+        let (mut order, given_up) = pick_order(
             &grasps,
             &failed,
             options.retry_radius_mm,
             options.max_tries_per_place,
         );
+        // Detections that could only float come last: most are false ones.
+        if options.collision_check && options.highlight_points {
+            let rest = resting(&targets, &points, cell, &params.spring);
+            order.sort_by_key(|&i| !rest.get(i).copied().unwrap_or(true));
+        }
         let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
         // What blocked each detection with the last model tried: "spring", "box wall", ...
         let mut blockers: BTreeMap<String, usize> = BTreeMap::new();
+        // Each blocked detection with what blocked it, with the last model tried.
+        let mut blocked_by: Vec<(usize, ObstacleKind)> = Vec::new();
         let too_many_failures = consecutive >= options.max_consecutive_failures;
         if !too_many_failures {
             'tiers: for model in &tiers {
                 blockers.clear();
+                blocked_by.clear();
                 let mut planner = Planner::new(cell, &params.spring, g, targets.clone());
                 if options.highlight_points
                     && let Some(r) = model.ball_radius_mm(&params.spring)
@@ -1077,6 +1110,9 @@ pub fn run_once(
                         }
                         Err(e) => {
                             blocked += 1;
+                            if let NoGrasp::Blocked { kind: Some(k), .. } = &e {
+                                blocked_by.push((i, *k));
+                            }
                             let what = match e {
                                 NoGrasp::Blocked { closest, .. }
                                     if closest.starts_with("spring") =>
@@ -1114,6 +1150,59 @@ pub fn run_once(
                     order.len()
                 )
             };
+            // A detected spring blocked by a wall or a neighbour is nudged away from it,
+            // once per place until a pick holds, before the whole pile is stirred.
+            let nudge = if options.collision_check && options.nudge && !too_many_failures {
+                blocked_by.iter().find_map(|&(i, kind)| {
+                    let t = &targets[i];
+                    if nudged.iter().any(|p: &Point3<f64>| {
+                        (p.xy() - t.center.xy()).norm() < options.retry_radius_mm
+                    }) {
+                        return None;
+                    }
+                    nudge_direction(cell, &targets, i, kind).map(|away| (i, away))
+                })
+            } else {
+                None
+            };
+            if let Some((i, away)) = nudge {
+                nudged.push(targets[i].center);
+                let what = match blocked_by.iter().find(|(j, _)| *j == i) {
+                    Some((_, ObstacleKind::Wall)) => "the box wall".to_owned(),
+                    Some((_, ObstacleKind::Spring(j))) => {
+                        format!("detection {}", targets[*j].detection)
+                    }
+                    _ => "what blocks it".to_owned(),
+                };
+                let why = format!(
+                    "{why}: nudging detection {} away from {what}",
+                    targets[i].detection
+                );
+                if let Some(record) = nudge_once(
+                    &mut box_,
+                    &robot,
+                    cell,
+                    params,
+                    options,
+                    &targets[i],
+                    &away,
+                    why,
+                    attempts.len(),
+                    targets.len(),
+                )? {
+                    let step = progress(&CycleView {
+                        decision: Decision::Stir(&record),
+                        left: &left,
+                        right: &right,
+                        detections: &output.detections,
+                    })?;
+                    stirs.push(record);
+                    if step == Step::Stop {
+                        break "stopped".to_owned();
+                    }
+                    continue;
+                }
+            }
             if !(options.collision_check && stirs_in_a_row < options.max_stirs) {
                 break why;
             }
@@ -1148,6 +1237,7 @@ pub fn run_once(
             // The pile has changed: places that failed may hold springs now.
             failed_grasps.clear();
             felt.clear();
+            nudged.clear();
             let step = progress(&CycleView {
                 decision: Decision::Stir(&record),
                 left: &left,
@@ -1277,6 +1367,7 @@ pub fn run_once(
             Outcome::Picked { .. } => {
                 consecutive = 0;
                 stirs_in_a_row = 0;
+                nudged.clear();
             }
             Outcome::Failed { .. } => {
                 consecutive += 1;
@@ -1366,14 +1457,130 @@ fn stir_once(
     let Some(plan) = plan else {
         return Ok(None);
     };
+    push_along(
+        box_,
+        robot,
+        cell,
+        params,
+        options,
+        plan,
+        why,
+        after_attempts,
+        detected,
+    )
+}
+
+/// Nudges the detected spring `target` (cell frame) along `away` ([`plan_nudge`]): the
+/// closed gripper comes down on it, guarded, presses on it and draws it along. `None` when
+/// no nudge fits, the descent touched nothing, or a pose is outside the limits.
+#[allow(clippy::too_many_arguments)]
+fn nudge_once(
+    box_: &mut SimPickCell,
+    robot: &TrialRobot,
+    cell: &Cell,
+    params: &Params,
+    options: &TrialOptions,
+    target: &Target,
+    away: &[f64; 3],
+    why: String,
+    after_attempts: usize,
+    detected: usize,
+) -> Result<Option<StirRecord>, TrialError> {
+    let g = &params.gripper;
+    let margin = g.min_clearance_mm.max(1.0) + 2.0;
+    let r = 0.5 * params.spring.outer_diameter_mm;
+    let top = target.center.z + r;
+    let Some(mut plan) = plan_nudge(cell, &params.spring, g, &target.center, top, away, margin)
+    else {
+        return Ok(None);
+    };
+    plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+    if plan.entry_tip_mm <= plan.tip_height_mm + 0.1 {
+        return Ok(None);
+    }
+    plan.press_below_entry(NUDGE_PRESS_MM);
+    push_along(
+        box_,
+        robot,
+        cell,
+        params,
+        options,
+        plan,
+        why,
+        after_attempts,
+        detected,
+    )
+}
+
+/// Which way to nudge detection `i` of `targets` (cell frame) when `blocker` blocks its
+/// grasp: off the nearest wall, or away from the neighbouring detection; along the box axis
+/// closest to that. `None` for other blockers.
+fn nudge_direction(
+    cell: &Cell,
+    targets: &[Target],
+    i: usize,
+    blocker: ObstacleKind,
+) -> Option<[f64; 3]> {
+    let c = targets.get(i)?.center;
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let away = match blocker {
+        ObstacleKind::Wall => {
+            // The nearest wall's inward normal.
+            let walls = [
+                (hx - c.x, Vector3::new(-1.0, 0.0, 0.0)),
+                (c.x + hx, Vector3::new(1.0, 0.0, 0.0)),
+                (hy - c.y, Vector3::new(0.0, -1.0, 0.0)),
+                (c.y + hy, Vector3::new(0.0, 1.0, 0.0)),
+            ];
+            walls
+                .iter()
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|w| w.1)?
+        }
+        ObstacleKind::Spring(j) => {
+            let d = c - targets.get(j)?.center;
+            Vector3::new(d.x, d.y, 0.0)
+        }
+        _ => return None,
+    };
+    if away.norm() < 1e-9 {
+        return None;
+    }
+    Some(if away.x.abs() >= away.y.abs() {
+        [away.x.signum(), 0.0, 0.0]
+    } else {
+        [0.0, away.y.signum(), 0.0]
+    })
+}
+
+/// How far a nudge presses the closed fingers into the spring under them, mm: the arm's
+/// force control then holds them down on it with a few newtons.
+const NUDGE_PRESS_MM: f64 = 2.0;
+
+/// Moves the closed gripper along `plan` with the arm and pushes the pile with it in the
+/// cell; the record of it. `None` when a pose is outside the limits (nothing moved).
+#[allow(clippy::too_many_arguments)]
+fn push_along(
+    box_: &mut SimPickCell,
+    robot: &TrialRobot,
+    cell: &Cell,
+    params: &Params,
+    options: &TrialOptions,
+    plan: StirPlan,
+    why: String,
+    after_attempts: usize,
+    detected: usize,
+) -> Result<Option<StirRecord>, TrialError> {
+    let g = &params.gripper;
     // The arm follows the fingertips' path the physics pushes the pile along.
-    let path = plan.path(g, cell, options.stir_speed_mm_s);
-    let dir = Vector3::from(plan.direction);
+    let path = plan.path(g, cell, options.stir_speed_mm_s, options.stir_max_force_n);
+    let closing = Vector3::from(plan.closing);
     let Some(poses) = path
         .path_mm
         .iter()
         .map(|tip| {
-            box_.stir_frame(tip, &dir)
+            box_.stir_frame(tip, &closing)
                 .map(|f| box_.robot_pose(&f, &f.grasp))
         })
         .collect::<Option<Vec<Pose>>>()
@@ -1388,7 +1595,7 @@ fn stir_once(
     for (i, p) in poses.iter().enumerate() {
         motion_s += robot.go(p, i > 0)?;
     }
-    let physics_s = box_.stir(&path);
+    let stats = box_.stir(&path);
     let pile_clearance_mm =
         physics::min_clearance_mm(&params.spring, cell.render.segments_per_turn, box_.poses());
     Ok(Some(StirRecord {
@@ -1399,7 +1606,11 @@ fn stir_once(
         why,
         plan,
         motion_s,
-        physics_s,
+        physics_s: stats.map_or(0.0, |s| s.settle.wall_s),
+        swept_mm: stats.map_or(0.0, |s| s.swept_mm),
+        stalled: stats.is_some_and(|s| s.stalled),
+        peak_force_n: stats.map_or(0.0, |s| s.peak_force_n),
+        max_lift_mm: stats.map_or(0.0, |s| s.max_lift_mm),
     }))
 }
 
@@ -1686,7 +1897,7 @@ mod tests {
             "{plan:?}"
         );
         assert!((plan.tip_height_mm - r).abs() < 1e-9);
-        box_.stir(&plan.path(&g, &cell, 100.0));
+        box_.stir(&plan.path(&g, &cell, 100.0, Some(STIR_MAX_FORCE_N)));
         let after = box_.centers_in_cell();
         let (hx, hy) = (
             0.5 * cell.part_box.inner_size_mm[0],
@@ -1701,6 +1912,118 @@ mod tests {
         }
         let gap = physics::min_clearance_mm(&spec, cell.render.segments_per_turn, box_.poses());
         assert!(gap > -0.2, "the springs interpenetrate by {gap} mm");
+    }
+
+    #[test]
+    fn a_force_limited_stir_rides_over_springs_jammed_against_a_wall_without_pressing_them_together()
+     {
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let cell = Cell::paper();
+        let rig = StereoRig::paper_env_a();
+        let frame = CellFrame::new(&rig, &cell);
+        let r = 0.5 * spec.outer_diameter_mm;
+        let hx = 0.5 * cell.part_box.inner_size_mm[0];
+        let hy = 0.5 * cell.part_box.inner_size_mm[1];
+        // Two springs lying along y side by side against the +x wall.
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &Vector3::y()).unwrap();
+        let poses: Vec<SpringPose> = [hx - r - 0.3, hx - 3.0 * r - 0.9]
+            .iter()
+            .map(|x| physics::to_camera_pose(&frame, &Point3::new(*x, 0.0, r), &q))
+            .collect();
+        let above = cell.part_box.wall_height_mm + 10.0;
+        // The fingers pushed at the springs' mid-height right into the wall.
+        let path = |max_force_n| StirPath {
+            boxes_mm: vec![(
+                [0.0, 0.0, 0.5 * g.finger_length_mm],
+                [
+                    g.finger_thickness_mm,
+                    0.5 * g.finger_width_mm,
+                    0.5 * g.finger_length_mm,
+                ],
+            )],
+            path_mm: vec![
+                Point3::new(hx - 80.0, 0.0, above),
+                Point3::new(hx - 80.0, 0.0, r),
+                Point3::new(hx - 4.0, 0.0, r),
+                Point3::new(hx - 4.0, 0.0, above),
+            ],
+            speed_mm_s: 100.0,
+            max_force_n,
+            stall_lag_mm: crate::pick::stir::STALL_LAG_MM,
+        };
+        let gap = |b: &SimPickCell| {
+            physics::min_clearance_mm(&spec, cell.render.segments_per_turn, b.poses())
+        };
+        let in_box = |b: &SimPickCell| {
+            b.centers_in_cell()
+                .iter()
+                .all(|c| c.x.abs() < hx && c.y.abs() < hy && c.z > 0.0 && c.z < 3.0 * r)
+        };
+        // As hard as it takes: the tool forces the springs through each other or the wall.
+        let mut hard = SimPickCell::new(&rig, &cell, &spec, &g, poses.clone());
+        hard.stir(&path(None)).expect("springs in the box");
+        assert!(
+            !in_box(&hard) || gap(&hard) < -0.2,
+            "the jam is real: {:?}, gap {} mm",
+            hard.centers_in_cell(),
+            gap(&hard)
+        );
+        // With a force limit the arm rises over the jam instead.
+        let mut soft = SimPickCell::new(&rig, &cell, &spec, &g, poses);
+        let stats = soft
+            .stir(&path(Some(STIR_MAX_FORCE_N)))
+            .expect("springs in the box");
+        assert!(stats.peak_force_n <= STIR_MAX_FORCE_N + 1e-6, "{stats:?}");
+        assert!(
+            r + stats.max_lift_mm > 2.0 * r,
+            "it rose over their tops: {stats:?}"
+        );
+        assert!(gap(&soft) > -0.05, "pressed together: {}", gap(&soft));
+        assert!(in_box(&soft), "in the box: {:?}", soft.centers_in_cell());
+    }
+
+    #[test]
+    fn a_nudge_rolls_a_spring_off_the_wall_it_lies_along_and_makes_it_graspable() {
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let r = 0.5 * spec.outer_diameter_mm;
+        let hy = 0.5 * cell.part_box.inner_size_mm[1];
+        // Lying along x against the +y wall: no finger fits between it and the wall.
+        let (mut box_, planner) = one_lying(0.0, hy - r - 0.3);
+        match planner.plan(0) {
+            Err(NoGrasp::Blocked { kind, .. }) => assert_eq!(kind, Some(ObstacleKind::Wall)),
+            other => panic!("blocked by the wall expected: {other:?}"),
+        }
+        let target = planner.targets()[0].clone();
+        let away =
+            nudge_direction(&cell, planner.targets(), 0, ObstacleKind::Wall).expect("off the wall");
+        assert_eq!(away, [0.0, -1.0, 0.0]);
+        let mut plan = plan_nudge(&cell, &spec, &g, &target.center, 2.0 * r, &away, 3.0)
+            .expect("the fingers reach its top");
+        // The closed fingers come down on the spring's top and press on it.
+        plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+        assert!(
+            (plan.entry_tip_mm - 2.0 * r).abs() < 1.0,
+            "stopped on the top: {plan:?}"
+        );
+        plan.press_below_entry(NUDGE_PRESS_MM);
+        let stats = box_
+            .stir(&plan.path(&g, &cell, 100.0, Some(STIR_MAX_FORCE_N)))
+            .expect("a spring in the box");
+        assert!(!stats.stalled, "{stats:?}");
+        let c = box_.centers_in_cell()[0];
+        assert!(c.y < hy - r - 5.0, "drawn off the wall: {c}");
+        assert!((c.z - r).abs() < 1.0, "still lying on the floor: {c}");
+        // Where it lies now, the planner finds a grasp.
+        let moved = Target {
+            center: c,
+            grasp: c,
+            ..target
+        };
+        let again = Planner::new(&cell, &spec, &g, vec![moved]);
+        assert!(again.plan(0).is_ok(), "{:?}", again.plan(0));
     }
 
     #[test]

@@ -19,7 +19,7 @@ use super::render::{CellFrame, SpringPose};
 use super::wire::{self, Wire};
 use crate::calib::StereoRig;
 use crate::params::SpringSpec;
-use nalgebra::{Matrix3, Point3, Quaternion, Rotation3, UnitQuaternion};
+use nalgebra::{Matrix3, Point3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
 
@@ -429,6 +429,27 @@ pub struct StirPath {
     pub path_mm: Vec<Point3<f64>>,
     /// Speed along the path, mm/s.
     pub speed_mm_s: f64,
+    /// The largest force the arm pushes the tool with, N; `None`: the tool moves as commanded
+    /// whatever it meets (a kinematic body).
+    pub max_force_n: Option<f64>,
+    /// With a force limit: the sweep stops when the tool lags this far behind the commanded
+    /// path, mm (the arm's protective stop on a jam).
+    pub stall_lag_mm: f64,
+}
+
+/// How a stir went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StirStats {
+    /// The re-settling after the sweep (steps and times include the sweep's).
+    pub settle: SettleStats,
+    /// How far along the path the tool got, mm.
+    pub swept_mm: f64,
+    /// Whether the sweep stopped on a jam before the path's end.
+    pub stalled: bool,
+    /// The largest force the tool pushed with, N.
+    pub peak_force_n: f64,
+    /// The most the tool rose over its path where the pile held it back, mm.
+    pub max_lift_mm: f64,
 }
 
 impl StirPath {
@@ -454,9 +475,13 @@ impl StirPath {
 }
 
 /// Pushes the tool of `stir` through the springs at `poses` (left camera frame), then lets
-/// them settle: the tool is a kinematic body (it moves as commanded whatever it meets) and
-/// stays at the path's end while the pile comes to rest. Returns the new poses, in the same
-/// order.
+/// them settle. With `stir.max_force_n` the tool is a body of its own, servoed along the path
+/// by a stiff, critically damped spring whose force is capped, as an arm with a force limit
+/// pushes: where the springs hold it back at the limit it rises over them and comes down
+/// behind, and the sweep stops when it lags `stir.stall_lag_mm` behind or would have to rise
+/// above the path's highest point. Without, it is a kinematic body (it moves as commanded
+/// whatever it meets, and can squeeze springs into each other against the walls). The tool
+/// is taken away before the pile settles. Returns the new poses, in the same order.
 #[must_use]
 pub fn stir(
     rig: &StereoRig,
@@ -465,13 +490,10 @@ pub fn stir(
     poses: &[SpringPose],
     stir: &StirPath,
     settings: &PourSettings,
-) -> (Vec<SpringPose>, SettleStats) {
+) -> (Vec<SpringPose>, StirStats) {
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
     let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
-    let Some(first) = stir.path_mm.first() else {
-        return settle_world(&mut world, &handles, &frame, settings, start);
-    };
     let parts: Vec<(Pose, SharedShape)> = stir
         .boxes_mm
         .iter()
@@ -482,27 +504,120 @@ pub fn stir(
             )
         })
         .collect();
-    if parts.is_empty() {
-        return settle_world(&mut world, &handles, &frame, settings, start);
-    }
+    let (Some(first), false) = (stir.path_mm.first(), parts.is_empty()) else {
+        let (rest, settle) = settle_world(&mut world, &handles, &frame, settings, start);
+        return (
+            rest,
+            StirStats {
+                settle,
+                swept_mm: 0.0,
+                stalled: false,
+                peak_force_n: 0.0,
+                max_lift_mm: 0.0,
+            },
+        );
+    };
+    let body = match stir.max_force_n {
+        Some(_) => RigidBodyBuilder::dynamic()
+            .gravity_scale(0.0)
+            .lock_rotations()
+            .additional_mass(TOOL_MASS_KG as f32),
+        None => RigidBodyBuilder::kinematic_position_based(),
+    };
     let (tool, _) = world.insert(
-        RigidBodyBuilder::kinematic_position_based().translation(v(first.x, first.y, first.z)),
-        ColliderBuilder::new(SharedShape::compound(parts)).friction(settings.friction as f32),
+        body.translation(v(first.x, first.y, first.z)),
+        ColliderBuilder::new(SharedShape::compound(parts))
+            .density(0.0)
+            .friction(settings.friction as f32),
     );
     let length = stir.length_mm();
-    let steps = (length / (stir.speed_mm_s.max(1.0) * settings.dt_s)).ceil() as usize;
-    for k in 1..=steps {
-        let s = length * k as f64 / steps as f64;
-        if let Some(p) = stir.at(s) {
-            world.bodies[tool].set_next_kinematic_translation(v(p.x, p.y, p.z));
+    let speed = stir.speed_mm_s.max(1.0);
+    let step_mm = speed * settings.dt_s;
+    let top_mm = stir
+        .path_mm
+        .iter()
+        .map(|p| p.z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (mut s, mut lift, mut stalled, mut peak_n, mut lift_max) =
+        (0.0, 0.0, false, 0.0_f64, 0.0_f64);
+    let mut taken = 0;
+    let max_steps = 4 * (length / step_mm).ceil() as usize + 1;
+    while s < length && taken < max_steps {
+        let Some(p) = stir.at(s) else { break };
+        match stir.max_force_n {
+            None => {
+                s = (s + step_mm).min(length);
+                if let Some(p) = stir.at(s) {
+                    world.bodies[tool].set_next_kinematic_translation(v(p.x, p.y, p.z));
+                }
+            }
+            Some(max_n) => {
+                let b = &mut world.bodies[tool];
+                let x = b.translation();
+                let x = Point3::new(f64::from(x.x), f64::from(x.y), f64::from(x.z));
+                let target = p + Vector3::z() * lift;
+                let lag = target - x;
+                if lag.norm() > stir.stall_lag_mm || target.z > top_mm {
+                    stalled = true;
+                    break;
+                }
+                // The path's velocity here, and a critically damped servo toward it.
+                let ahead = stir.at(s + 1.0).unwrap_or(p);
+                let v_path = if (ahead - p).norm() > 0.0 {
+                    (ahead - p).normalize() * speed
+                } else {
+                    Vector3::zeros()
+                };
+                let vel = b.linvel();
+                let vel = Vector3::new(f64::from(vel.x), f64::from(vel.y), f64::from(vel.z));
+                let w = 2.0 * std::f64::consts::PI * TOOL_SERVO_HZ;
+                let mut f = (lag * (w * w) + (v_path - vel) * (2.0 * w)) * TOOL_MASS_KG;
+                // kg mm / s^2 = 1e-3 N.
+                let limit = max_n * 1e3;
+                // Where the pile holds the tool back with the full force, the arm rises (at
+                // the sweep's speed) instead of pressing on, and comes down again behind the
+                // jam at half that: force control upward, position control along the sweep.
+                // (Held back: at the limit and a millimetre behind; not merely accelerating.)
+                if f.norm() > limit && lag.norm() > 1.0 {
+                    f *= limit / f.norm();
+                    lift += step_mm;
+                } else {
+                    if f.norm() > limit {
+                        f *= limit / f.norm();
+                    }
+                    s = (s + step_mm).min(length);
+                    lift = (lift - 0.5 * step_mm).max(0.0);
+                }
+                lift_max = lift_max.max(lift);
+                peak_n = peak_n.max(f.norm() * 1e-3);
+                b.reset_forces(true);
+                b.add_force(v(f.x, f.y, f.z), true);
+            }
         }
         world.step();
+        taken += 1;
     }
-    let (rest, mut stats) = settle_world(&mut world, &handles, &frame, settings, start);
-    stats.steps += steps;
-    stats.simulated_s += steps as f64 * settings.dt_s;
-    (rest, stats)
+    let swept_mm = s;
+    world.remove_body_with_colliders(tool, true);
+    let (rest, mut settle) = settle_world(&mut world, &handles, &frame, settings, start);
+    settle.steps += taken;
+    settle.simulated_s += taken as f64 * settings.dt_s;
+    (
+        rest,
+        StirStats {
+            settle,
+            swept_mm,
+            stalled,
+            peak_force_n: peak_n,
+            max_lift_mm: lift_max,
+        },
+    )
 }
+
+/// Mass of the force-limited stir tool (the closed gripper), kg.
+const TOOL_MASS_KG: f64 = 0.2;
+/// Natural frequency of the stir tool's position servo, Hz.
+const TOOL_SERVO_HZ: f64 = 40.0;
 
 /// The collision shape of one spring as physics and the pick judge use it: the rendered wire
 /// (`segments_per_turn` pieces per turn) as a compound of capsules and cut hulls, in the
