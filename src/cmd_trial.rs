@@ -55,6 +55,10 @@ pub struct TrialArgs {
     /// fingers on it and draw it away) before stirring the whole pile.
     #[arg(long)]
     no_nudge: bool,
+    /// Try detections with a confidence under this (few of their highlights paired) after
+    /// the others (0: in height order only).
+    #[arg(long, default_value_t = 0.6)]
+    min_confidence: f64,
     /// Descend unguarded, as the paper's arm: through whatever is in the way instead of
     /// stopping at the first contact (the preset's `gripper.guarded_descent`).
     #[arg(long)]
@@ -118,6 +122,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         max_stirs: args.max_stirs,
         stir_max_force_n: (!args.kinematic_stir).then_some(args.stir_force.max(0.1)),
         nudge: !args.no_nudge,
+        min_confidence: args.min_confidence,
         ..TrialOptions::default()
     };
     eprintln!(

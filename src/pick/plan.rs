@@ -67,25 +67,18 @@ pub fn targets_in_cell(
         .collect()
 }
 
-/// Whether each of `targets` (cell frame) can rest where it was detected: on the floor (its
-/// lowest point at most a spring radius above it), against a wall (its body within a spring
-/// radius of one), or on steel whose top is near its underside: a point of `steel_mm` (seen
-/// highlights that no detection used) or the top of another detection, at most a spring
-/// diameter from the axis across and between a spring diameter under the underside and a
-/// radius over it. A detection that could only float is a false one (two springs'
+/// Whether each of `targets` (cell frame) can rest where it was detected: its lowest point on
+/// the floor (at most a spring radius above it) or on steel whose top is near it: a point of
+/// `steel_mm` (seen highlights that no detection used) or the top of another detection, at
+/// most a spring diameter from the axis across and between a spring diameter under the
+/// lowest point and a radius over it. (A spring leaning on a wall rests its lower end on
+/// something all the same.) A detection that could only float is a false one (two springs'
 /// highlights paired wrongly, far above what is there); a real spring always rests on
 /// something, though what it rests on may be out of view.
 #[must_use]
-pub fn resting(
-    targets: &[Target],
-    steel_mm: &[Point3<f64>],
-    cell: &Cell,
-    spec: &SpringSpec,
-) -> Vec<bool> {
+pub fn resting(targets: &[Target], steel_mm: &[Point3<f64>], spec: &SpringSpec) -> Vec<bool> {
     let r = 0.5 * spec.outer_diameter_mm;
     let half = 0.5 * spec.free_length_mm;
-    let b = &cell.part_box;
-    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     // The tops of the detections, five points along each.
     let tops: Vec<(usize, Point3<f64>)> = targets
         .iter()
@@ -105,11 +98,6 @@ pub fn resting(
                 .clamp(0.0, std::f64::consts::FRAC_PI_2);
             let low = t.center.z - half * theta.sin() - r * theta.cos();
             if low <= r {
-                return true;
-            }
-            // Horizontal reach of the body from its centre along x and y.
-            let (ax, ay) = (half * t.axis.x.abs() + r, half * t.axis.y.abs() + r);
-            if t.center.x.abs() + ax >= hx - r || t.center.y.abs() + ay >= hy - r {
                 return true;
             }
             let (a, e) = (t.center - t.axis * half, t.center + t.axis * half);
@@ -598,7 +586,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_detection_rests_on_the_floor_a_wall_or_steel_under_it_and_a_floating_one_does_not() {
+    fn a_detection_rests_on_the_floor_or_on_steel_under_it_and_a_floating_one_does_not() {
         let spec = SpringSpec::paper();
         let cell = Cell::paper();
         let r = 0.5 * spec.outer_diameter_mm;
@@ -616,23 +604,26 @@ mod tests {
             lying_at(1, 2.0, 3.0, 3.0 * r + 0.5),
             lying_at(2, 4.0, -2.0, 70.0),
         ];
-        let rest = resting(&targets, &[], &cell, &spec);
+        let rest = resting(&targets, &[], &spec);
         assert_eq!(rest, vec![true, true, false]);
         // A seen highlight under the third, at its underside: now it can rest there.
-        let rest = resting(
-            &targets,
-            &[Point3::new(10.0, -4.0, 70.0 - r - 1.0)],
-            &cell,
-            &spec,
-        );
+        let rest = resting(&targets, &[Point3::new(10.0, -4.0, 70.0 - r - 1.0)], &spec);
         assert_eq!(rest, vec![true, true, true]);
         // ... but not one beside it, more than a spring diameter off its axis.
-        let rest = resting(&targets, &[Point3::new(10.0, 30.0, 70.0 - r)], &cell, &spec);
+        let rest = resting(&targets, &[Point3::new(10.0, 30.0, 70.0 - r)], &spec);
         assert!(!rest[2]);
-        // Leaning on a wall: high up, but its body reaches the wall.
+        // Lying high beside a wall, with nothing under it: it floats all the same.
         let hx = 0.5 * cell.part_box.inner_size_mm[0];
         let wall = [lying_at(0, hx - 0.5 * spec.free_length_mm - r, 0.0, 40.0)];
-        assert_eq!(resting(&wall, &[], &cell, &spec), vec![true]);
+        assert_eq!(resting(&wall, &[], &spec), vec![false]);
+        // Inclined 60 deg, its lower end on the floor: resting.
+        let (s, c) = 60f64.to_radians().sin_cos();
+        let leaning = [Target {
+            axis: Vector3::new(c, 0.0, s),
+            theta_deg: 60.0,
+            ..lying_at(0, 0.0, 0.0, 0.5 * spec.free_length_mm * s + r * c)
+        }];
+        assert_eq!(resting(&leaning, &[], &spec), vec![true]);
     }
 
     fn lying(detection: usize, x: f64, y: f64, axis: Vector3<f64>) -> Target {

@@ -11,6 +11,10 @@ use crate::sim::physics::StirPath;
 use nalgebra::Point3;
 use serde::Serialize;
 
+/// Under this many points of steel in its band a sweep goes low: a spring radius above the
+/// floor.
+const SPARSE_BAND: usize = 5;
+
 /// A force-limited sweep stops when the fingers lag this far behind the commanded path, mm:
 /// the arm's protective stop on a jam.
 pub const STALL_LAG_MM: f64 = 5.0;
@@ -131,8 +135,8 @@ impl StirPlan {
 /// their sense), from next to one wall to two spring diameters short of the other. The line
 /// is the one, of those the fingers and palm fit along with `margin_mm` to the walls, through
 /// the most steel in a band one spring diameter wide; the fingertips go one spring diameter
-/// below the top of the steel in that band (its 80th percentile height), no lower than a
-/// spring radius above the floor. `steel_mm` are the points known to be steel: highlights
+/// below the top of the steel in that band (its 80th percentile height; with fewer than five
+/// points, the floor), no lower than a spring radius above the floor. `steel_mm` are the points known to be steel: highlights
 /// seen in both images and the tops of recognised springs (cell frame). `None` when the box
 /// is too small for the gripper.
 #[must_use]
@@ -196,7 +200,9 @@ pub fn plan_stir(
         .map(|p| p.z)
         .collect();
     heights.sort_by(f64::total_cmp);
-    let top = if heights.is_empty() {
+    // Fewer than a spring's worth of points (a few stray pairings, or nothing seen at all)
+    // say nothing of a top: then the sweep goes low, where a spring the cameras miss lies.
+    let top = if heights.len() < SPARSE_BAND {
         0.0
     } else {
         heights[((0.8 * heights.len() as f64) as usize).min(heights.len() - 1)]
@@ -350,8 +356,17 @@ mod tests {
         let s1 = plan_stir(&cell, &spec, &g, &steel, 1, 3.0).unwrap();
         assert!(s1.direction[1].abs() > 0.99);
         // A low pile: no lower than a spring radius above the floor.
-        let flat = [Point3::new(0.0, 0.0, 18.0)];
+        let flat: Vec<Point3<f64>> = (0..6)
+            .map(|i| Point3::new(f64::from(i), 0.0, 18.0))
+            .collect();
         let s = plan_stir(&cell, &spec, &g, &flat, 0, 3.0).unwrap();
         assert!((s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9);
+        // Two stray points high up say nothing of a pile: the sweep goes low.
+        let stray = [Point3::new(0.0, 0.0, 64.0), Point3::new(5.0, 0.0, 63.0)];
+        let s = plan_stir(&cell, &spec, &g, &stray, 0, 3.0).unwrap();
+        assert!(
+            (s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9,
+            "{s:?}"
+        );
     }
 }

@@ -565,6 +565,9 @@ pub struct TrialOptions {
     /// in a row before the run ends; a pick that holds resets the count. 0: never stir, as
     /// the paper. Only with `collision_check`.
     pub max_stirs: usize,
+    /// Detections with a confidence under this (the share of their highlights paired, times
+    /// the template score) are tried after the others: most are false pairings.
+    pub min_confidence: f64,
     /// Before stirring, nudge a detected spring whose grasp a wall or a neighbour blocks
     /// away from it ([`plan_nudge`]). Only with `collision_check`.
     pub nudge: bool,
@@ -596,6 +599,7 @@ impl Default for TrialOptions {
             max_tries_per_place: 2,
             max_stirs: 3,
             nudge: true,
+            min_confidence: 0.6,
             stir_speed_mm_s: 100.0,
             stir_max_force_n: Some(STIR_MAX_FORCE_N),
             gripper_time_s: 0.3,
@@ -1071,10 +1075,17 @@ pub fn run_once(
             options.retry_radius_mm,
             options.max_tries_per_place,
         );
-        // Detections that could only float come last: most are false ones.
+        // Detections that could only float come last, and before them those with few of
+        // their highlights paired: most of either are false ones.
         if options.collision_check && options.highlight_points {
-            let rest = resting(&targets, &points, cell, &params.spring);
-            order.sort_by_key(|&i| !rest.get(i).copied().unwrap_or(true));
+            let rest = resting(&targets, &points, &params.spring);
+            let doubtful = |i: usize| {
+                targets
+                    .get(i)
+                    .and_then(|t| output.detections.springs.get(t.detection))
+                    .is_some_and(|s| s.confidence < options.min_confidence)
+            };
+            order.sort_by_key(|&i| (!rest.get(i).copied().unwrap_or(true), doubtful(i)));
         }
         let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
