@@ -55,9 +55,9 @@ pub struct TrialArgs {
     /// fingers on it and draw it away) before stirring the whole pile.
     #[arg(long)]
     no_nudge: bool,
-    /// Try detections with a confidence under this (few of their highlights paired) after
-    /// the others (0: in height order only).
-    #[arg(long, default_value_t = 0.6)]
+    /// Try detections with a confidence under this (few of their highlights paired) only
+    /// once `--max-stirs` stirs in a row brought nothing else within reach (0: at once).
+    #[arg(long, default_value_t = 0.5)]
     min_confidence: f64,
     /// Descend unguarded, as the paper's arm: through whatever is in the way instead of
     /// stopping at the first contact (the preset's `gripper.guarded_descent`).
@@ -179,7 +179,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
             Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),
         };
         eprintln!(
-            "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
+            "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {}, confidence {:.2}{} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
             run + 1,
             a.springs_in_box,
             a.detected,
@@ -192,6 +192,8 @@ pub fn run(args: &TrialArgs) -> Result<()> {
             a.tilt_deg,
             a.clearance_mm
                 .map_or_else(|| "-".to_owned(), |c| format!("{c:.1} mm")),
+            a.confidence,
+            if a.resting { "" } else { ", floating" },
             what,
             a.times.render_s,
             a.times.detect_s,

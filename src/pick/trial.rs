@@ -566,7 +566,8 @@ pub struct TrialOptions {
     /// the paper. Only with `collision_check`.
     pub max_stirs: usize,
     /// Detections with a confidence under this (the share of their highlights paired, times
-    /// the template score) are tried after the others: most are false pairings.
+    /// the template score) are tried only once stirring has brought nothing else within
+    /// reach (`max_stirs` stirs in a row): most are false pairings.
     pub min_confidence: f64,
     /// Before stirring, nudge a detected spring whose grasp a wall or a neighbour blocks
     /// away from it ([`plan_nudge`]). Only with `collision_check`.
@@ -599,7 +600,7 @@ impl Default for TrialOptions {
             max_tries_per_place: 2,
             max_stirs: 3,
             nudge: true,
-            min_confidence: 0.6,
+            min_confidence: 0.5,
             stir_speed_mm_s: 100.0,
             stir_max_force_n: Some(STIR_MAX_FORCE_N),
             gripper_time_s: 0.3,
@@ -646,6 +647,12 @@ pub struct Attempt {
     pub tilt_deg: f64,
     /// Planned clearance, mm (None without collision check).
     pub clearance_mm: Option<f64>,
+    /// The detection's confidence (share of its highlights paired, times the template
+    /// score).
+    pub confidence: f64,
+    /// Whether the detection could rest where it was seen ([`resting`]): on the floor or on
+    /// steel under it.
+    pub resting: bool,
     /// How it ended.
     pub outcome: Outcome,
     /// What the cycle took.
@@ -1075,18 +1082,32 @@ pub fn run_once(
             options.retry_radius_mm,
             options.max_tries_per_place,
         );
-        // Detections that could only float come last, and before them those with few of
-        // their highlights paired: most of either are false ones.
-        if options.collision_check && options.highlight_points {
-            let rest = resting(&targets, &points, &params.spring);
-            let doubtful = |i: usize| {
-                targets
-                    .get(i)
-                    .and_then(|t| output.detections.springs.get(t.detection))
-                    .is_some_and(|s| s.confidence < options.min_confidence)
-            };
-            order.sort_by_key(|&i| (!rest.get(i).copied().unwrap_or(true), doubtful(i)));
-        }
+        // Detections that could only float come last: most are false ones.
+        let rest = resting(&targets, &points, &params.spring);
+        let confidences: Vec<f64> = targets
+            .iter()
+            .map(|t| {
+                output
+                    .detections
+                    .springs
+                    .get(t.detection)
+                    .map_or(1.0, |s| s.confidence)
+            })
+            .collect();
+        let confidence = |i: usize| confidences.get(i).copied().unwrap_or(1.0);
+        let deferred = if options.collision_check && options.highlight_points {
+            // Doubtful detections wait while stirring may still bring a better one within
+            // reach.
+            let defer = stirs_in_a_row < options.max_stirs;
+            plausible_first(
+                &mut order,
+                &rest,
+                &confidences,
+                defer.then_some(options.min_confidence),
+            )
+        } else {
+            0
+        };
         let mut chosen: Option<(GraspPlan, ObstacleModel)> = None;
         let mut blocked = 0;
         // What blocked each detection with the last model tried: "spring", "box wall", ...
@@ -1148,18 +1169,26 @@ pub fn run_once(
                 format!("{consecutive} failed picks in a row")
             } else if targets.is_empty() {
                 "nothing detected".to_owned()
-            } else if given_up > 0 {
-                format!(
-                    "no feasible grasp among {} detected (closest to: {by}; {given_up} more \
-                     given up after {} failed tries each)",
-                    order.len(),
-                    options.max_tries_per_place.max(1)
-                )
             } else {
-                format!(
-                    "no feasible grasp among {} detected (closest to: {by})",
-                    order.len()
-                )
+                let closest = if by.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (closest to: {by})")
+                };
+                let mut why = format!("no feasible grasp among {} detected{closest}", order.len());
+                if given_up > 0 {
+                    why.push_str(&format!(
+                        "; {given_up} more given up after {} failed tries each",
+                        options.max_tries_per_place.max(1)
+                    ));
+                }
+                if deferred > 0 {
+                    why.push_str(&format!(
+                        "; {deferred} doubtful (confidence under {}) kept for after stirring",
+                        options.min_confidence
+                    ));
+                }
+                why
             };
             // A detected spring blocked by a wall or a neighbour is nudged away from it,
             // once per place until a pick holds, before the whole pile is stirred.
@@ -1278,6 +1307,8 @@ pub fn run_once(
             grasp_mm: [plan.frame.grasp.x, plan.frame.grasp.y, plan.frame.grasp.z],
             tilt_deg: plan.frame.tilt_deg(),
             clearance_mm: plan.clearance_mm.is_finite().then_some(plan.clearance_mm),
+            confidence: confidence(plan.target),
+            resting: rest.get(plan.target).copied().unwrap_or(true),
             outcome: Outcome::Failed {
                 cause: Cause::MissedGrasp,
                 detail: String::new(),
@@ -1653,6 +1684,25 @@ pub fn run(
     ))
 }
 
+/// Reorders a pick `order` (indices into `resting` and `confidence`, one per detection) so
+/// detections that could only float come last (most are false ones), keeping the order
+/// otherwise; with `defer_under`, drops those with a confidence under it (few of their
+/// highlights paired: most are false pairings) and returns how many it dropped.
+pub fn plausible_first(
+    order: &mut Vec<usize>,
+    resting: &[bool],
+    confidence: &[f64],
+    defer_under: Option<f64>,
+) -> usize {
+    order.sort_by_key(|&i| !resting.get(i).copied().unwrap_or(true));
+    let Some(min) = defer_under else {
+        return 0;
+    };
+    let before = order.len();
+    order.retain(|&i| confidence.get(i).copied().unwrap_or(1.0) >= min);
+    before - order.len()
+}
+
 /// The order in which to try the detections whose grasp points are `grasps` (already highest
 /// first): those near grasps that failed earlier in the run (within `radius_mm`) after the
 /// others, fewest failures first; those near `max_tries` or more failures not at all. Returns the
@@ -1681,6 +1731,22 @@ pub fn pick_order(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floating_detections_go_last_and_doubtful_ones_wait_only_when_told() {
+        // Heights order 0..4; 1 floats, 3 is doubtful.
+        let resting = [true, false, true, true];
+        let confidence = [1.0, 0.9, 0.95, 0.3];
+        let mut order = vec![0, 1, 2, 3];
+        assert_eq!(plausible_first(&mut order, &resting, &confidence, None), 0);
+        assert_eq!(order, vec![0, 2, 3, 1]);
+        let mut order = vec![0, 1, 2, 3];
+        assert_eq!(
+            plausible_first(&mut order, &resting, &confidence, Some(0.5)),
+            1
+        );
+        assert_eq!(order, vec![0, 2, 1]);
+    }
 
     #[test]
     fn a_place_that_failed_twice_is_not_tried_again() {
