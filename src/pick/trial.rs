@@ -566,8 +566,9 @@ pub struct TrialOptions {
     /// the paper. Only with `collision_check`.
     pub max_stirs: usize,
     /// Detections with a confidence under this (the share of their highlights paired, times
-    /// the template score) are tried only once stirring has brought nothing else within
-    /// reach (`max_stirs` stirs in a row): most are false pairings.
+    /// the template score), and those that could only float ([`resting`]), are tried only
+    /// once stirring has brought nothing else within reach (`max_stirs` stirs in a row): most
+    /// are false pairings.
     pub min_confidence: f64,
     /// Before stirring, nudge a detected spring whose grasp a wall or a neighbour blocks
     /// away from it ([`plan_nudge`]). Only with `collision_check`.
@@ -1096,8 +1097,8 @@ pub fn run_once(
             .collect();
         let confidence = |i: usize| confidences.get(i).copied().unwrap_or(1.0);
         let deferred = if options.collision_check && options.highlight_points {
-            // Doubtful detections wait while stirring may still bring a better one within
-            // reach.
+            // Implausible detections (floating or doubtful) wait while stirring may still
+            // bring a better one within reach.
             let defer = stirs_in_a_row < options.max_stirs;
             plausible_first(
                 &mut order,
@@ -1184,7 +1185,8 @@ pub fn run_once(
                 }
                 if deferred > 0 {
                     why.push_str(&format!(
-                        "; {deferred} doubtful (confidence under {}) kept for after stirring",
+                        "; {deferred} implausible (floating or confidence under {}) kept for \
+                         after stirring",
                         options.min_confidence
                     ));
                 }
@@ -1685,21 +1687,23 @@ pub fn run(
 }
 
 /// Reorders a pick `order` (indices into `resting` and `confidence`, one per detection) so
-/// detections that could only float come last (most are false ones), keeping the order
-/// otherwise; with `defer_under`, drops those with a confidence under it (few of their
-/// highlights paired: most are false pairings) and returns how many it dropped.
+/// detections that could only float come last, keeping the order otherwise; with
+/// `defer_under`, drops the implausible ones, those that could only float and those with a
+/// confidence under it (few of their highlights paired), and returns how many it dropped.
+/// Most of either are false pairings.
 pub fn plausible_first(
     order: &mut Vec<usize>,
     resting: &[bool],
     confidence: &[f64],
     defer_under: Option<f64>,
 ) -> usize {
-    order.sort_by_key(|&i| !resting.get(i).copied().unwrap_or(true));
+    let rests = |i: usize| resting.get(i).copied().unwrap_or(true);
+    order.sort_by_key(|&i| !rests(i));
     let Some(min) = defer_under else {
         return 0;
     };
     let before = order.len();
-    order.retain(|&i| confidence.get(i).copied().unwrap_or(1.0) >= min);
+    order.retain(|&i| rests(i) && confidence.get(i).copied().unwrap_or(1.0) >= min);
     before - order.len()
 }
 
@@ -1733,7 +1737,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn floating_detections_go_last_and_doubtful_ones_wait_only_when_told() {
+    fn floating_detections_go_last_and_implausible_ones_wait_only_when_told() {
         // Heights order 0..4; 1 floats, 3 is doubtful.
         let resting = [true, false, true, true];
         let confidence = [1.0, 0.9, 0.95, 0.3];
@@ -1743,9 +1747,9 @@ mod tests {
         let mut order = vec![0, 1, 2, 3];
         assert_eq!(
             plausible_first(&mut order, &resting, &confidence, Some(0.5)),
-            1
+            2
         );
-        assert_eq!(order, vec![0, 2, 1]);
+        assert_eq!(order, vec![0, 2]);
     }
 
     #[test]
