@@ -530,7 +530,9 @@ impl WorkbenchApp {
     #[must_use]
     pub fn busy(&self) -> bool {
         self.received < self.requested
-            || self.render.as_ref().is_some_and(RenderWorker::busy)
+            // Until its frame is taken and sent to detection, not only while it renders:
+            // between the two the workbench would look idle with the old result up.
+            || self.render.is_some()
             || self.calib_panel.busy()
     }
 

@@ -325,9 +325,16 @@ impl RenderWorker {
         self.busy.load(Ordering::Relaxed)
     }
 
-    /// The finished frame and the seconds it took, once.
+    /// The finished frame and the seconds it took, once; an error when the render thread
+    /// ended (or never started) without one.
     pub fn poll(&self) -> Option<Result<(Frame, f64), String>> {
-        self.rx.try_recv().ok()
+        match self.rx.try_recv() {
+            Ok(done) => Some(done),
+            Err(std::sync::mpsc::TryRecvError::Empty) => None,
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                Some(Err("the render thread ended without a result".to_owned()))
+            }
+        }
     }
 }
 

@@ -1232,13 +1232,14 @@ pub fn run_once(
                     attempts.len(),
                     targets.len(),
                 )? {
-                    let step = progress(&CycleView {
-                        decision: Decision::Stir(&record),
-                        left: &left,
-                        right: &right,
-                        detections: &output.detections,
-                    })?;
-                    stirs.push(record);
+                    let step = report_stir(
+                        &mut progress,
+                        &mut stirs,
+                        record,
+                        &left,
+                        &right,
+                        &output.detections,
+                    )?;
                     if step == Step::Stop {
                         break "stopped".to_owned();
                     }
@@ -1280,13 +1281,14 @@ pub fn run_once(
             failed_grasps.clear();
             felt.clear();
             nudged.clear();
-            let step = progress(&CycleView {
-                decision: Decision::Stir(&record),
-                left: &left,
-                right: &right,
-                detections: &output.detections,
-            })?;
-            stirs.push(record);
+            let step = report_stir(
+                &mut progress,
+                &mut stirs,
+                record,
+                &left,
+                &right,
+                &output.detections,
+            )?;
             if step == Step::Stop {
                 break "stopped".to_owned();
             }
@@ -1463,6 +1465,26 @@ pub fn run_once(
         end,
         pour_s,
     })
+}
+
+/// Shows a stir to `progress` with the images and detections it was planned on, and keeps
+/// it in `stirs`; what `progress` wants next.
+fn report_stir(
+    progress: &mut impl FnMut(&CycleView<'_>) -> Result<Step, TrialError>,
+    stirs: &mut Vec<StirRecord>,
+    record: StirRecord,
+    left: &GrayImage,
+    right: &GrayImage,
+    detections: &crate::vision::output::Detections,
+) -> Result<Step, TrialError> {
+    let step = progress(&CycleView {
+        decision: Decision::Stir(&record),
+        left,
+        right,
+        detections,
+    })?;
+    stirs.push(record);
+    Ok(step)
 }
 
 /// Stirs the pile once ([`plan_stir`], the `k`-th stir of the run, through `steel`): the
