@@ -55,8 +55,9 @@ pub struct TrialArgs {
     /// fingers on it and draw it away) before stirring the whole pile.
     #[arg(long)]
     no_nudge: bool,
-    /// Try detections with a confidence under this (few of their highlights paired) only
-    /// once `--max-stirs` stirs in a row brought nothing else within reach (0: at once).
+    /// Try detections with a confidence under this (few of their highlights paired), and
+    /// those that could only float, only once `--max-stirs` stirs in a row brought nothing
+    /// else within reach (0: only the floating ones wait).
     #[arg(long, default_value_t = 0.5)]
     min_confidence: f64,
     /// Descend unguarded, as the paper's arm: through whatever is in the way instead of

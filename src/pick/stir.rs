@@ -136,9 +136,9 @@ impl StirPlan {
 /// is the one, of those the fingers and palm fit along with `margin_mm` to the walls, through
 /// the most steel in a band one spring diameter wide; the fingertips go one spring diameter
 /// below the top of the steel in that band (its 80th percentile height; with fewer than five
-/// points, the floor), no lower than a spring radius above the floor. `steel_mm` are the points known to be steel: highlights
-/// seen in both images and the tops of recognised springs (cell frame). `None` when the box
-/// is too small for the gripper.
+/// points, the floor), no lower than a spring radius above the floor. `steel_mm` are the
+/// points known to be steel: highlights seen in both images and the tops of recognised
+/// springs (cell frame). `None` when the box is too small for the gripper.
 #[must_use]
 pub fn plan_stir(
     cell: &Cell,

@@ -1083,7 +1083,8 @@ pub fn run_once(
             options.retry_radius_mm,
             options.max_tries_per_place,
         );
-        // Detections that could only float come last: most are false ones.
+        // Whether each detection could rest where it was seen, and its confidence: the pick
+        // order uses them, and each attempt records them.
         let rest = resting(&targets, &points, &params.spring);
         let confidences: Vec<f64> = targets
             .iter()
@@ -1095,7 +1096,6 @@ pub fn run_once(
                     .map_or(1.0, |s| s.confidence)
             })
             .collect();
-        let confidence = |i: usize| confidences.get(i).copied().unwrap_or(1.0);
         let deferred = if options.collision_check && options.highlight_points {
             // Implausible detections (floating or doubtful) wait while stirring may still
             // bring a better one within reach.
@@ -1207,6 +1207,7 @@ pub fn run_once(
             } else {
                 None
             };
+            let mut record = None;
             if let Some((i, away)) = nudge {
                 nudged.push(targets[i].center);
                 let what = match blocked_by.iter().find(|(j, _)| *j == i) {
@@ -1220,7 +1221,7 @@ pub fn run_once(
                     "{why}: nudging detection {} away from {what}",
                     targets[i].detection
                 );
-                if let Some(record) = nudge_once(
+                record = nudge_once(
                     &mut box_,
                     &robot,
                     cell,
@@ -1231,64 +1232,55 @@ pub fn run_once(
                     why,
                     attempts.len(),
                     targets.len(),
-                )? {
-                    let step = report_stir(
-                        &mut progress,
-                        &mut stirs,
-                        record,
-                        &left,
-                        &right,
-                        &output.detections,
-                    )?;
-                    if step == Step::Stop {
-                        break "stopped".to_owned();
+                )?;
+            }
+            // Nothing nudged: the whole pile is stirred.
+            let record = match record {
+                Some(r) => r,
+                None => {
+                    if !(options.collision_check && stirs_in_a_row < options.max_stirs) {
+                        break why;
                     }
-                    continue;
-                }
-            }
-            if !(options.collision_check && stirs_in_a_row < options.max_stirs) {
-                break why;
-            }
-            // Stir: what is known to be steel, the unrecognised highlights and the tops of the
-            // recognised springs, shows where the pile is crowded.
-            let steel: Vec<Point3<f64>> = points
-                .iter()
-                .copied()
-                .chain(
-                    targets
+                    // What is known to be steel, the unrecognised highlights and the tops of
+                    // the recognised springs, shows where the pile is crowded.
+                    let steel: Vec<Point3<f64>> = points
                         .iter()
-                        .map(|t| t.center + Vector3::z() * (0.5 * params.spring.outer_diameter_mm)),
-                )
-                .collect();
-            let Some(record) = stir_once(
-                &mut box_,
-                &robot,
-                cell,
-                params,
-                options,
-                &steel,
-                stirs.len(),
-                why.clone(),
-                attempts.len(),
-                targets.len(),
-            )?
-            else {
-                break why;
+                        .copied()
+                        .chain(targets.iter().map(|t| {
+                            t.center + Vector3::z() * (0.5 * params.spring.outer_diameter_mm)
+                        }))
+                        .collect();
+                    let Some(r) = stir_once(
+                        &mut box_,
+                        &robot,
+                        cell,
+                        params,
+                        options,
+                        &steel,
+                        stirs.len(),
+                        why.clone(),
+                        attempts.len(),
+                        targets.len(),
+                    )?
+                    else {
+                        break why;
+                    };
+                    stirs_in_a_row += 1;
+                    consecutive = 0;
+                    // The pile has changed: places that failed may hold springs now.
+                    failed_grasps.clear();
+                    felt.clear();
+                    nudged.clear();
+                    r
+                }
             };
-            stirs_in_a_row += 1;
-            consecutive = 0;
-            // The pile has changed: places that failed may hold springs now.
-            failed_grasps.clear();
-            felt.clear();
-            nudged.clear();
-            let step = report_stir(
-                &mut progress,
-                &mut stirs,
-                record,
-                &left,
-                &right,
-                &output.detections,
-            )?;
+            let step = progress(&CycleView {
+                decision: Decision::Stir(&record),
+                left: &left,
+                right: &right,
+                detections: &output.detections,
+            })?;
+            stirs.push(record);
             if step == Step::Stop {
                 break "stopped".to_owned();
             }
@@ -1311,7 +1303,7 @@ pub fn run_once(
             grasp_mm: [plan.frame.grasp.x, plan.frame.grasp.y, plan.frame.grasp.z],
             tilt_deg: plan.frame.tilt_deg(),
             clearance_mm: plan.clearance_mm.is_finite().then_some(plan.clearance_mm),
-            confidence: confidence(plan.target),
+            confidence: confidences.get(plan.target).copied().unwrap_or(1.0),
             resting: rest.get(plan.target).copied().unwrap_or(true),
             outcome: Outcome::Failed {
                 cause: Cause::MissedGrasp,
@@ -1465,26 +1457,6 @@ pub fn run_once(
         end,
         pour_s,
     })
-}
-
-/// Shows a stir to `progress` with the images and detections it was planned on, and keeps
-/// it in `stirs`; what `progress` wants next.
-fn report_stir(
-    progress: &mut impl FnMut(&CycleView<'_>) -> Result<Step, TrialError>,
-    stirs: &mut Vec<StirRecord>,
-    record: StirRecord,
-    left: &GrayImage,
-    right: &GrayImage,
-    detections: &crate::vision::output::Detections,
-) -> Result<Step, TrialError> {
-    let step = progress(&CycleView {
-        decision: Decision::Stir(&record),
-        left,
-        right,
-        detections,
-    })?;
-    stirs.push(record);
-    Ok(step)
 }
 
 /// Stirs the pile once ([`plan_stir`], the `k`-th stir of the run, through `steel`): the
