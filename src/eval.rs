@@ -49,6 +49,14 @@ pub struct MatchError {
     pub height_mm: f64,
     /// Horizontal distance of the centres (in the reference plane), mm.
     pub horizontal_mm: f64,
+    /// The horizontal error's component along the true axis' direction in the plane, mm,
+    /// signed toward the higher end (0 for an upright spring, whose axis has no direction in
+    /// the plane).
+    pub along_axis_mm: f64,
+    /// The horizontal error's component across the true axis in the plane, mm, signed along
+    /// the plane normal crossed with the in-plane axis direction (all of the horizontal error
+    /// for an upright spring).
+    pub across_axis_mm: f64,
     /// Angle between the axes (sign-insensitive), degrees.
     pub axis_deg: f64,
     /// Estimated minus true theta, degrees.
@@ -108,7 +116,16 @@ pub fn score(detections: &Detections, truth: &[SpringTruth], plane_normal: [f64;
     for (ti, di) in pairs {
         let (t, d) = (&truth[ti], &detections.springs[di]);
         let e = nalgebra::Vector3::from(d.center_mm) - nalgebra::Vector3::from(t.center_mm);
-        let horizontal = (e - n * e.dot(&n)).norm();
+        let e_plane = e - n * e.dot(&n);
+        let horizontal = e_plane.norm();
+        // The true axis points toward the cameras (against the plane normal), so its in-plane
+        // part points toward the higher end.
+        let t_axis = nalgebra::Vector3::from(t.axis);
+        let (along_axis_mm, across_axis_mm) =
+            match (t_axis - n * t_axis.dot(&n)).try_normalize(1e-6) {
+                Some(along) => (e_plane.dot(&along), e_plane.dot(&n.cross(&along))),
+                None => (0.0, horizontal),
+            };
         let (a, b) = (
             nalgebra::Vector3::from(d.axis),
             nalgebra::Vector3::from(t.axis),
@@ -120,6 +137,8 @@ pub fn score(detections: &Detections, truth: &[SpringTruth], plane_normal: [f64;
             category: Category::of(t.theta_deg),
             height_mm: d.height_mm - t.height_mm,
             horizontal_mm: horizontal,
+            along_axis_mm,
+            across_axis_mm,
             axis_deg,
             theta_deg: d.theta_deg - t.theta_deg,
         });

@@ -584,8 +584,13 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                 .iter()
                 .map(|m| {
                     format!(
-                        "#{} dH {:+.2} dxy {:.2} dtheta {:+.1}",
-                        m.truth, m.height_mm, m.horizontal_mm, m.theta_deg
+                        "#{} dH {:+.2} dxy {:.2} (along {:+.2} across {:+.2}) dtheta {:+.1}",
+                        m.truth,
+                        m.height_mm,
+                        m.horizontal_mm,
+                        m.along_axis_mm,
+                        m.across_axis_mm,
+                        m.theta_deg
                     )
                 })
                 .collect();

@@ -129,6 +129,29 @@ pub enum EndType {
     Open,
 }
 
+/// Which way the coil winds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoilHand {
+    /// Right-hand helix: the wire turns counter-clockwise, seen from the end it runs toward
+    /// (the usual compression spring).
+    #[default]
+    Right,
+    /// Left-hand helix.
+    Left,
+}
+
+impl CoilHand {
+    /// +1 for a right-hand helix, -1 for a left-hand one.
+    #[must_use]
+    pub fn sign(self) -> f64 {
+        match self {
+            Self::Right => 1.0,
+            Self::Left => -1.0,
+        }
+    }
+}
+
 /// Dimensions of the spring type.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -143,6 +166,10 @@ pub struct SpringSpec {
     pub pitch_mm: f64,
     /// End shape: closed turns ground flat (end faces), closed turns, or open ends.
     pub end_type: EndType,
+    /// Which way the coil winds. The helix tilts each turn's wire by the lead angle, which
+    /// moves a highlight around the coil on an inclined spring (`vision::pose::axis_center`).
+    #[serde(default)]
+    pub hand: CoilHand,
 }
 
 impl SpringSpec {
@@ -155,6 +182,7 @@ impl SpringSpec {
             free_length_mm: 34.0,
             pitch_mm: 5.0,
             end_type: EndType::ClosedGround,
+            hand: CoilHand::Right,
         }
     }
 

@@ -318,3 +318,81 @@ fn the_inside_of_a_steep_spring_is_not_taken_for_a_spring() {
         "{notes:?}"
     );
 }
+
+/// The error of the detected centre along the true axis, mm, for the detection nearest the truth.
+fn along_axis_error_mm(
+    detections: &coilpick::vision::Detections,
+    truth: &scene::SpringTruth,
+) -> Option<(f64, Option<f64>)> {
+    let t = Vector3::from(truth.center_mm);
+    let axis = Vector3::from(truth.axis);
+    detections
+        .springs
+        .iter()
+        .map(|s| (Vector3::from(s.center_mm) - t, s.ends_shift_mm))
+        .filter(|(e, _)| e.norm() < 8.0)
+        .min_by(|a, b| a.0.norm().total_cmp(&b.0.norm()))
+        .map(|(e, shift)| (e.dot(&axis), shift))
+}
+
+#[test]
+fn the_silhouette_ends_place_a_lying_spring_along_its_axis() {
+    // The highlights, one per turn top, put the centre anywhere within about half a pitch along
+    // the axis, depending on how the spring is turned about it; its two ends against the floor
+    // do not.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = Params::simulated_cell().unwrap();
+    let mut highlights_only = params.clone();
+    highlights_only.pose.refine_ends = false;
+    let (with, without) = (
+        Pipeline::new(&rig, params.clone()).unwrap(),
+        Pipeline::new(&rig, highlights_only).unwrap(),
+    );
+    let mut worst_without: f64 = 0.0;
+    for spin in [0.3, 1.9, 3.5, 5.0] {
+        let at = [
+            cell.part_box.center_mm[0] + 20.0,
+            cell.part_box.center_mm[1] - 10.0,
+        ];
+        let (pose, blocks) = scene::single(&rig, &cell, &params.spring, at, 0.0, 30.0, spin);
+        let r = scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 9)
+            .unwrap();
+        let truth = &r.truth.springs[0];
+        let (err, shift) =
+            along_axis_error_mm(&with.run(&r.left, &r.right).unwrap(), truth).expect("found");
+        assert!(shift.is_some(), "spin {spin}: the ends were not used");
+        assert!(err.abs() < 0.4, "spin {spin}: {err:+.2} mm along the axis");
+        let (plain, none) =
+            along_axis_error_mm(&without.run(&r.left, &r.right).unwrap(), truth).expect("found");
+        assert!(none.is_none());
+        worst_without = worst_without.max(plain.abs());
+    }
+    assert!(
+        worst_without > 0.8,
+        "the highlights alone placed every spin within {worst_without:.2} mm"
+    );
+}
+
+#[test]
+fn a_spring_whose_end_meets_a_wall_keeps_its_highlight_centre() {
+    // Against the wall there is no uniform background beyond that end: the silhouette cannot say
+    // where the spring ends, and the highlights' centre stands.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = Params::simulated_cell().unwrap();
+    let wall_x = cell.part_box.center_mm[0] + 0.5 * cell.part_box.inner_size_mm[0];
+    let at = [
+        wall_x - 0.5 * params.spring.free_length_mm - 1.0,
+        cell.part_box.center_mm[1],
+    ];
+    let (pose, blocks) = scene::single(&rig, &cell, &params.spring, at, 0.0, 0.0, 1.2);
+    let r =
+        scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 10).unwrap();
+    let detections = Pipeline::new(&rig, params)
+        .unwrap()
+        .run(&r.left, &r.right)
+        .unwrap();
+    let (_, shift) = along_axis_error_mm(&detections, &r.truth.springs[0]).expect("found");
+    assert_eq!(shift, None);
+}

@@ -69,6 +69,8 @@ impl Centreline {
         let n = ((turns * segments_per_turn as f64).ceil() as usize).max(2);
         let du = turns / n as f64;
         let radius = spec.coil_radius_mm();
+        // A left-hand helix is the right-hand one mirrored in the x-z plane.
+        let hand = spec.hand.sign();
         // Integrate the pitch profile for z(u), then scale to the exact height.
         let mut z = vec![0.0; n + 1];
         for i in 1..=n {
@@ -83,12 +85,12 @@ impl Centreline {
             let (s, c) = angle.sin_cos();
             points.push(Point3::new(
                 radius * c,
-                radius * s,
+                hand * radius * s,
                 -0.5 * height + zi * scale,
             ));
             let u_here = (i as f64 * du).clamp(0.0, turns);
             let dz = pitch_at(spec, u_here, turns) * scale / std::f64::consts::TAU;
-            tangents.push(Vector3::new(-radius * s, radius * c, dz).normalize());
+            tangents.push(Vector3::new(-radius * s, hand * radius * c, dz).normalize());
         }
         Self {
             points,

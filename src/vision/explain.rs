@@ -589,6 +589,19 @@ pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Sectio
             s.grasp_mm[0], s.grasp_mm[1], s.grasp_mm[2], s.grasp_mode, s.confidence
         ),
     ];
+    if s.kind == super::SpringKind::Side {
+        pose.notes.push(match s.ends_shift_mm {
+            Some(shift) => format!(
+                "placed along the axis by its silhouette's two ends: moved {shift:+.2} mm from \
+                 the highlights' centre"
+            ),
+            None if params.pose.refine_ends => "along the axis: the highlights' centre (the \
+                 silhouette's ends were not both clear against a uniform background, or \
+                 disagreed by more than pose.ends_tolerance_mm)"
+                .to_owned(),
+            None => "along the axis: the highlights' centre (pose.refine_ends is off)".to_owned(),
+        });
+    }
     let mut sections = vec![pose];
     if s.kind == super::SpringKind::Side {
         let mut more = group(out, params, Side::Left, s.left.source_id);

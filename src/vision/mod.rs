@@ -6,6 +6,7 @@
 
 pub mod binarize;
 pub mod ellipse;
+pub mod ends;
 pub mod explain;
 pub mod grasp;
 pub mod grouping;

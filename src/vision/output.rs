@@ -131,6 +131,10 @@ pub struct Spring {
     pub theta_stereo_deg: Option<f64>,
     /// Whether stereo told which end is higher; otherwise `axis` may point the other way.
     pub axis_sign_known: bool,
+    /// How far the silhouette's two ends moved the centre along `axis`, mm
+    /// (`pose.refine_ends`); `null` when they were not used.
+    #[serde(default)]
+    pub ends_shift_mm: Option<f64>,
     /// The spring in the left image.
     pub left: ImageRef,
     /// The spring in the right image.
@@ -189,6 +193,7 @@ fn spring_from(
         theta_acos_deg: pose.theta_acos_deg,
         theta_stereo_deg: pose.theta_stereo_deg,
         axis_sign_known: pose.axis_sign_known,
+        ends_shift_mm: pose.ends_shift_mm,
         left,
         right,
     }
@@ -220,7 +225,7 @@ pub fn springs(
     for m in group_matches {
         let lg = &left.groups[m.left_group];
         let rg = &right.groups[m.right_group];
-        let Some(pose) = side_pose(
+        let Some(mut pose) = side_pose(
             rig,
             &params.spring,
             &params.pose,
@@ -231,6 +236,13 @@ pub fn springs(
         ) else {
             continue;
         };
+        pose.ends_shift_mm = super::ends::refine_along_axis(
+            rig,
+            &params.spring,
+            &params.pose,
+            (&left.image, &right.image),
+            &mut pose,
+        );
         // Judged only where it applies: an inclined spring whose higher end stereo told.
         let hollow = (params.pose.reject_inner_wall
             && pose.axis_sign_known
@@ -495,6 +507,7 @@ mod tests {
             theta_acos_deg: None,
             theta_stereo_deg: None,
             axis_sign_known: true,
+            ends_shift_mm: None,
             left: image_ref(),
             right: image_ref(),
         };

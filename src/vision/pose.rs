@@ -65,6 +65,18 @@ pub struct PoseConfig {
     /// the surface normal halves the directions to the camera and to the light. `null`: at the
     /// cameras (the paper's assumption; a light 70 mm beside them moves highlights about 0.4 mm).
     pub light_mm: Option<[f64; 3]>,
+    /// Beyond the paper: move a side spring along its axis to where its silhouette's two ends
+    /// are, when both stand out against a uniform background (`vision::ends`). The highlights
+    /// alone place the centre only to about half a pitch along the axis.
+    pub refine_ends: bool,
+    /// How much the band along the axis must differ from the background (mean or spread
+    /// across the band, gray levels) to count as steel.
+    pub ends_min_contrast: f64,
+    /// How far, mm, the two ends (and the two images) may disagree about the centre's shift and
+    /// still be used.
+    pub ends_tolerance_mm: f64,
+    /// How much uniform background, mm along the axis, must lie beyond each end.
+    pub ends_clear_mm: f64,
 }
 
 impl Default for PoseConfig {
@@ -85,6 +97,10 @@ impl Default for PoseConfig {
             inner_wall_min_curvature: 0.02,
             inner_wall_min_theta_deg: 20.0,
             light_mm: None,
+            refine_ends: true,
+            ends_min_contrast: 12.0,
+            ends_tolerance_mm: 0.8,
+            ends_clear_mm: 3.0,
         }
     }
 }
@@ -114,6 +130,9 @@ impl PoseConfig {
             0.0,
             10.0,
         )?;
+        Check::range("ends_min_contrast", self.ends_min_contrast, 1.0, 255.0)?;
+        Check::range("ends_tolerance_mm", self.ends_tolerance_mm, 0.0, 50.0)?;
+        Check::range("ends_clear_mm", self.ends_clear_mm, 0.5, 50.0)?;
         Check::range(
             "inner_wall_min_theta_deg",
             self.inner_wall_min_theta_deg,
@@ -165,6 +184,9 @@ pub struct Pose {
     pub theta_stereo_deg: Option<f64>,
     /// Whether the stereo data told which end of the axis is higher.
     pub axis_sign_known: bool,
+    /// How far the silhouette's ends moved the centre along `axis`, mm (`vision::ends`);
+    /// `None` when they were not used.
+    pub ends_shift_mm: Option<f64>,
 }
 
 /// A horizontal unit vector in the reference plane for an image direction `angle_rad`, and the
@@ -330,6 +352,7 @@ pub fn side_pose(
         theta_acos_deg: Some(theta_acos.to_degrees()),
         theta_stereo_deg: theta_stereo,
         axis_sign_known,
+        ends_shift_mm: None,
     })
 }
 
@@ -348,11 +371,13 @@ fn highlight_normal(surface: &Point3<f64>, light_mm: Option<&Point3<f64>>) -> Ve
 /// The axis point under a side highlight. A highlight lies where the wire's surface normal `n`
 /// halves the directions to the camera and to the light (the mirror condition); with the light
 /// at the camera `n` is the reversed view ray. The wire's centre is `r_wire` behind the surface
-/// along `n`. The wire's cross-section normals lie in the plane of the axis and the radial
-/// direction, so the radial direction is `n`'s component across the axis, and the axis lies
-/// `R_coil` from the wire's centre against it. For a lying spring under the camera that is
-/// `R_coil + r_wire` straight down; for an inclined one the wire is seen from above its top and
-/// the axis lies a full coil radius across.
+/// along `n`, and the axis `R_coil` from the wire's centre against the radial direction. The
+/// wire's cross-section normals lie in the plane across the wire's own direction, which the
+/// helix tilts by its lead angle: the radial direction is `n`'s component across the axis
+/// turned about the axis by `asin((n . axis) k / (R_coil |n_across|))`, `k = pitch / 2 pi`
+/// (signed by the coil's hand). For a lying spring under the camera that is `R_coil + r_wire`
+/// straight down; an inclined one is seen from above its top, so the axis lies a full coil
+/// radius across, and the highlight sits off the top by about `k tan theta` sideways.
 #[must_use]
 pub fn axis_center(
     surface: &Point3<f64>,
@@ -372,9 +397,18 @@ fn surface_offset(
     light_mm: Option<&Point3<f64>>,
 ) -> Vector3<f64> {
     let n = highlight_normal(surface, light_mm);
-    let radial = (n - axis * axis.dot(&n))
-        .try_normalize(1e-9)
-        .map_or_else(Vector3::zeros, |r| r * spring.coil_radius_mm());
+    let along = axis.dot(&n);
+    let across = n - axis * along;
+    let radius = spring.coil_radius_mm();
+    let radial = match across.try_normalize(1e-9) {
+        Some(u) => {
+            let lead_mm = spring.hand.sign() * spring.pitch_mm / std::f64::consts::TAU;
+            let sin_turn = (along * lead_mm / (radius * across.norm())).clamp(-1.0, 1.0);
+            let cos_turn = (1.0 - sin_turn * sin_turn).sqrt();
+            (u * cos_turn + axis.cross(&u) * sin_turn) * radius
+        }
+        None => Vector3::zeros(),
+    };
     radial + n * (0.5 * spring.wire_diameter_mm)
 }
 
@@ -504,6 +538,7 @@ pub fn end_face_pose(
         theta_acos_deg: Some(theta_ellipse.to_degrees()),
         theta_stereo_deg: theta_stereo,
         axis_sign_known: theta_stereo.is_some(),
+        ends_shift_mm: None,
     })
 }
 
@@ -537,6 +572,99 @@ mod tests {
         let flat = Vector3::x();
         let s = surface_point(&Point3::new(0.0, 0.0, 760.0), &flat, &spring, None);
         assert!((s.z - (760.0 - 9.0)).abs() < 1e-9);
+    }
+
+    /// The mirror point on the simulated wire nearest the middle of the spring: where the tube's
+    /// normal (across the centreline's tangent) can equal the half-vector `h`, on the side facing
+    /// the cameras. Returned in the camera frame, with the spring's pose `(center, rotation)`.
+    fn true_highlight(
+        spec: &SpringSpec,
+        center: &Point3<f64>,
+        rotation: &nalgebra::Rotation3<f64>,
+        light: Option<&Point3<f64>>,
+    ) -> Point3<f64> {
+        let line = crate::sim::spring::Centreline::new(spec, 720);
+        let r = line.wire_radius_mm;
+        let mut best: Option<(f64, Point3<f64>)> = None;
+        for i in 0..line.segments() {
+            let (p0, p1) = (
+                center + rotation * line.points[i].coords,
+                center + rotation * line.points[i + 1].coords,
+            );
+            let (t0, t1) = (rotation * line.tangents[i], rotation * line.tangents[i + 1]);
+            // The normal at the surface point is h; iterate since h depends on that point.
+            let mut h = highlight_normal(&p0, light);
+            let (mut f0, mut f1) = (h.dot(&t0), h.dot(&t1));
+            for _ in 0..3 {
+                if f0.signum() == f1.signum() {
+                    break;
+                }
+                let w = f0 / (f0 - f1);
+                let surface = p0 + (p1 - p0) * w + h * r;
+                h = highlight_normal(&surface, light);
+                (f0, f1) = (h.dot(&t0), h.dot(&t1));
+            }
+            if f0.signum() == f1.signum() {
+                continue;
+            }
+            let w = f0 / (f0 - f1);
+            let wire = p0 + (p1 - p0) * w;
+            // The side facing the cameras: the normal points away from the axis.
+            let radial = wire - center;
+            if radial.dot(&h) <= 0.0 {
+                continue;
+            }
+            let along = (wire - center).dot(&(rotation * Vector3::z())).abs();
+            if best.as_ref().is_none_or(|(a, _)| along < *a) {
+                best = Some((along, wire + h * r));
+            }
+        }
+        best.expect("a highlight on the wire").1
+    }
+
+    #[test]
+    fn axis_center_follows_the_helix_lead_on_inclined_springs() {
+        let light = Point3::new(25.5, -70.0, 0.0);
+        let center = Point3::new(30.0, 10.0, 760.0);
+        for hand in [
+            crate::params::CoilHand::Right,
+            crate::params::CoilHand::Left,
+        ] {
+            let spec = SpringSpec {
+                hand,
+                ..SpringSpec::paper()
+            };
+            for theta_deg in [0.0_f64, 20.0, 45.0, 60.0] {
+                // Axis (local z) inclined by theta from the floor (camera z is depth), toward
+                // the cameras; the spring turned about its axis by an odd angle.
+                let t = theta_deg.to_radians();
+                let tilt = nalgebra::Rotation3::rotation_between(
+                    &Vector3::z(),
+                    &Vector3::new(t.cos() * 0.6, t.cos() * 0.8, -t.sin()),
+                )
+                .unwrap();
+                let rotation = tilt * nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.7);
+                let axis = rotation * Vector3::z();
+                let surface = true_highlight(&spec, &center, &rotation, Some(&light));
+                let found = axis_center(&surface, &axis, &spec, Some(&light));
+                let off = found - center;
+                let off_axis_mm = (off - axis * off.dot(&axis)).norm();
+                assert!(
+                    off_axis_mm < 0.01,
+                    "{hand:?} theta {theta_deg}: {off_axis_mm:.3} mm off the axis"
+                );
+                // Without the lead the axis point would be about k tan(theta) to the side.
+                let lead_free = SpringSpec {
+                    pitch_mm: 1e-9,
+                    ..spec.clone()
+                };
+                let plain = axis_center(&surface, &axis, &lead_free, Some(&light)) - center;
+                let plain_mm = (plain - axis * plain.dot(&axis)).norm();
+                if theta_deg >= 45.0 {
+                    assert!(plain_mm > 0.5, "{hand:?} theta {theta_deg}: {plain_mm:.3}");
+                }
+            }
+        }
     }
 
     #[test]

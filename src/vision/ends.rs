@@ -1,0 +1,331 @@
+//! Beyond the paper: where a side spring's ends are, from its silhouette.
+//!
+//! The highlights give the axis line well but its position along that line only to about half
+//! a pitch: there is one highlight per turn, at the top of each turn, and where the first and
+//! last turn tops sit relative to the ground ends depends on how the spring happens to be
+//! turned about its axis. Where a spring lies on a clear background (isolated springs, the top
+//! of a sparse pile), the steel body stands out from the matte floor and its two ends can be
+//! found along the axis in the image: the end is where the band along the axis stops differing
+//! from the background beyond it. The spring's free length is known, so the two ends must agree;
+//! they are only used when they do, in each image on its own and between the images, and the
+//! background beyond each end is uniform. Otherwise the highlights' centre stands.
+
+use super::pose::{Pose, PoseConfig};
+use crate::calib::RectifiedRig;
+use crate::params::SpringSpec;
+use image::GrayImage;
+use nalgebra::{Point2, Point3, Vector2, Vector3};
+
+/// Which image of the rectified pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Camera {
+    Left,
+    Right,
+}
+
+fn project(rig: &RectifiedRig, camera: Camera, p: &Point3<f64>) -> Point2<f64> {
+    match camera {
+        Camera::Left => rig.project_left(p),
+        Camera::Right => rig.project_right(p),
+    }
+}
+
+/// Bilinear intensity at `p`, `None` outside the image.
+fn sample(image: &GrayImage, p: Point2<f64>) -> Option<f64> {
+    let (w, h) = (f64::from(image.width()), f64::from(image.height()));
+    if !(p.x >= 0.0 && p.y >= 0.0 && p.x < w - 1.0 && p.y < h - 1.0) {
+        return None;
+    }
+    let (x0, y0) = (p.x.floor(), p.y.floor());
+    let (fx, fy) = (p.x - x0, p.y - y0);
+    let (xi, yi) = (x0 as u32, y0 as u32);
+    let v = |x: u32, y: u32| f64::from(image.get_pixel(x, y)[0]);
+    Some(
+        v(xi, yi) * (1.0 - fx) * (1.0 - fy)
+            + v(xi + 1, yi) * fx * (1.0 - fy)
+            + v(xi, yi + 1) * (1.0 - fx) * fy
+            + v(xi + 1, yi + 1) * fx * fy,
+    )
+}
+
+/// Two unit vectors across `axis`.
+fn across(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if axis.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = axis.cross(&helper).normalize();
+    (e1, axis.cross(&e1))
+}
+
+/// The image band along the axis in which the ends are looked for: through `origin` along the
+/// unit direction `u`, `half_width_px` to each side.
+struct Band {
+    origin: Point2<f64>,
+    u: Vector2<f64>,
+    half_width_px: f64,
+}
+
+impl Band {
+    fn along(&self, p: &Point2<f64>) -> f64 {
+        (p - self.origin).dot(&self.u)
+    }
+
+    fn across(&self, p: &Point2<f64>) -> f64 {
+        let w = Vector2::new(-self.u.y, self.u.x);
+        (p - self.origin).dot(&w)
+    }
+}
+
+/// Where the spring's shadow falls: from the light, onto the surface it rests on, taken flat at
+/// the height of its lowest point (the floor, a block, the top of a pedestal).
+struct Shadow {
+    light: Point3<f64>,
+    support_height_mm: f64,
+}
+
+/// The outer rim of an end face.
+struct Rim {
+    center: Point3<f64>,
+    axis: Vector3<f64>,
+    radius_mm: f64,
+}
+
+/// How far along the band the dark silhouette at one end reaches, px from the band's origin:
+/// the largest (`sign` +1) or smallest (`sign` -1) projection, within the band, of the outer rim
+/// `rim` and, when the light is known, of that rim's shadow (a spring on a
+/// flat support casts its shadow past its end away from the light).
+fn rim_extent(
+    rig: &RectifiedRig,
+    camera: Camera,
+    shadow: Option<&Shadow>,
+    rim: &Rim,
+    band: &Band,
+    sign: f64,
+) -> f64 {
+    let (e1, e2) = across(&rim.axis);
+    let plane = &rig.reference_plane;
+    let n = plane.normal_vector();
+    let mut points: Vec<Point2<f64>> = Vec::with_capacity(96);
+    for k in 0..48 {
+        let w = std::f64::consts::TAU * f64::from(k) / 48.0;
+        let q = rim.center + (e1 * w.cos() + e2 * w.sin()) * rim.radius_mm;
+        points.push(project(rig, camera, &q));
+        if let Some(Shadow {
+            light,
+            support_height_mm,
+        }) = shadow
+        {
+            let ray = q - light;
+            let (h, down) = (plane.height_mm(&q) - support_height_mm, n.dot(&ray));
+            if h > 0.01 && down > 1e-9 {
+                points.push(project(rig, camera, &(q + ray * (h / down))));
+            }
+        }
+    }
+    let within: Vec<&Point2<f64>> = points
+        .iter()
+        .filter(|p| band.across(p).abs() <= band.half_width_px)
+        .collect();
+    let chosen: Vec<&Point2<f64>> = if within.is_empty() {
+        points.iter().collect()
+    } else {
+        within
+    };
+    sign * chosen
+        .iter()
+        .map(|p| sign * band.along(p))
+        .fold(f64::MIN, f64::max)
+}
+
+/// What one image says about the spring's ends: the shift of the centre along the axis, mm,
+/// that puts the modelled silhouette's ends where the image shows them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct EndShifts {
+    /// From the end toward +axis, mm.
+    plus_mm: f64,
+    /// From the end toward -axis, mm.
+    minus_mm: f64,
+}
+
+/// The band profile along the image axis: per step, mean and spread across the band.
+struct Profile {
+    /// Offset of the first step from the projected centre along `u`, px.
+    start_px: f64,
+    mean: Vec<f64>,
+    spread: Vec<f64>,
+}
+
+impl Profile {
+    fn index(&self, t_px: f64) -> Option<usize> {
+        let i = (t_px - self.start_px).round();
+        (i >= 0.0 && (i as usize) < self.mean.len()).then_some(i as usize)
+    }
+}
+
+/// One end: search inward from beyond `extent_px` (the modelled end) over `reach_px`, behind a
+/// background window of `clear_px` that must be uniform. Returns the measured end, px along `u`.
+fn find_end(
+    profile: &Profile,
+    extent_px: f64,
+    dir: f64,
+    reach_px: f64,
+    clear_px: f64,
+    contrast: f64,
+) -> Option<f64> {
+    let outer = extent_px + dir * reach_px;
+    // Background: the window beyond the farthest possible end.
+    let window: Vec<usize> = (0..=clear_px.ceil() as usize)
+        .filter_map(|k| profile.index(outer + dir * k as f64))
+        .collect();
+    if window.len() < (clear_px as usize).max(2) {
+        return None;
+    }
+    let mut levels: Vec<f64> = window.iter().map(|&i| profile.mean[i]).collect();
+    levels.sort_by(f64::total_cmp);
+    let background = levels[levels.len() / 2];
+    let uniform = window.iter().all(|&i| {
+        (profile.mean[i] - background).abs() < 0.5 * contrast && profile.spread[i] < 0.5 * contrast
+    });
+    if !uniform {
+        return None;
+    }
+    let steel = |i: usize| {
+        (profile.mean[i] - background).abs() >= contrast || profile.spread[i] >= contrast
+    };
+    // Inward from the outer edge: the first step that is steel and stays steel for 3 px.
+    let steps = (2.0 * reach_px).ceil() as usize;
+    for k in 0..=steps {
+        let t = outer - dir * k as f64;
+        let held = (0..3).all(|j| profile.index(t - dir * f64::from(j)).is_some_and(steel));
+        if held {
+            return Some(t + 0.5 * dir);
+        }
+    }
+    None
+}
+
+/// Measures both ends in one image.
+fn end_shifts(
+    rig: &RectifiedRig,
+    camera: Camera,
+    image: &GrayImage,
+    spring: &SpringSpec,
+    config: &PoseConfig,
+    pose: &Pose,
+) -> Option<EndShifts> {
+    let half = 0.5 * spring.free_length_mm;
+    let outer = 0.5 * spring.outer_diameter_mm;
+    let c = pose.center;
+    let a = pose.axis;
+    let pc = project(rig, camera, &c);
+    let (pp, pm) = (
+        project(rig, camera, &(c + a * half)),
+        project(rig, camera, &(c - a * half)),
+    );
+    let length_px = (pp - pm).norm();
+    // px per mm at the spring, across the view.
+    let scale = rig.focal_px / c.z.max(1.0);
+    if length_px < 0.5 * spring.free_length_mm * scale {
+        return None; // steep: the ends overlap the body in the image
+    }
+    let u = (pp - pm) / length_px;
+    let w = Vector2::new(-u.y, u.x);
+    let band_px = (0.3 * spring.outer_diameter_mm * scale).max(2.0);
+    let band = Band {
+        origin: pc,
+        u,
+        half_width_px: band_px,
+    };
+    let theta = pose.theta_deg.to_radians();
+    let shadow = config.light_mm.map(|light| Shadow {
+        light: Point3::from(light),
+        support_height_mm: (pose.height_mm - half * theta.sin() - outer * theta.cos()).max(0.0),
+    });
+    let extent = |end: Point3<f64>, sign: f64| {
+        let rim = Rim {
+            center: end,
+            axis: a,
+            radius_mm: outer,
+        };
+        rim_extent(rig, camera, shadow.as_ref(), &rim, &band, sign)
+    };
+    let (e_plus, e_minus) = (extent(c + a * half, 1.0), extent(c - a * half, -1.0));
+    // How the ends move, px per mm of the centre along the axis.
+    let (g_plus, g_minus) = (
+        extent(c + a * (half + 1.0), 1.0) - e_plus,
+        extent(c - a * (half - 1.0), -1.0) - e_minus,
+    );
+    if g_plus < 0.3 * scale || g_minus < 0.3 * scale {
+        return None;
+    }
+    let reach_mm = 0.5 * spring.pitch_mm + config.ends_tolerance_mm;
+    let reach_px = reach_mm * g_plus.max(g_minus);
+    let clear_px = config.ends_clear_mm * scale;
+    let start_px = e_minus - reach_px - clear_px - 2.0;
+    let stop_px = e_plus + reach_px + clear_px + 2.0;
+    let steps = (stop_px - start_px).ceil() as usize;
+    let mut mean = Vec::with_capacity(steps);
+    let mut spread = Vec::with_capacity(steps);
+    let across_steps = band_px.ceil() as i32;
+    for k in 0..steps {
+        let t = start_px + k as f64;
+        let values: Vec<f64> = (-across_steps..=across_steps)
+            .filter_map(|j| sample(image, pc + u * t + w * f64::from(j)))
+            .collect();
+        if values.len() < across_steps as usize {
+            return None; // off the image
+        }
+        let n = values.len() as f64;
+        let m = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
+        mean.push(m);
+        spread.push(var.sqrt());
+    }
+    let profile = Profile {
+        start_px,
+        mean,
+        spread,
+    };
+    let contrast = config.ends_min_contrast;
+    let plus = find_end(&profile, e_plus, 1.0, reach_px, clear_px, contrast)?;
+    let minus = find_end(&profile, e_minus, -1.0, reach_px, clear_px, contrast)?;
+    Some(EndShifts {
+        plus_mm: (plus - e_plus) / g_plus,
+        minus_mm: (minus - e_minus) / g_minus,
+    })
+}
+
+/// Moves a side spring's centre along its axis to where its silhouette's ends put it, when both
+/// images (or one) show both ends against a uniform background and agree within
+/// `ends_tolerance_mm`. Returns the shift applied, mm along `axis`.
+pub fn refine_along_axis(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    config: &PoseConfig,
+    images: (&GrayImage, &GrayImage),
+    pose: &mut Pose,
+) -> Option<f64> {
+    if !config.refine_ends {
+        return None;
+    }
+    let tol = config.ends_tolerance_mm;
+    let shifts: Vec<f64> = [(Camera::Left, images.0), (Camera::Right, images.1)]
+        .into_iter()
+        .filter_map(|(camera, image)| end_shifts(rig, camera, image, spring, config, pose))
+        .filter(|s| (s.plus_mm - s.minus_mm).abs() <= tol)
+        .map(|s| 0.5 * (s.plus_mm + s.minus_mm))
+        .collect();
+    let shift = match shifts.as_slice() {
+        [one] => *one,
+        [l, r] if (l - r).abs() <= tol => 0.5 * (l + r),
+        _ => return None,
+    };
+    if shift.abs() > 0.5 * spring.pitch_mm + tol {
+        return None;
+    }
+    pose.center += pose.axis * shift;
+    pose.height_mm = rig.reference_plane.height_mm(&pose.center);
+    Some(shift)
+}
