@@ -147,17 +147,6 @@ fn fill_polygon(mat: &mut Mat, points: &[Point2<f64>], gray: u8) -> opencv::Resu
     )
 }
 
-/// Two unit vectors perpendicular to `axis` (and to each other).
-fn basis(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if axis.z.abs() < 0.9 {
-        Vector3::z()
-    } else {
-        Vector3::x()
-    };
-    let u = axis.cross(&helper).normalize();
-    (u, axis.cross(&u))
-}
-
 fn draw_spring(
     mat: &mut Mat,
     cams: &Cameras<'_>,
@@ -187,7 +176,7 @@ fn draw_spring(
     if spring.theta_deg() >= style.upright_min_deg {
         // Ground end face: an annulus around the top end, normal along the axis.
         let top = c + a * half;
-        let (u, v) = basis(&a);
+        let (u, v) = crate::vision::pose::across_axis(&a);
         let ring = |radius: f64| -> Option<Vec<Point2<f64>>> {
             (0..72)
                 .map(|i| {

@@ -48,17 +48,6 @@ fn sample(image: &GrayImage, p: Point2<f64>) -> Option<f64> {
     )
 }
 
-/// Two unit vectors across `axis`.
-fn across(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if axis.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = axis.cross(&helper).normalize();
-    (e1, axis.cross(&e1))
-}
-
 /// The image band along the axis in which the ends are looked for: through `origin` along the
 /// unit direction `u`, `half_width_px` to each side.
 struct Band {
@@ -104,7 +93,7 @@ fn rim_extent(
     band: &Band,
     sign: f64,
 ) -> f64 {
-    let (e1, e2) = across(&rim.axis);
+    let (e1, e2) = super::pose::across_axis(&rim.axis);
     let plane = &rig.reference_plane;
     let n = plane.normal_vector();
     let mut points: Vec<Point2<f64>> = Vec::with_capacity(96);

@@ -356,6 +356,22 @@ pub fn side_pose(
     })
 }
 
+/// Two unit vectors across `axis` and across each other (nalgebra's orthonormal subspace
+/// basis); for a zero `axis`, the x and y axes.
+#[must_use]
+pub fn across_axis(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let mut basis = [Vector3::x(), Vector3::y()];
+    if let Some(unit) = axis.try_normalize(1e-12) {
+        let mut k = 0;
+        Vector3::orthonormal_subspace_basis(&[unit], |v| {
+            basis[k] = *v;
+            k += 1;
+            k < 2
+        });
+    }
+    (basis[0], basis[1])
+}
+
 /// The surface normal at a highlight at `surface`: halfway between the directions to the
 /// camera (the origin) and to the light (`None`: at the camera, the normal faces the camera).
 fn highlight_normal(surface: &Point3<f64>, light_mm: Option<&Point3<f64>>) -> Vector3<f64> {
