@@ -138,25 +138,38 @@ struct EndShifts {
     minus_mm: f64,
 }
 
-/// The band profile along the image axis: per step, mean and spread across the band.
-struct Profile {
-    /// Offset of the first step from the projected centre along `u`, px.
-    start_px: f64,
-    mean: Vec<f64>,
-    spread: Vec<f64>,
+/// The band across the image axis, sampled one column at a time: mean and spread of the
+/// intensities across the band at a point along the axis, every other pixel across.
+struct Columns<'a> {
+    image: &'a GrayImage,
+    origin: Point2<f64>,
+    u: Vector2<f64>,
+    w: Vector2<f64>,
+    half_steps: i32,
 }
 
-impl Profile {
-    fn index(&self, t_px: f64) -> Option<usize> {
-        let i = (t_px - self.start_px).round();
-        (i >= 0.0 && (i as usize) < self.mean.len()).then_some(i as usize)
+impl Columns<'_> {
+    /// Mean and spread at `t_px` along the axis from the origin; `None` off the image.
+    fn at(&self, t_px: f64) -> Option<(f64, f64)> {
+        let base = self.origin + self.u * t_px;
+        let (mut sum, mut sum_sq, mut n) = (0.0, 0.0, 0usize);
+        for j in -self.half_steps..=self.half_steps {
+            let v = sample(self.image, base + self.w * (2.0 * f64::from(j)))?;
+            sum += v;
+            sum_sq += v * v;
+            n += 1;
+        }
+        let n = n.max(1) as f64;
+        let mean = sum / n;
+        Some((mean, (sum_sq / n - mean * mean).max(0.0).sqrt()))
     }
 }
 
-/// One end: search inward from beyond `extent_px` (the modelled end) over `reach_px`, behind a
-/// background window of `clear_px` that must be uniform. Returns the measured end, px along `u`.
+/// One end: search inward from beyond `extent_px` (the modelled end) over twice `reach_px`,
+/// behind a background window of `clear_px` that must be uniform (looked at first, so that a
+/// cluttered background costs little). Returns the measured end, px along the axis.
 fn find_end(
-    profile: &Profile,
+    columns: &Columns,
     extent_px: f64,
     dir: f64,
     reach_px: f64,
@@ -165,34 +178,34 @@ fn find_end(
 ) -> Option<f64> {
     let outer = extent_px + dir * reach_px;
     // Background: the window beyond the farthest possible end.
-    let window: Vec<usize> = (0..=clear_px.ceil() as usize)
-        .filter_map(|k| profile.index(outer + dir * k as f64))
-        .collect();
-    if window.len() < (clear_px as usize).max(2) {
+    let window = (0..=clear_px.ceil() as usize)
+        .map(|k| columns.at(outer + dir * k as f64))
+        .collect::<Option<Vec<(f64, f64)>>>()?;
+    if window.len() < 2 {
         return None;
     }
-    let mut levels: Vec<f64> = window.iter().map(|&i| profile.mean[i]).collect();
+    let mut levels: Vec<f64> = window.iter().map(|c| c.0).collect();
     levels.sort_by(f64::total_cmp);
     let background = levels[levels.len() / 2];
-    let uniform = window.iter().all(|&i| {
-        (profile.mean[i] - background).abs() < 0.5 * contrast && profile.spread[i] < 0.5 * contrast
-    });
+    let uniform = window
+        .iter()
+        .all(|(m, sd)| (m - background).abs() < 0.5 * contrast && *sd < 0.5 * contrast);
     if !uniform {
         return None;
     }
-    let steel = |i: usize| {
-        (profile.mean[i] - background).abs() >= contrast || profile.spread[i] >= contrast
+    let steps = (2.0 * reach_px).ceil() as usize;
+    let mut steel: Vec<Option<bool>> = vec![None; steps + 3];
+    let mut steel_at = |k: usize| -> bool {
+        *steel[k].get_or_insert_with(|| {
+            columns
+                .at(outer - dir * k as f64)
+                .is_some_and(|(m, sd)| (m - background).abs() >= contrast || sd >= contrast)
+        })
     };
     // Inward from the outer edge: the first step that is steel and stays steel for 3 px.
-    let steps = (2.0 * reach_px).ceil() as usize;
-    for k in 0..=steps {
-        let t = outer - dir * k as f64;
-        let held = (0..3).all(|j| profile.index(t - dir * f64::from(j)).is_some_and(steel));
-        if held {
-            return Some(t + 0.5 * dir);
-        }
-    }
-    None
+    (0..=steps)
+        .find(|&k| steel_at(k) && steel_at(k + 1) && steel_at(k + 2))
+        .map(|k| outer - dir * k as f64 + 0.5 * dir)
 }
 
 /// Measures both ends in one image.
@@ -252,34 +265,16 @@ fn end_shifts(
     let reach_mm = 0.5 * spring.pitch_mm + config.ends_tolerance_mm;
     let reach_px = reach_mm * g_plus.max(g_minus);
     let clear_px = config.ends_clear_mm * scale;
-    let start_px = e_minus - reach_px - clear_px - 2.0;
-    let stop_px = e_plus + reach_px + clear_px + 2.0;
-    let steps = (stop_px - start_px).ceil() as usize;
-    let mut mean = Vec::with_capacity(steps);
-    let mut spread = Vec::with_capacity(steps);
-    let across_steps = band_px.ceil() as i32;
-    for k in 0..steps {
-        let t = start_px + k as f64;
-        let values: Vec<f64> = (-across_steps..=across_steps)
-            .filter_map(|j| sample(image, pc + u * t + w * f64::from(j)))
-            .collect();
-        if values.len() < across_steps as usize {
-            return None; // off the image
-        }
-        let n = values.len() as f64;
-        let m = values.iter().sum::<f64>() / n;
-        let var = values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
-        mean.push(m);
-        spread.push(var.sqrt());
-    }
-    let profile = Profile {
-        start_px,
-        mean,
-        spread,
+    let columns = Columns {
+        image,
+        origin: pc,
+        u,
+        w,
+        half_steps: (0.5 * band_px).ceil() as i32,
     };
     let contrast = config.ends_min_contrast;
-    let plus = find_end(&profile, e_plus, 1.0, reach_px, clear_px, contrast)?;
-    let minus = find_end(&profile, e_minus, -1.0, reach_px, clear_px, contrast)?;
+    let plus = find_end(&columns, e_plus, 1.0, reach_px, clear_px, contrast)?;
+    let minus = find_end(&columns, e_minus, -1.0, reach_px, clear_px, contrast)?;
     Some(EndShifts {
         plus_mm: (plus - e_plus) / g_plus,
         minus_mm: (minus - e_minus) / g_minus,
