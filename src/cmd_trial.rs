@@ -41,7 +41,7 @@ pub struct TrialArgs {
     /// When nothing detected can be grasped, or after `--max-failures` failed picks in a row,
     /// stir the pile with the closed gripper up to this many times in a row (0: never, as the
     /// paper); a pick that holds resets the count.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = coilpick::pick::trial::DEFAULT_MAX_STIRS)]
     max_stirs: usize,
     /// The largest force the arm stirs the pile with, N; where the pile holds the gripper
     /// back harder it rises over the jam.

@@ -81,7 +81,7 @@ impl Default for PickingPanel {
             seed: 1,
             collision_check: true,
             fallback: false,
-            max_stirs: 3,
+            max_stirs: crate::pick::trial::DEFAULT_MAX_STIRS,
             nudge: true,
             stir_force_n: crate::pick::trial::STIR_MAX_FORCE_N,
             record_dir: None,

@@ -44,6 +44,34 @@ pub struct StirPlan {
     pub entry_tip_mm: f64,
 }
 
+impl StirPlan {
+    /// The line a sweep followed: whether along the box's x axis, and where across it, mm
+    /// (cell frame). `None` for a nudge.
+    #[must_use]
+    pub fn line(&self) -> Option<SweepLine> {
+        (self.kind == StirKind::Sweep).then(|| {
+            let along_x = self.direction[0].abs() >= self.direction[1].abs();
+            SweepLine {
+                along_x,
+                across_mm: if along_x {
+                    self.start_mm[1]
+                } else {
+                    self.start_mm[0]
+                },
+            }
+        })
+    }
+}
+
+/// The line of a sweep across the box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepLine {
+    /// Along the box's x axis (else its y axis).
+    pub along_x: bool,
+    /// Where across the box the line runs, cell frame, mm.
+    pub across_mm: f64,
+}
+
 /// What a [`StirPlan`] does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -138,7 +166,9 @@ impl StirPlan {
 /// below the top of the steel in that band (its 80th percentile height; with fewer than five
 /// points, the floor), no lower than a spring radius above the floor. `steel_mm` are the
 /// points known to be steel: highlights seen in both images and the tops of recognised
-/// springs (cell frame). `None` when the box is too small for the gripper.
+/// springs (cell frame). Lines within a band of one in `avoid` (swept already, to no avail)
+/// are passed over while another line fits. `None` when the box is too small for the
+/// gripper.
 #[must_use]
 pub fn plan_stir(
     cell: &Cell,
@@ -147,6 +177,7 @@ pub fn plan_stir(
     steel_mm: &[Point3<f64>],
     k: usize,
     margin_mm: f64,
+    avoid: &[SweepLine],
 ) -> Option<StirPlan> {
     let b = &cell.part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
@@ -167,9 +198,18 @@ pub fn plan_stir(
     // Candidate lines every 2 mm across the box: the line through the most steel in its band,
     // then centred on that steel.
     let n = reach_across.floor() as i32;
+    let swept = |c: f64| {
+        avoid
+            .iter()
+            .any(|l| l.along_x == along_x && (l.across_mm - c).abs() < band)
+    };
+    let fresh = (0..=n).any(|i| !swept(-reach_across + 2.0 * f64::from(i)));
     let mut best: Option<(usize, f64)> = None;
     for i in 0..=n {
         let c = -reach_across + 2.0 * f64::from(i);
+        if fresh && swept(c) {
+            continue;
+        }
         let count = steel_mm
             .iter()
             .filter(|p| (across_of(p) - c).abs() <= band)
@@ -186,11 +226,13 @@ pub fn plan_stir(
         .map(across_of)
         .filter(|a| (a - c).abs() <= band)
         .collect();
-    let c = if inside.is_empty() {
+    let centred = if inside.is_empty() {
         c
     } else {
         (inside.iter().sum::<f64>() / inside.len() as f64).clamp(-reach_across, reach_across)
     };
+    // Centring must not lead back onto a line swept already.
+    let c = if fresh && swept(centred) { c } else { centred };
     // The top of the steel in the band: its 80th percentile height, so that a few false
     // pairings of highlights (which can triangulate far above the pile) do not lift the sweep
     // over it.
@@ -339,7 +381,7 @@ mod tests {
             .map(|i| Point3::new(-40.0 + 8.0 * f64::from(i), 30.0, 40.0))
             .collect();
         steel.push(Point3::new(0.0, -50.0, 18.0));
-        let s = plan_stir(&cell, &spec, &g, &steel, 0, 3.0).unwrap();
+        let s = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[]).unwrap();
         assert!(
             (s.start_mm[1] - 30.0).abs() <= 0.5 * spec.outer_diameter_mm,
             "{s:?}"
@@ -352,18 +394,36 @@ mod tests {
                 assert!((p[1] + c[1]).abs() + half[1] <= hy - 3.0 + 1e-9, "{p:?}");
             }
         }
+        // With that line swept to no avail, the next sweep along x takes another: through the
+        // spring elsewhere. A sweep along y does not rule out lines along x.
+        let done = SweepLine {
+            along_x: true,
+            across_mm: s.start_mm[1],
+        };
+        assert_eq!(s.line(), Some(done));
+        let again = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[done]).unwrap();
+        assert!(
+            (again.start_mm[1] + 50.0).abs() <= 0.5 * spec.outer_diameter_mm,
+            "{again:?}"
+        );
+        let other = SweepLine {
+            along_x: false,
+            across_mm: s.start_mm[1],
+        };
+        let same = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[other]).unwrap();
+        assert_eq!(same.start_mm, s.start_mm);
         // The next stir goes the other way across.
-        let s1 = plan_stir(&cell, &spec, &g, &steel, 1, 3.0).unwrap();
+        let s1 = plan_stir(&cell, &spec, &g, &steel, 1, 3.0, &[]).unwrap();
         assert!(s1.direction[1].abs() > 0.99);
         // A low pile: no lower than a spring radius above the floor.
         let flat: Vec<Point3<f64>> = (0..6)
             .map(|i| Point3::new(f64::from(i), 0.0, 18.0))
             .collect();
-        let s = plan_stir(&cell, &spec, &g, &flat, 0, 3.0).unwrap();
+        let s = plan_stir(&cell, &spec, &g, &flat, 0, 3.0, &[]).unwrap();
         assert!((s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9);
         // Two stray points high up say nothing of a pile: the sweep goes low.
         let stray = [Point3::new(0.0, 0.0, 64.0), Point3::new(5.0, 0.0, 63.0)];
-        let s = plan_stir(&cell, &spec, &g, &stray, 0, 3.0).unwrap();
+        let s = plan_stir(&cell, &spec, &g, &stray, 0, 3.0, &[]).unwrap();
         assert!(
             (s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9,
             "{s:?}"

@@ -17,7 +17,7 @@ use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
 use super::plan::Target;
 use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, resting, targets_in_cell};
-use super::stir::{StirPlan, plan_nudge, plan_stir};
+use super::stir::{StirPlan, SweepLine, plan_nudge, plan_stir};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
@@ -534,6 +534,11 @@ impl SimPickCell {
 /// as poured); 40 N pressed two wires 0.98 mm into each other.
 pub const STIR_MAX_FORCE_N: f64 = 20.0;
 
+/// How many stirs in a row a run makes before it ends when nothing detected can be
+/// grasped. Three ended runs with 8-22 springs left in a dense, low pile where each sweep
+/// changed the pile but freed nothing yet (`docs/accuracy.md`, 2026-12-15); six did not.
+pub const DEFAULT_MAX_STIRS: usize = 6;
+
 /// Settings of a trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialOptions {
@@ -599,7 +604,7 @@ impl Default for TrialOptions {
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
             max_tries_per_place: 2,
-            max_stirs: 3,
+            max_stirs: DEFAULT_MAX_STIRS,
             nudge: true,
             min_confidence: 0.5,
             stir_speed_mm_s: 100.0,
@@ -1036,6 +1041,9 @@ pub fn run_once(
     let mut last_targets = Vec::new();
     let mut stirs: Vec<StirRecord> = Vec::new();
     let mut stirs_in_a_row = 0usize;
+    // The lines swept since the last pick that held: sweeping one again finds the pile as
+    // the last sweep left it.
+    let mut swept: Vec<SweepLine> = Vec::new();
     // Where springs were nudged since the last pick that held.
     let mut nudged: Vec<Point3<f64>> = Vec::new();
     let end = loop {
@@ -1258,6 +1266,7 @@ pub fn run_once(
                         options,
                         &steel,
                         stirs.len(),
+                        &swept,
                         why.clone(),
                         attempts.len(),
                         targets.len(),
@@ -1265,6 +1274,7 @@ pub fn run_once(
                     else {
                         break why;
                     };
+                    swept.extend(r.plan.line());
                     stirs_in_a_row += 1;
                     consecutive = 0;
                     // The pile has changed: places that failed may hold springs now.
@@ -1406,6 +1416,7 @@ pub fn run_once(
                 consecutive = 0;
                 stirs_in_a_row = 0;
                 nudged.clear();
+                swept.clear();
             }
             Outcome::Failed { .. } => {
                 consecutive += 1;
@@ -1459,7 +1470,8 @@ pub fn run_once(
     })
 }
 
-/// Stirs the pile once ([`plan_stir`], the `k`-th stir of the run, through `steel`): the
+/// Stirs the pile once ([`plan_stir`], the `k`-th stir of the run, through `steel`, off the
+/// lines `swept` since the last pick that held): the
 /// arm moves the closed gripper down at the start (guarded: it stops on the first spring),
 /// across and up, within the safety limits, and the cell pushes the springs and re-settles.
 /// `None` when no sweep fits or one of its poses is outside the limits (nothing moved).
@@ -1472,6 +1484,7 @@ fn stir_once(
     options: &TrialOptions,
     steel: &[Point3<f64>],
     k: usize,
+    swept: &[SweepLine],
     why: String,
     after_attempts: usize,
     detected: usize,
@@ -1482,7 +1495,7 @@ fn stir_once(
     // descent gets lower.
     let mut plan: Option<StirPlan> = None;
     for k in [k, k + 2] {
-        if let Some(mut p) = plan_stir(cell, &params.spring, g, steel, k, margin) {
+        if let Some(mut p) = plan_stir(cell, &params.spring, g, steel, k, margin, swept) {
             p.entry_tip_mm = box_.stir_entry_mm(&p);
             if plan
                 .as_ref()
@@ -1964,7 +1977,7 @@ mod tests {
         let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
         let before = box_.centers_in_cell();
         let steel: Vec<Point3<f64>> = before.iter().map(|c| c + Vector3::z() * r).collect();
-        let mut plan = plan_stir(&cell, &spec, &g, &steel, 0, 3.0).unwrap();
+        let mut plan = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[]).unwrap();
         // The sweep starts next to the -x wall, where nothing lies: the descent is not stopped.
         plan.entry_tip_mm = box_.stir_entry_mm(&plan);
         assert!(
