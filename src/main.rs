@@ -584,13 +584,16 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                 .iter()
                 .map(|m| {
                     format!(
-                        "#{} dH {:+.2} dxy {:.2} (along {:+.2} across {:+.2}) dtheta {:+.1}",
+                        "#{} dH {:+.2} dxy {:.2} (along {:+.2} across {:+.2}) dtheta {:+.1}{}",
                         m.truth,
                         m.height_mm,
                         m.horizontal_mm,
                         m.along_axis_mm,
                         m.across_axis_mm,
-                        m.theta_deg
+                        m.theta_deg,
+                        detections.springs[m.detection]
+                            .ends_shift_mm
+                            .map_or(String::new(), |s| format!(" ends {s:+.2}"))
                     )
                 })
                 .collect();
