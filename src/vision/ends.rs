@@ -113,19 +113,19 @@ fn rim_extent(
             }
         }
     }
-    let within: Vec<&Point2<f64>> = points
+    // Within the band if any point is, else all of them.
+    let reach = |p: &&Point2<f64>| sign * band.along(p);
+    let within = points
         .iter()
         .filter(|p| band.across(p).abs() <= band.half_width_px)
-        .collect();
-    let chosen: Vec<&Point2<f64>> = if within.is_empty() {
-        points.iter().collect()
-    } else {
+        .map(|p| reach(&p))
+        .fold(f64::MIN, f64::max);
+    let best = if within > f64::MIN {
         within
+    } else {
+        points.iter().map(|p| reach(&p)).fold(f64::MIN, f64::max)
     };
-    sign * chosen
-        .iter()
-        .map(|p| sign * band.along(p))
-        .fold(f64::MIN, f64::max)
+    sign * best
 }
 
 /// What one image says about the spring's ends: the shift of the centre along the axis, mm,
@@ -282,8 +282,9 @@ fn end_shifts(
 }
 
 /// Moves a side spring's centre along its axis to where its silhouette's ends put it, when both
-/// images (or one) show both ends against a uniform background and agree within
-/// `ends_tolerance_mm`. Returns the shift applied, mm along `axis`.
+/// images (or one, where the other shows no clear background) show both ends against a uniform
+/// background, and the ends agree within `ends_tolerance_mm` in each image and between them.
+/// Returns the shift applied, mm along `axis`.
 pub fn refine_along_axis(
     rig: &RectifiedRig,
     spring: &SpringSpec,
@@ -295,10 +296,20 @@ pub fn refine_along_axis(
         return None;
     }
     let tol = config.ends_tolerance_mm;
-    let shifts: Vec<f64> = [(Camera::Left, images.0), (Camera::Right, images.1)]
+    // An image that shows both ends must agree with itself; one that shows them not at all
+    // (clutter, off the image) says nothing.
+    let measured: Vec<EndShifts> = [(Camera::Left, images.0), (Camera::Right, images.1)]
         .into_iter()
         .filter_map(|(camera, image)| end_shifts(rig, camera, image, spring, config, pose))
-        .filter(|s| (s.plus_mm - s.minus_mm).abs() <= tol)
+        .collect();
+    if measured
+        .iter()
+        .any(|s| (s.plus_mm - s.minus_mm).abs() > tol)
+    {
+        return None;
+    }
+    let shifts: Vec<f64> = measured
+        .iter()
         .map(|s| 0.5 * (s.plus_mm + s.minus_mm))
         .collect();
     let shift = match shifts.as_slice() {
