@@ -193,6 +193,30 @@ pub struct Summary {
     pub upright: CategorySummary,
 }
 
+/// The true axis' height where it passes over the place `center_mm` stands on: the point of
+/// the axis whose foot on the reference plane is nearest `center_mm`'s foot, mm above the
+/// floor. It is what a touch-off at a detection's centre measures, and so the height its
+/// depth should have had whatever its error along the axis (`plane_normal`: the reference
+/// plane's unit normal in the detections' frame).
+#[must_use]
+pub fn axis_height_over_mm(
+    truth: &SpringTruth,
+    center_mm: [f64; 3],
+    plane_normal: [f64; 3],
+) -> f64 {
+    let n = nalgebra::Vector3::from(plane_normal);
+    let u = nalgebra::Vector3::from(truth.axis);
+    let e = nalgebra::Vector3::from(center_mm) - nalgebra::Vector3::from(truth.center_mm);
+    let u_plane = u - n * u.dot(&n);
+    let run = u_plane.norm_squared();
+    if run < 1e-6 {
+        return truth.height_mm;
+    }
+    // Height grows against the normal.
+    let s = (e - n * e.dot(&n)).dot(&u_plane) / run;
+    truth.height_mm - s * u.dot(&n)
+}
+
 fn ratio(a: usize, b: usize) -> f64 {
     if b == 0 { 1.0 } else { a as f64 / b as f64 }
 }
@@ -261,5 +285,41 @@ impl Summary {
             ));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_axis_height_follows_an_inclined_axis_under_a_misplaced_centre() {
+        // Floor normal along +z (away from the cameras); an axis rising 30 deg toward -z
+        // along +x.
+        let t = 30f64.to_radians();
+        let truth = SpringTruth {
+            id: 0,
+            center_mm: [10.0, 5.0, 900.0],
+            axis: [t.cos(), 0.0, -t.sin()],
+            height_mm: 20.0,
+            theta_deg: 30.0,
+            phi_deg: 0.0,
+            visible_fraction: 1.0,
+        };
+        let n = [0.0, 0.0, 1.0];
+        // 4 mm further along x (and off in depth and across, which do not count): the axis
+        // is 4 tan 30 deg higher there.
+        let h = axis_height_over_mm(&truth, [14.0, 7.0, 880.0], n);
+        assert!((h - (20.0 + 4.0 * t.tan())).abs() < 1e-9, "{h}");
+        assert!(
+            (axis_height_over_mm(&truth, [6.0, 5.0, 900.0], n) - (20.0 - 4.0 * t.tan())).abs()
+                < 1e-9
+        );
+        // An upright axis has the same height everywhere over the plane.
+        let upright = SpringTruth {
+            axis: [0.0, 0.0, -1.0],
+            ..truth
+        };
+        assert_eq!(axis_height_over_mm(&upright, [14.0, 7.0, 880.0], n), 20.0);
     }
 }

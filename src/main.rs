@@ -243,7 +243,9 @@ struct EvalArgs {
 
 #[derive(Args)]
 struct FitArgs {
-    /// Number of isolated springs to render (random heights, angles and positions).
+    /// Number of isolated springs to render (random heights, angles and positions: every other
+    /// one nearly lying, theta below 8 deg, the rest inclined by 10 to 60 deg: steeper ones scatter
+    /// by millimetres, not along a curve the terms can follow).
     #[arg(long, required_unless_present = "samples", conflicts_with = "samples")]
     sim: Option<usize>,
     /// Fit measured samples from a CSV file instead (docs/formats.md).
@@ -261,6 +263,10 @@ struct FitArgs {
     /// Also fit the e sin^2(phi) term (beyond the paper's equation (8)).
     #[arg(long)]
     with_e: bool,
+    /// Also fit the tilt terms g sin^2(theta) + h sin^2(theta) sin^2(phi) (beyond the paper;
+    /// the samples need a spread of theta, and a samples file a theta_deg column).
+    #[arg(long)]
+    with_theta: bool,
     /// With --sim: take each true height from a simulated robot touch-off instead of the
     /// simulator's truth: the arm's closed gripper descends, guarded, onto the detected
     /// centre and stops on the spring; the axis lies a spring radius over cos theta (and the
@@ -812,13 +818,17 @@ fn fit_command(args: &FitArgs) -> Result<()> {
             touch_errors.push(h - truth.height_mm);
             h
         } else {
-            truth.height_mm
+            // The correction moves the highlights' depth; where along its axis the centre
+            // landed is another error (the silhouette ends'). So the truth is the true axis'
+            // height over the detected centre, as a touch-off there would measure it.
+            coilpick::eval::axis_height_over_mm(truth, s.center_mm, rect.reference_plane.normal)
         };
         samples.push(MeasuredSample {
             disparity_px: s.disparity_px,
             phi_deg: s.phi_deg,
             height_mm: s.height_mm,
             true_height_mm,
+            theta_deg: s.theta_deg,
             focal_baseline_px_mm: focal_baseline,
         });
     }
@@ -839,31 +849,35 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         .iter()
         .map(MeasuredSample::parallax_sample)
         .collect();
-    let fit = fit_parallax(&parallax, args.with_e)?;
+    let fit = fit_parallax(
+        &parallax,
+        coilpick::fit::FitTerms {
+            sin2_phi: args.with_e,
+            tilt: args.with_theta,
+        },
+    )?;
     if let Some(path) = &args.apply {
         let mut preset = if path.is_file() {
             Params::load(path)?
         } else {
             params.clone()
         };
-        preset.pose.parallax_a_px_per_deg = fit.a_px_per_deg;
-        preset.pose.parallax_b = fit.b;
-        preset.pose.parallax_c_px = fit.c_px;
-        preset.pose.parallax_e_px = fit.e_px;
-        preset.pose.apply_parallax_correction = true;
+        fit.write_into(&mut preset.pose);
         preset.save(path)?;
     }
     if args.json {
         return write_stdout(&serde_json::to_string_pretty(&fit)?);
     }
     write_stdout(&format!(
-        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px, e = {:.3} px from {}\n\
+        "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px, e = {:.3} px, g = {:.3} px, h = {:.3} px from {}\n\
          depth error RMS: {:.2} mm uncorrected, {:.2} mm fitted, {:.2} mm held out (leave-one-out)\n\
          mean |depth error|: {:.2} mm uncorrected, {:.2} mm fitted{}",
         fit.a_px_per_deg,
         fit.b,
         fit.c_px,
         fit.e_px,
+        fit.g_px,
+        fit.h_px,
         match &args.samples {
             Some(path) => format!("{} samples in {}", fit.samples, path.display()),
             None => format!("{} of {sim_count} springs", fit.samples),

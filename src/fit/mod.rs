@@ -1,15 +1,17 @@
 //! Fitting the parallax correction `a, b, c` of equation (8) by linear least squares, with
 //! leave-one-out errors.
 //!
-//! A sample is the measured parallax `d_p` and direction `phi` of a side-highlight group and the
-//! parallax that would have put the spring's axis centre at its true depth. Equation (8) adds
-//! `a phi + b d_p + c`, so the fit solves `target - d_p = a phi + b d_p + c`; optionally also
-//! `e sin^2 phi` (beyond the paper, see `PoseConfig::parallax_e_px`).
+//! A sample is the measured parallax `d_p`, direction `phi` and inclination `theta` of a
+//! side-highlight group and the parallax that would have put the spring's axis at its true
+//! depth. Equation (8) adds `a phi + b d_p + c`, so the fit solves
+//! `target - d_p = a phi + b d_p + c`; optionally also `e sin^2 phi` and the tilt terms
+//! `g sin^2 theta + h sin^2 theta sin^2 phi` (beyond the paper, see
+//! `PoseConfig::parallax_e_px` and `parallax_g_px`).
 
 mod samples;
 
 pub use samples::{
-    FOCAL_BASELINE_COLUMN, MeasuredSample, SAMPLE_COLUMNS, load_samples, save_samples,
+    FOCAL_BASELINE_COLUMN, MeasuredSample, SAMPLE_COLUMNS, THETA_COLUMN, load_samples, save_samples,
 };
 
 use nalgebra::{DMatrix, DVector};
@@ -22,6 +24,9 @@ pub struct ParallaxSample {
     pub disparity_px: f64,
     /// Direction of the group, degrees in (-90, 90].
     pub phi_deg: f64,
+    /// Estimated inclination of the spring, degrees (0 when unknown: the tilt terms cannot
+    /// then be fitted).
+    pub theta_deg: f64,
     /// The parallax that gives the true depth, px.
     pub target_disparity_px: f64,
     /// `f T` of the rig in px mm, to express errors as depth in mm.
@@ -29,15 +34,57 @@ pub struct ParallaxSample {
 }
 
 impl ParallaxSample {
-    /// Depth error (estimated minus true, mm) with correction `(a, b, c, e)` applied.
+    /// The regressors of the correction's terms `a, b, c, e, g, h`: the parallax added is
+    /// their dot product with the coefficients.
     #[must_use]
-    pub fn depth_error_mm(&self, abce: [f64; 4]) -> f64 {
-        let d = self.disparity_px
-            + abce[0] * self.phi_deg
-            + abce[1] * self.disparity_px
-            + abce[2]
-            + abce[3] * self.phi_deg.to_radians().sin().powi(2);
+    pub fn terms(&self) -> [f64; 6] {
+        let s2_phi = self.phi_deg.to_radians().sin().powi(2);
+        let s2_theta = self.theta_deg.to_radians().sin().powi(2);
+        [
+            self.phi_deg,
+            self.disparity_px,
+            1.0,
+            s2_phi,
+            s2_theta,
+            s2_theta * s2_phi,
+        ]
+    }
+
+    /// Depth error (estimated minus true, mm) with the coefficients `a, b, c, e, g, h`
+    /// applied.
+    #[must_use]
+    pub fn depth_error_mm(&self, coefficients: [f64; 6]) -> f64 {
+        let added: f64 = self
+            .terms()
+            .iter()
+            .zip(coefficients)
+            .map(|(t, k)| t * k)
+            .sum();
+        let d = self.disparity_px + added;
         self.focal_baseline_px_mm / d - self.focal_baseline_px_mm / self.target_disparity_px
+    }
+}
+
+/// Which terms beyond the paper's `a, b, c` a fit solves for; the others stay 0.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FitTerms {
+    /// `e sin^2 phi`.
+    pub sin2_phi: bool,
+    /// `g sin^2 theta` and `h sin^2 theta sin^2 phi`.
+    pub tilt: bool,
+}
+
+impl FitTerms {
+    /// The indices into [`ParallaxSample::terms`] that are fitted.
+    fn columns(self) -> Vec<usize> {
+        let mut c = vec![0, 1, 2];
+        if self.sin2_phi {
+            c.push(3);
+        }
+        if self.tilt {
+            c.extend([4, 5]);
+        }
+        c
     }
 }
 
@@ -47,8 +94,11 @@ pub enum FitError {
     /// Fewer samples than unknowns, or samples that do not pin them down.
     #[error("need at least 4 samples spread in phi and parallax, got {0}")]
     TooFewSamples(usize),
-    /// The least-squares problem is degenerate (all samples at one phi, or one parallax).
-    #[error("the samples do not vary enough in phi and parallax to fit a, b and c")]
+    /// The least-squares problem is degenerate (all samples at one phi, one parallax, or one
+    /// theta when the tilt terms are fitted).
+    #[error(
+        "the samples do not vary enough in phi and parallax (and theta, for the tilt terms) to fit the correction"
+    )]
     Degenerate,
 }
 
@@ -63,6 +113,10 @@ pub struct ParallaxFit {
     pub c_px: f64,
     /// `e` of the `e sin^2 phi` term, px (0 when not fitted).
     pub e_px: f64,
+    /// `g` of the `g sin^2 theta` term, px (0 when not fitted).
+    pub g_px: f64,
+    /// `h` of the `h sin^2 theta sin^2 phi` term, px (0 when not fitted).
+    pub h_px: f64,
     /// Samples used.
     pub samples: usize,
     /// RMS depth error without any correction, mm.
@@ -77,16 +131,13 @@ pub struct ParallaxFit {
     pub mean_abs_fitted_mm: f64,
 }
 
-fn solve(samples: &[ParallaxSample], with_e: bool) -> Result<[f64; 4], FitError> {
-    let unknowns = if with_e { 4 } else { 3 };
-    if samples.len() <= unknowns {
+fn solve(samples: &[ParallaxSample], terms: FitTerms) -> Result<[f64; 6], FitError> {
+    let columns = terms.columns();
+    if samples.len() <= columns.len() {
         return Err(FitError::TooFewSamples(samples.len()));
     }
-    let a = DMatrix::from_fn(samples.len(), unknowns, |i, j| match j {
-        0 => samples[i].phi_deg,
-        1 => samples[i].disparity_px,
-        2 => 1.0,
-        _ => samples[i].phi_deg.to_radians().sin().powi(2),
+    let a = DMatrix::from_fn(samples.len(), columns.len(), |i, j| {
+        samples[i].terms()[columns[j]]
     });
     let y = DVector::from_fn(samples.len(), |i, _| {
         samples[i].target_disparity_px - samples[i].disparity_px
@@ -97,7 +148,38 @@ fn solve(samples: &[ParallaxSample], with_e: bool) -> Result<[f64; 4], FitError>
         return Err(FitError::Degenerate);
     }
     let x = svd.solve(&y, 1e-12).map_err(|_| FitError::Degenerate)?;
-    Ok([x[0], x[1], x[2], if with_e { x[3] } else { 0.0 }])
+    let mut k = [0.0; 6];
+    for (j, &c) in columns.iter().enumerate() {
+        k[c] = x[j];
+    }
+    Ok(k)
+}
+
+impl ParallaxFit {
+    /// The coefficients `a, b, c, e, g, h` (as [`ParallaxSample::depth_error_mm`] takes them).
+    #[must_use]
+    pub fn coefficients(&self) -> [f64; 6] {
+        [
+            self.a_px_per_deg,
+            self.b,
+            self.c_px,
+            self.e_px,
+            self.g_px,
+            self.h_px,
+        ]
+    }
+
+    /// Writes the fitted coefficients into a pose configuration and switches the correction
+    /// on (terms not fitted are written as 0).
+    pub fn write_into(&self, pose: &mut crate::vision::pose::PoseConfig) {
+        pose.parallax_a_px_per_deg = self.a_px_per_deg;
+        pose.parallax_b = self.b;
+        pose.parallax_c_px = self.c_px;
+        pose.parallax_e_px = self.e_px;
+        pose.parallax_g_px = self.g_px;
+        pose.parallax_h_px = self.h_px;
+        pose.apply_parallax_correction = true;
+    }
 }
 
 fn rms(values: impl Iterator<Item = f64>) -> f64 {
@@ -105,12 +187,12 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { 0.0 } else { (sum / n as f64).sqrt() }
 }
 
-/// Fits `a, b, c` (and `e` when `with_e`) to the samples and measures the result.
+/// Fits `a, b, c` (and the extra `terms`) to the samples and measures the result.
 ///
 /// # Errors
 /// [`FitError`] when there are too few samples or they do not vary enough.
-pub fn fit_parallax(samples: &[ParallaxSample], with_e: bool) -> Result<ParallaxFit, FitError> {
-    let abc = solve(samples, with_e)?;
+pub fn fit_parallax(samples: &[ParallaxSample], terms: FitTerms) -> Result<ParallaxFit, FitError> {
+    let abc = solve(samples, terms)?;
     let loo: Vec<f64> = (0..samples.len())
         .filter_map(|i| {
             let rest: Vec<ParallaxSample> = samples
@@ -119,12 +201,12 @@ pub fn fit_parallax(samples: &[ParallaxSample], with_e: bool) -> Result<Parallax
                 .filter(|(j, _)| *j != i)
                 .map(|(_, s)| *s)
                 .collect();
-            solve(&rest, with_e)
+            solve(&rest, terms)
                 .ok()
                 .map(|fit| samples[i].depth_error_mm(fit))
         })
         .collect();
-    let mean_abs = |abc: [f64; 4]| {
+    let mean_abs = |abc: [f64; 6]| {
         samples
             .iter()
             .map(|s| s.depth_error_mm(abc).abs())
@@ -136,11 +218,13 @@ pub fn fit_parallax(samples: &[ParallaxSample], with_e: bool) -> Result<Parallax
         b: abc[1],
         c_px: abc[2],
         e_px: abc[3],
+        g_px: abc[4],
+        h_px: abc[5],
         samples: samples.len(),
-        rms_uncorrected_mm: rms(samples.iter().map(|s| s.depth_error_mm([0.0; 4]))),
+        rms_uncorrected_mm: rms(samples.iter().map(|s| s.depth_error_mm([0.0; 6]))),
         rms_fitted_mm: rms(samples.iter().map(|s| s.depth_error_mm(abc))),
         rms_leave_one_out_mm: rms(loo.into_iter()),
-        mean_abs_uncorrected_mm: mean_abs([0.0; 4]),
+        mean_abs_uncorrected_mm: mean_abs([0.0; 6]),
         mean_abs_fitted_mm: mean_abs(abc),
     })
 }
@@ -148,6 +232,11 @@ pub fn fit_parallax(samples: &[ParallaxSample], with_e: bool) -> Result<Parallax
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const E: FitTerms = FitTerms {
+        sin2_phi: true,
+        tilt: false,
+    };
 
     #[test]
     fn recovers_known_coefficients_from_noisy_samples() {
@@ -161,11 +250,12 @@ mod tests {
             samples.push(ParallaxSample {
                 disparity_px: d,
                 phi_deg: phi,
+                theta_deg: 0.0,
                 target_disparity_px: d + a * phi + b * d + c + noise,
                 focal_baseline_px_mm: ft,
             });
         }
-        let fit = fit_parallax(&samples, false).unwrap();
+        let fit = fit_parallax(&samples, FitTerms::default()).unwrap();
         assert!((fit.a_px_per_deg - a).abs() < 2e-3, "{fit:?}");
         assert!((fit.b - b).abs() < 3e-3, "{fit:?}");
         assert!((fit.c_px - c).abs() < 1.0, "{fit:?}");
@@ -186,13 +276,14 @@ mod tests {
                 ParallaxSample {
                     disparity_px: d,
                     phi_deg: phi,
+                    theta_deg: 0.0,
                     target_disparity_px: d + 1.5 * phi.to_radians().sin().powi(2) - 0.4,
                     focal_baseline_px_mm: ft,
                 }
             })
             .collect();
-        let linear = fit_parallax(&samples, false).unwrap();
-        let with_e = fit_parallax(&samples, true).unwrap();
+        let linear = fit_parallax(&samples, FitTerms::default()).unwrap();
+        let with_e = fit_parallax(&samples, E).unwrap();
         assert!((with_e.e_px - 1.5).abs() < 1e-6, "{with_e:?}");
         assert!(
             with_e.rms_fitted_mm < 1e-6 && linear.rms_fitted_mm > 0.5,
@@ -201,19 +292,80 @@ mod tests {
     }
 
     #[test]
+    fn the_tilt_terms_capture_a_dependence_on_theta() {
+        let ft = 4637.68 * 51.0;
+        let (g, h) = (-1.2, 0.8);
+        let samples: Vec<ParallaxSample> = (0..60)
+            .map(|k| {
+                let phi = -88.0 + 2.9 * f64::from(k);
+                let theta = 60.0 * f64::from((k * 7) % 11) / 10.0;
+                let d = 300.0 + f64::from(k % 5) * 7.0;
+                let (s2p, s2t) = (
+                    phi.to_radians().sin().powi(2),
+                    theta.to_radians().sin().powi(2),
+                );
+                ParallaxSample {
+                    disparity_px: d,
+                    phi_deg: phi,
+                    theta_deg: theta,
+                    target_disparity_px: d + 0.5 * s2p - 0.4 + s2t * (g + h * s2p),
+                    focal_baseline_px_mm: ft,
+                }
+            })
+            .collect();
+        let phi_only = fit_parallax(&samples, E).unwrap();
+        let tilt = fit_parallax(
+            &samples,
+            FitTerms {
+                sin2_phi: true,
+                tilt: true,
+            },
+        )
+        .unwrap();
+        assert!(
+            (tilt.g_px - g).abs() < 1e-6 && (tilt.h_px - h).abs() < 1e-6,
+            "{tilt:?}"
+        );
+        assert!(
+            tilt.rms_leave_one_out_mm < 1e-6 && phi_only.rms_fitted_mm > 0.5,
+            "{phi_only:?}"
+        );
+        // Without a spread in theta the tilt terms are not pinned down.
+        let lying: Vec<ParallaxSample> = samples
+            .iter()
+            .map(|s| ParallaxSample {
+                theta_deg: 0.0,
+                ..*s
+            })
+            .collect();
+        assert_eq!(
+            fit_parallax(
+                &lying,
+                FitTerms {
+                    sin2_phi: false,
+                    tilt: true
+                }
+            )
+            .unwrap_err(),
+            FitError::Degenerate
+        );
+    }
+
+    #[test]
     fn refuses_degenerate_samples() {
         let s = ParallaxSample {
             disparity_px: 300.0,
             phi_deg: 10.0,
+            theta_deg: 0.0,
             target_disparity_px: 301.0,
             focal_baseline_px_mm: 1e5,
         };
         assert_eq!(
-            fit_parallax(&[s; 3], false).unwrap_err(),
+            fit_parallax(&[s; 3], FitTerms::default()).unwrap_err(),
             FitError::TooFewSamples(3)
         );
         assert_eq!(
-            fit_parallax(&[s; 10], false).unwrap_err(),
+            fit_parallax(&[s; 10], FitTerms::default()).unwrap_err(),
             FitError::Degenerate
         );
     }

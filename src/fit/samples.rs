@@ -2,8 +2,9 @@
 //! reads and `coilpick fit --sim --save-samples` writes.
 //!
 //! A measured sample is a side-highlight group seen **without** parallax correction: its
-//! parallax `d_p` and direction `phi`, the height the pipeline gave its axis centre, and the
-//! true height of that centre. The parallax that would have given the true height follows:
+//! parallax `d_p`, direction `phi` and inclination `theta`, the height the pipeline gave its
+//! axis centre, and the true height of the axis there (over the measured centre, as a touch-off
+//! at it measures: an error along the axis is not the parallax's). The parallax that would have given the true height follows:
 //! the surface depth `f T / d_p` moved by the height error (depth and height change together
 //! for a floor facing the cameras), `target = f T / (f T / d_p + height - true_height)`.
 
@@ -20,8 +21,10 @@ pub struct MeasuredSample {
     pub phi_deg: f64,
     /// Height of the axis centre above the reference plane as measured (no correction), mm.
     pub height_mm: f64,
-    /// The true height of the axis centre, mm.
+    /// The true height of the axis over the measured centre, mm.
     pub true_height_mm: f64,
+    /// The spring's estimated inclination, degrees in [0, 90] (0 when not recorded).
+    pub theta_deg: f64,
     /// `f T` of the rectified rig, px mm.
     pub focal_baseline_px_mm: f64,
 }
@@ -44,6 +47,7 @@ impl MeasuredSample {
             phi_deg: spring.phi_deg,
             height_mm: spring.height_mm - depth_shift_mm,
             true_height_mm,
+            theta_deg: spring.theta_deg,
             focal_baseline_px_mm: ft,
         }
     }
@@ -56,6 +60,7 @@ impl MeasuredSample {
         ParallaxSample {
             disparity_px: self.disparity_px,
             phi_deg: self.phi_deg,
+            theta_deg: self.theta_deg,
             target_disparity_px: ft / target_depth_mm,
             focal_baseline_px_mm: ft,
         }
@@ -65,21 +70,29 @@ impl MeasuredSample {
 /// Required columns of a samples file, in the order written.
 pub const SAMPLE_COLUMNS: [&str; 4] = ["disparity_px", "phi_deg", "height_mm", "true_height_mm"];
 
-/// The optional column: `f T` per row; without it the rig's is used.
+/// An optional column: `f T` per row; without it the rig's is used.
 pub const FOCAL_BASELINE_COLUMN: &str = "focal_baseline_px_mm";
 
+/// An optional column: the spring's estimated inclination, degrees; without it 0 (and the
+/// tilt terms cannot be fitted).
+pub const THETA_COLUMN: &str = "theta_deg";
+
 /// Reads a samples file. `default_focal_baseline_px_mm` (the rig's `f T`) is used for rows when
-/// the file has no `focal_baseline_px_mm` column.
+/// the file has no `focal_baseline_px_mm` column, and theta is 0 without a `theta_deg` one.
 ///
 /// # Errors
 /// [`CsvError`] naming the file, line and column of a missing column, a value that is not a
 /// number, or one out of range (parallax and `f T` must be positive, `phi` within
-/// [-90, 90] deg, the implied true depth positive).
+/// [-90, 90] deg, `theta` within [0, 90] deg, the implied true depth positive).
 pub fn load_samples(
     path: &Path,
     default_focal_baseline_px_mm: f64,
 ) -> Result<Vec<MeasuredSample>, CsvError> {
-    let table = read_numeric(path, &SAMPLE_COLUMNS, &[FOCAL_BASELINE_COLUMN])?;
+    let table = read_numeric(
+        path,
+        &SAMPLE_COLUMNS,
+        &[FOCAL_BASELINE_COLUMN, THETA_COLUMN],
+    )?;
     let mut samples = Vec::with_capacity(table.rows.len());
     for row in &table.rows {
         let v = &row.required;
@@ -88,6 +101,7 @@ pub fn load_samples(
             phi_deg: v[1],
             height_mm: v[2],
             true_height_mm: v[3],
+            theta_deg: row.optional[1].unwrap_or(0.0),
             focal_baseline_px_mm: row.optional[0].unwrap_or(default_focal_baseline_px_mm),
         };
         if sample.disparity_px <= 0.0 {
@@ -95,6 +109,9 @@ pub fn load_samples(
         }
         if !(-90.0..=90.0).contains(&sample.phi_deg) {
             return Err(table.invalid(row.line, "phi_deg", "must be within [-90, 90] degrees"));
+        }
+        if !(0.0..=90.0).contains(&sample.theta_deg) {
+            return Err(table.invalid(row.line, THETA_COLUMN, "must be within [0, 90] degrees"));
         }
         if !(sample.focal_baseline_px_mm.is_finite() && sample.focal_baseline_px_mm > 0.0) {
             return Err(table.invalid(row.line, FOCAL_BASELINE_COLUMN, "must be positive"));
@@ -112,13 +129,13 @@ pub fn load_samples(
     Ok(samples)
 }
 
-/// Writes a samples file (all five columns), atomically, with values that read back exactly.
+/// Writes a samples file (all six columns), atomically, with values that read back exactly.
 ///
 /// # Errors
 /// [`CsvError::Io`] when the file cannot be written.
 pub fn save_samples(path: &Path, samples: &[MeasuredSample]) -> Result<(), CsvError> {
     let mut header = SAMPLE_COLUMNS.to_vec();
-    header.push(FOCAL_BASELINE_COLUMN);
+    header.extend([FOCAL_BASELINE_COLUMN, THETA_COLUMN]);
     let rows: Vec<Vec<f64>> = samples
         .iter()
         .map(|s| {
@@ -128,6 +145,7 @@ pub fn save_samples(path: &Path, samples: &[MeasuredSample]) -> Result<(), CsvEr
                 s.height_mm,
                 s.true_height_mm,
                 s.focal_baseline_px_mm,
+                s.theta_deg,
             ]
         })
         .collect();
@@ -187,12 +205,13 @@ mod tests {
             phi_deg: 12.0,
             height_mm: 15.0,
             true_height_mm: 12.0,
+            theta_deg: 20.0,
             focal_baseline_px_mm: ft,
         };
         let p = s.parallax_sample();
         assert!((ft / p.target_disparity_px - (ft / 320.0 + 3.0)).abs() < 1e-9);
         assert!(p.target_disparity_px < s.disparity_px);
-        assert!((p.depth_error_mm([0.0; 4]) + 3.0).abs() < 1e-9);
+        assert!((p.depth_error_mm([0.0; 6]) + 3.0).abs() < 1e-9);
     }
 
     #[test]
@@ -205,6 +224,7 @@ mod tests {
                 phi_deg: -45.5,
                 height_mm: 9.87,
                 true_height_mm: 9.0,
+                theta_deg: 0.0,
                 focal_baseline_px_mm: 236_521.68,
             },
             MeasuredSample {
@@ -212,6 +232,7 @@ mod tests {
                 phi_deg: 89.9,
                 height_mm: 40.1,
                 true_height_mm: 41.0 / 3.0,
+                theta_deg: 37.25,
                 focal_baseline_px_mm: 236_521.68,
             },
         ];
@@ -227,6 +248,7 @@ mod tests {
         assert_eq!(s[0].focal_baseline_px_mm, 1234.0);
         assert_eq!(s[0].disparity_px, 300.0);
         assert_eq!(s[0].height_mm, 6.0);
+        assert_eq!(s[0].theta_deg, 0.0);
 
         let err = |text: &str| {
             std::fs::write(&path, text).unwrap();
@@ -243,6 +265,11 @@ mod tests {
         assert!(msg.contains("line 2, column 4 (`true_height_mm`)"), "{msg}");
         let msg = err("disparity_px,phi_deg,height_mm\n300,10,5\n");
         assert!(msg.contains("no column `true_height_mm`"), "{msg}");
+        let msg = err("disparity_px,phi_deg,height_mm,true_height_mm,theta_deg\n300,10,5,5,95\n");
+        assert!(
+            msg.contains("column 5 (`theta_deg`)") && msg.contains("[0, 90]"),
+            "{msg}"
+        );
         let msg = err("disparity_px,phi_deg,height_mm,true_height_mm\n300,10,0,1000\n");
         assert!(msg.contains("behind the cameras"), "{msg}");
     }

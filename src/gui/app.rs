@@ -207,6 +207,8 @@ pub struct WorkbenchApp {
     ctx: egui::Context,
     measure: Option<MeasureState>,
     focal_baseline_px_mm: f64,
+    /// The reference plane's normal of the last result (for the fit's truth heights).
+    plane_normal: [f64; 3],
     fit_panel: FitPanel,
     calib_panel: CalibPanel,
     robot_panel: RobotCalibPanel,
@@ -289,6 +291,7 @@ impl WorkbenchApp {
             ctx: ctx.clone(),
             measure: None,
             focal_baseline_px_mm: 0.0,
+            plane_normal: [0.0, 0.0, 1.0],
             fit_panel: FitPanel::default(),
             calib_panel: CalibPanel::default(),
             robot_panel: RobotCalibPanel::default(),
@@ -976,6 +979,7 @@ impl WorkbenchApp {
                     self.upload_textures(ctx, prepared.source, prepared.binary, prepared.classes);
                     self.grasp_px = prepared.grasp_px;
                     self.focal_baseline_px_mm = prepared.focal_baseline_px_mm;
+                    self.plane_normal = prepared.plane_normal;
                     self.result = Some(prepared.output);
                     self.result_params = Some(outcome.params);
                     self.run_error = None;
@@ -1333,23 +1337,14 @@ impl WorkbenchApp {
                 truth.as_deref(),
                 selected,
                 self.focal_baseline_px_mm,
+                self.plane_normal,
                 &self.params,
             );
             match action {
-                Some(FitAction::Apply {
-                    a_px_per_deg,
-                    b,
-                    c_px,
-                    e_px,
-                }) => {
+                Some(FitAction::Apply(fit)) => {
                     let before = self.params.clone();
                     self.push_undo(before);
-                    let p = &mut self.params.pose;
-                    p.parallax_a_px_per_deg = a_px_per_deg;
-                    p.parallax_b = b;
-                    p.parallax_c_px = c_px;
-                    p.parallax_e_px = e_px;
-                    p.apply_parallax_correction = true;
+                    fit.write_into(&mut self.params.pose);
                     self.info("fitted a, b, c applied to the preset (save it to keep them)");
                     self.request_detection();
                 }

@@ -3,8 +3,8 @@
 //! (run on a thread, per-pair errors, corners drawn, drop pairs and recalibrate, save).
 
 use crate::calib::chessboard::{Board, CalibrationOptions, StereoCalibration, calibrate_pairs};
-use crate::eval::match_to_truth;
-use crate::fit::{MeasuredSample, ParallaxFit, fit_parallax};
+use crate::eval::{axis_height_over_mm, match_to_truth};
+use crate::fit::{FitTerms, MeasuredSample, ParallaxFit, fit_parallax};
 use crate::params::Params;
 use crate::sim::scene::SpringTruth;
 use crate::vision::{PipelineOutput, SpringKind};
@@ -22,6 +22,10 @@ pub struct FitPanel {
     pub samples: Vec<MeasuredSample>,
     /// Fit the `e sin^2(phi)` term too.
     pub with_e: bool,
+    /// Fit the tilt terms `g sin^2(theta) + h sin^2(theta) sin^2(phi)` too.
+    pub with_theta: bool,
+    /// Plot the residuals over theta instead of phi.
+    pub plot_over_theta: bool,
     /// The last fit.
     pub fit: Option<ParallaxFit>,
     /// Height typed in for the jig under the selected spring, mm.
@@ -33,17 +37,8 @@ pub struct FitPanel {
 /// What the fit window asks of the workbench.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FitAction {
-    /// Write a, b, c (and e) into the preset.
-    Apply {
-        /// `a`, px/deg.
-        a_px_per_deg: f64,
-        /// `b`.
-        b: f64,
-        /// `c`, px.
-        c_px: f64,
-        /// `e`, px.
-        e_px: f64,
-    },
+    /// Write the fitted a, b, c (and e, g, h) into the preset.
+    Apply(Box<ParallaxFit>),
     /// Save the samples (ask for a path).
     Save,
     /// Load samples (ask for a path).
@@ -57,6 +52,7 @@ impl FitPanel {
         result: &PipelineOutput,
         truth: &[SpringTruth],
         focal_baseline_px_mm: f64,
+        plane_normal: [f64; 3],
     ) {
         let springs = &result.detections.springs;
         let mut added = 0;
@@ -66,7 +62,7 @@ impl FitPanel {
                 self.samples.push(MeasuredSample::from_spring(
                     s,
                     focal_baseline_px_mm,
-                    truth[ti].height_mm,
+                    axis_height_over_mm(&truth[ti], s.center_mm, plane_normal),
                 ));
                 added += 1;
             }
@@ -110,7 +106,11 @@ impl FitPanel {
             .iter()
             .map(MeasuredSample::parallax_sample)
             .collect();
-        match fit_parallax(&samples, self.with_e) {
+        let terms = FitTerms {
+            sin2_phi: self.with_e,
+            tilt: self.with_theta,
+        };
+        match fit_parallax(&samples, terms) {
             Ok(f) => {
                 self.message = format!(
                     "RMS {:.2} mm -> {:.2} mm (held out {:.2} mm)",
@@ -127,6 +127,7 @@ impl FitPanel {
 }
 
 /// The parallax-correction window.
+#[allow(clippy::too_many_arguments)]
 pub fn fit_window_ui(
     ctx: &egui::Context,
     panel: &mut FitPanel,
@@ -134,6 +135,7 @@ pub fn fit_window_ui(
     truth: Option<&[SpringTruth]>,
     selected_spring: Option<usize>,
     focal_baseline_px_mm: f64,
+    plane_normal: [f64; 3],
     params: &Params,
 ) -> Option<FitAction> {
     let mut action = None;
@@ -143,11 +145,13 @@ pub fn fit_window_ui(
         .default_width(420.0)
         .show(ctx, |ui| {
             ui.label(format!(
-                "in use: a = {:.3e} px/deg, b = {:.3e}, c = {:.3} px, e = {:.3} px",
+                "in use: a = {:.3e} px/deg, b = {:.3e}, c = {:.3} px, e = {:.3} px, g = {:.3} px, h = {:.3} px",
                 params.pose.parallax_a_px_per_deg,
                 params.pose.parallax_b,
                 params.pose.parallax_c_px,
-                params.pose.parallax_e_px
+                params.pose.parallax_e_px,
+                params.pose.parallax_g_px,
+                params.pose.parallax_h_px
             ));
             ui.separator();
             ui.label(format!("{} samples", panel.samples.len()));
@@ -161,7 +165,7 @@ pub fn fit_window_ui(
                     .clicked()
                     && let (Some(r), Some(t)) = (result, truth)
                 {
-                    panel.collect_from_truth(r, t, focal_baseline_px_mm);
+                    panel.collect_from_truth(r, t, focal_baseline_px_mm, plane_normal);
                 }
                 ui.add(
                     egui::DragValue::new(&mut panel.jig_height_mm)
@@ -195,6 +199,8 @@ pub fn fit_window_ui(
                     action = Some(FitAction::Save);
                 }
                 ui.checkbox(&mut panel.with_e, "fit e sin²(phi) too");
+                ui.checkbox(&mut panel.with_theta, "fit g, h of theta too")
+                    .on_hover_text("g sin²(theta) + h sin²(theta) sin²(phi): the tilt of an inclined spring's wire changes its highlights' apparent depth");
                 if ui
                     .add_enabled(panel.samples.len() >= 4, egui::Button::new("Run fit"))
                     .clicked()
@@ -207,24 +213,26 @@ pub fn fit_window_ui(
             }
             if let Some(f) = &panel.fit {
                 ui.label(format!(
-                    "a = {:.4e} px/deg, b = {:.4e}, c = {:.4} px, e = {:.4} px\nmean |error| {:.2} -> {:.2} mm",
-                    f.a_px_per_deg, f.b, f.c_px, f.e_px, f.mean_abs_uncorrected_mm, f.mean_abs_fitted_mm
+                    "a = {:.4e} px/deg, b = {:.4e}, c = {:.4} px, e = {:.4} px, g = {:.4} px, h = {:.4} px\nmean |error| {:.2} -> {:.2} mm",
+                    f.a_px_per_deg, f.b, f.c_px, f.e_px, f.g_px, f.h_px, f.mean_abs_uncorrected_mm, f.mean_abs_fitted_mm
                 ));
-                let coefficients = [f.a_px_per_deg, f.b, f.c_px, f.e_px];
+                ui.checkbox(&mut panel.plot_over_theta, "plot over theta");
+                let coefficients = f.coefficients();
+                let x = |s: &MeasuredSample| if panel.plot_over_theta { s.theta_deg } else { s.phi_deg };
                 let before: Vec<[f64; 2]> = panel
                     .samples
                     .iter()
-                    .map(|s| [s.phi_deg, s.parallax_sample().depth_error_mm([0.0; 4])])
+                    .map(|s| [x(s), s.parallax_sample().depth_error_mm([0.0; 6])])
                     .collect();
                 let after: Vec<[f64; 2]> = panel
                     .samples
                     .iter()
-                    .map(|s| [s.phi_deg, s.parallax_sample().depth_error_mm(coefficients)])
+                    .map(|s| [x(s), s.parallax_sample().depth_error_mm(coefficients)])
                     .collect();
                 Plot::new("fit-residuals")
                     .height(180.0)
                     .legend(Legend::default())
-                    .x_axis_label("phi (deg)")
+                    .x_axis_label(if panel.plot_over_theta { "theta (deg)" } else { "phi (deg)" })
                     .y_axis_label("depth error (mm)")
                     .show(ui, |plot| {
                         plot.points(
@@ -239,12 +247,7 @@ pub fn fit_window_ui(
                         );
                     });
                 if ui.button("Apply to the preset").clicked() {
-                    action = Some(FitAction::Apply {
-                        a_px_per_deg: f.a_px_per_deg,
-                        b: f.b,
-                        c_px: f.c_px,
-                        e_px: f.e_px,
-                    });
+                    action = Some(FitAction::Apply(Box::new(f.clone())));
                 }
             }
         });

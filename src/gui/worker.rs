@@ -44,6 +44,8 @@ pub struct Prepared {
     pub grasp_px: Vec<[[f64; 2]; 2]>,
     /// `f T` of the rectified rig, px mm (depth = f T / parallax).
     pub focal_baseline_px_mm: f64,
+    /// The reference plane's unit normal in the detections' frame.
+    pub plane_normal: [f64; 3],
 }
 
 /// What the pipeline thread sends back.
@@ -106,6 +108,7 @@ fn prepare(
         classes,
         grasp_px,
         focal_baseline_px_mm: rig.focal_px * rig.baseline_mm,
+        plane_normal: rig.reference_plane.normal,
     })
 }
 

@@ -25,6 +25,14 @@ pub struct PoseConfig {
     /// convex mirror whose curvature along the baseline depends on |phi| (the wire's radius at
     /// phi = 0, the coil's at phi = 90), which the linear `a phi` cannot follow. 0 = the paper.
     pub parallax_e_px: f64,
+    /// Beyond the paper: a term `g sin^2(theta)` added to equation (8), px. Tilting a spring
+    /// tilts the wire at its highlights, and with it the mirror's curvature along the baseline
+    /// and the highlight's apparent depth. Applied with the spring's estimated theta, after
+    /// theta is found (so it does not change theta). 0 = the paper.
+    pub parallax_g_px: f64,
+    /// Beyond the paper: a term `h sin^2(theta) sin^2(phi)` added to equation (8), px: how the
+    /// tilt's effect differs between springs along and across the baseline. 0 = the paper.
+    pub parallax_h_px: f64,
     /// Apply equation (8) to side-highlight groups.
     pub apply_parallax_correction: bool,
     /// Uncertainty of a group's measured length (`d_plane` of equation (11)) in mm, used to
@@ -86,6 +94,8 @@ impl Default for PoseConfig {
             parallax_b: -1.67e-2,
             parallax_c_px: 5.0,
             parallax_e_px: 0.0,
+            parallax_g_px: 0.0,
+            parallax_h_px: 0.0,
             apply_parallax_correction: true,
             span_sigma_mm: 0.6,
             point_sigma_mm: 0.4,
@@ -115,6 +125,8 @@ impl PoseConfig {
         Check::range("parallax_b", self.parallax_b, -0.9, 10.0)?;
         Check::finite("parallax_c_px", self.parallax_c_px)?;
         Check::finite("parallax_e_px", self.parallax_e_px)?;
+        Check::finite("parallax_g_px", self.parallax_g_px)?;
+        Check::finite("parallax_h_px", self.parallax_h_px)?;
         Check::positive("span_sigma_mm", self.span_sigma_mm)?;
         Check::positive("point_sigma_mm", self.point_sigma_mm)?;
         Check::range(
@@ -153,6 +165,24 @@ impl PoseConfig {
             + self.parallax_b * disparity_px
             + self.parallax_c_px
             + self.parallax_e_px * phi_deg.to_radians().sin().powi(2)
+    }
+
+    /// [`Self::corrected_disparity_px`] plus the tilt terms `g sin^2(theta) + h sin^2(theta)
+    /// sin^2(phi)` for a spring inclined by `theta_deg` (they vanish for a lying spring).
+    #[must_use]
+    pub fn corrected_disparity_tilted_px(
+        &self,
+        disparity_px: f64,
+        phi_deg: f64,
+        theta_deg: f64,
+    ) -> f64 {
+        let phi_only = self.corrected_disparity_px(disparity_px, phi_deg);
+        if !self.apply_parallax_correction {
+            return phi_only;
+        }
+        let tilt = theta_deg.to_radians().sin().powi(2);
+        phi_only
+            + tilt * (self.parallax_g_px + self.parallax_h_px * phi_deg.to_radians().sin().powi(2))
     }
 }
 
@@ -282,9 +312,8 @@ pub fn side_pose(
     let (h_image, x_axis) = plane_direction(rig, left_group.direction_rad);
     let phi_deg = phi_of(&h_image, &x_axis, &n);
     let disparity_px = found.disparity_px();
-    let corrected = config.corrected_disparity_px(disparity_px, phi_deg);
-    let depth = rig.depth_mm(corrected)?;
-    let surface = rig.back_project(Point2::from(found.left_point_px), depth);
+    // The depth before the tilt terms, which need theta: for the length of equation (11).
+    let depth = rig.depth_mm(config.corrected_disparity_px(disparity_px, phi_deg))?;
 
     // Equations (10)-(11): theta = acos(d_plane / d_real). `d_real`, the true length of the
     // part of the spring the group spans, is the number of pitches it spans times the pitch,
@@ -338,6 +367,10 @@ pub fn side_pose(
     }
     let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2);
     let axis = (h_image * (sign * theta.cos()) - n * theta.sin()).normalize();
+    // The tilt terms of the correction, now that theta is known.
+    let corrected = config.corrected_disparity_tilted_px(disparity_px, phi_deg, theta.to_degrees());
+    let depth = rig.depth_mm(corrected)?;
+    let surface = rig.back_project(Point2::from(found.left_point_px), depth);
     let light = config.light_mm.map(Point3::from);
     let center = axis_center(&surface, &axis, spring, light.as_ref());
     Some(Pose {
@@ -573,6 +606,25 @@ mod tests {
             ..PoseConfig::default()
         };
         assert_eq!(off.corrected_disparity_px(300.0, 30.0), 300.0);
+    }
+
+    #[test]
+    fn the_tilt_terms_grow_with_theta_and_vanish_for_a_lying_spring() {
+        let c = PoseConfig {
+            parallax_g_px: 2.0,
+            parallax_h_px: -1.0,
+            ..PoseConfig::default()
+        };
+        let flat = c.corrected_disparity_px(300.0, 30.0);
+        assert_eq!(c.corrected_disparity_tilted_px(300.0, 30.0, 0.0), flat);
+        // sin^2 45 = 0.5, sin^2 30 = 0.25: 0.5 (2 - 0.25).
+        let tilted = c.corrected_disparity_tilted_px(300.0, 30.0, 45.0);
+        assert!((tilted - flat - 0.875).abs() < 1e-12, "{}", tilted - flat);
+        let off = PoseConfig {
+            apply_parallax_correction: false,
+            ..c
+        };
+        assert_eq!(off.corrected_disparity_tilted_px(300.0, 30.0, 45.0), 300.0);
     }
 
     #[test]
