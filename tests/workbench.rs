@@ -314,6 +314,30 @@ fn the_parallax_fit_window_collects_fits_and_applies_a_b_c() {
     assert_eq!(pose.parallax_c_px, fit.c_px);
     assert!(h.state().unsaved());
 
+    // With the tilt terms of theta: g and h are fitted, plotted over theta and applied too.
+    h.get_by_label("fit g, h of theta too").click();
+    h.run_steps(2);
+    h.get_by_label("Run fit").click();
+    h.run_steps(2);
+    let tilted = h
+        .state_mut()
+        .fit_panel_mut()
+        .fit
+        .clone()
+        .expect("fitted with theta");
+    assert!(tilted.g_px != 0.0 && tilted.h_px != 0.0, "{tilted:?}");
+    assert!(
+        tilted.rms_fitted_mm <= fit.rms_fitted_mm + 1e-9,
+        "{tilted:?}"
+    );
+    h.get_by_label("plot over theta").click();
+    h.run_steps(2);
+    h.get_by_label("Apply to the preset").click();
+    settle(&mut h);
+    let pose = &h.state().params().pose;
+    assert_eq!(pose.parallax_g_px, tilted.g_px);
+    assert_eq!(pose.parallax_h_px, tilted.h_px);
+
     // The samples round-trip through a CSV file.
     let path = temp_dir("fit").join("samples.csv");
     let mut d = ScriptedDialogs::default();
