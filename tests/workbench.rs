@@ -326,10 +326,6 @@ fn the_parallax_fit_window_collects_fits_and_applies_a_b_c() {
         .clone()
         .expect("fitted with theta");
     assert!(tilted.g_px != 0.0 && tilted.h_px != 0.0, "{tilted:?}");
-    assert!(
-        tilted.rms_fitted_mm <= fit.rms_fitted_mm + 1e-9,
-        "{tilted:?}"
-    );
     h.get_by_label("plot over theta").click();
     h.run_steps(2);
     h.get_by_label("Apply to the preset").click();

@@ -136,9 +136,8 @@ fn solve(samples: &[ParallaxSample], terms: FitTerms) -> Result<[f64; 6], FitErr
     if samples.len() <= columns.len() {
         return Err(FitError::TooFewSamples(samples.len()));
     }
-    let a = DMatrix::from_fn(samples.len(), columns.len(), |i, j| {
-        samples[i].terms()[columns[j]]
-    });
+    let terms: Vec<[f64; 6]> = samples.iter().map(ParallaxSample::terms).collect();
+    let a = DMatrix::from_fn(samples.len(), columns.len(), |i, j| terms[i][columns[j]]);
     let y = DVector::from_fn(samples.len(), |i, _| {
         samples[i].target_disparity_px - samples[i].disparity_px
     });
@@ -349,6 +348,51 @@ mod tests {
             .unwrap_err(),
             FitError::Degenerate
         );
+    }
+
+    #[test]
+    fn a_fit_written_into_a_preset_corrects_as_the_fit_modelled() {
+        // The model lives twice: in `ParallaxSample::terms` for the fit and in
+        // `PoseConfig::corrected_disparity_tilted_px` for the pipeline. They must agree.
+        let fit = ParallaxFit {
+            a_px_per_deg: 0.01,
+            b: -0.02,
+            c_px: 3.0,
+            e_px: 1.5,
+            g_px: -0.7,
+            h_px: 1.1,
+            samples: 0,
+            rms_uncorrected_mm: 0.0,
+            rms_fitted_mm: 0.0,
+            rms_leave_one_out_mm: 0.0,
+            mean_abs_uncorrected_mm: 0.0,
+            mean_abs_fitted_mm: 0.0,
+        };
+        let mut pose = crate::vision::pose::PoseConfig {
+            apply_parallax_correction: false,
+            ..Default::default()
+        };
+        fit.write_into(&mut pose);
+        for (d, phi, theta) in [(300.0, 0.0, 0.0), (310.0, -50.0, 30.0), (295.0, 80.0, 55.0)] {
+            let s = ParallaxSample {
+                disparity_px: d,
+                phi_deg: phi,
+                theta_deg: theta,
+                target_disparity_px: d,
+                focal_baseline_px_mm: 1.0,
+            };
+            let modelled: f64 = d + s
+                .terms()
+                .iter()
+                .zip(fit.coefficients())
+                .map(|(t, k)| t * k)
+                .sum::<f64>();
+            let applied = pose.corrected_disparity_tilted_px(d, phi, theta);
+            assert!(
+                (modelled - applied).abs() < 1e-12,
+                "{modelled} vs {applied}"
+            );
+        }
     }
 
     #[test]

@@ -3,8 +3,9 @@
 //!
 //! A measured sample is a side-highlight group seen **without** parallax correction: its
 //! parallax `d_p`, direction `phi` and inclination `theta`, the height the pipeline gave its
-//! axis centre, and the true height of the axis there (over the measured centre, as a touch-off
-//! at it measures: an error along the axis is not the parallax's). The parallax that would have given the true height follows:
+//! axis centre, and the true height of the axis there (over the measured centre, as a
+//! touch-off at it measures: an error along the axis is not the parallax's). The parallax
+//! that would have given the true height follows:
 //! the surface depth `f T / d_p` moved by the height error (depth and height change together
 //! for a floor facing the cameras), `target = f T / (f T / d_p + height - true_height)`.
 
