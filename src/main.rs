@@ -268,11 +268,17 @@ struct FitArgs {
     #[arg(long)]
     with_theta: bool,
     /// With --sim: take each true height from a simulated robot touch-off instead of the
-    /// simulator's truth: the arm's closed gripper descends, guarded, onto the detected
-    /// centre and stops on the spring; the axis lies a spring radius over cos theta (and the
-    /// fingers' half thickness up the slope) under the fingertips.
+    /// simulator's truth: the arm's closed gripper, its fingertips' face tilted parallel to
+    /// the detected axis, moves in, guarded, onto the detected centre and stops on the turns'
+    /// tops; the axis lies a coil radius behind the face. The fit is then also judged
+    /// against the simulator's truth.
     #[arg(long, requires = "sim")]
     touch_off: bool,
+    /// Apply the fitted coefficients to the samples of another CSV file (a validation set the
+    /// fit never saw, e.g. saved with --save-samples from another seed) and report the errors
+    /// left there.
+    #[arg(long, value_name = "FILE.csv")]
+    validate: Option<PathBuf>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -757,7 +763,9 @@ fn fit_command(args: &FitArgs) -> Result<()> {
     let sim_count = args.sim.unwrap_or(0);
     let cell_frame = coilpick::sim::render::CellFrame::new(&rig, &cell);
     let mut touch_errors: Vec<f64> = Vec::new();
-    let mut touch_misses = 0usize;
+    let mut touch_misses = std::collections::BTreeMap::new();
+    // With --touch-off: the same samples with the simulator's truth, to judge the fit by.
+    let mut truth_samples: Vec<MeasuredSample> = Vec::new();
     for k in 0..sim_count {
         let theta: f64 = if k % 2 == 0 {
             rng.random_range(0.0..8.0)
@@ -802,7 +810,20 @@ fn fit_command(args: &FitArgs) -> Result<()> {
             .filter(|(d, _, _)| *d <= coilpick::eval::MATCH_RADIUS_MM)
             .min_by(|a, b| a.0.total_cmp(&b.0));
         let Some((_, i, s)) = nearest else { continue };
-        let true_height_mm = if args.touch_off {
+        // The correction moves the highlights' depth; where along its axis the centre
+        // landed is another error (the silhouette ends'). So the truth is the true axis'
+        // height over the detected centre, as a touch-off there would measure it.
+        let truth_height_mm =
+            coilpick::eval::axis_height_over_mm(truth, s.center_mm, rect.reference_plane.normal);
+        let measured = |true_height_mm| MeasuredSample {
+            disparity_px: s.disparity_px,
+            phi_deg: s.phi_deg,
+            height_mm: s.height_mm,
+            true_height_mm,
+            theta_deg: s.theta_deg,
+            focal_baseline_px_mm: focal_baseline,
+        };
+        if args.touch_off {
             let targets = coilpick::pick::plan::targets_in_cell(&detections, rect, &cell_frame);
             let arm = coilpick::pick::trial::SimPickCell::new(
                 &rig,
@@ -811,35 +832,40 @@ fn fit_command(args: &FitArgs) -> Result<()> {
                 &params.gripper,
                 vec![pose],
             );
-            let Some(h) = targets.get(i).and_then(|t| arm.touch_off_axis_height_mm(t)) else {
-                touch_misses += 1;
+            let Some(target) = targets.get(i) else {
                 continue;
             };
-            touch_errors.push(h - truth.height_mm);
-            h
+            let h = match arm.touch_off_axis_height_mm(target) {
+                Ok(h) => h,
+                Err(miss) => {
+                    *touch_misses.entry(miss.to_string()).or_insert(0usize) += 1;
+                    continue;
+                }
+            };
+            touch_errors.push(h - truth_height_mm);
+            samples.push(measured(h));
+            truth_samples.push(measured(truth_height_mm));
         } else {
-            // The correction moves the highlights' depth; where along its axis the centre
-            // landed is another error (the silhouette ends'). So the truth is the true axis'
-            // height over the detected centre, as a touch-off there would measure it.
-            coilpick::eval::axis_height_over_mm(truth, s.center_mm, rect.reference_plane.normal)
-        };
-        samples.push(MeasuredSample {
-            disparity_px: s.disparity_px,
-            phi_deg: s.phi_deg,
-            height_mm: s.height_mm,
-            true_height_mm,
-            theta_deg: s.theta_deg,
-            focal_baseline_px_mm: focal_baseline,
-        });
+            samples.push(measured(truth_height_mm));
+        }
     }
     if args.touch_off {
         let n = touch_errors.len().max(1) as f64;
         let mean = touch_errors.iter().sum::<f64>() / n;
         let mean_abs = touch_errors.iter().map(|e| e.abs()).sum::<f64>() / n;
+        let missed: Vec<String> = touch_misses
+            .iter()
+            .map(|(why, n)| format!("{n} where {why}"))
+            .collect();
         eprintln!(
-            "coilpick fit: {} touch-offs (and {touch_misses} that reached the floor): touched \
-             height minus truth {mean:+.2} mm mean, {mean_abs:.2} mm mean absolute",
-            touch_errors.len()
+            "coilpick fit: {} touch-offs ({}): touched height minus truth {mean:+.2} mm mean, \
+             {mean_abs:.2} mm mean absolute",
+            touch_errors.len(),
+            if missed.is_empty() {
+                "every one stopped on its spring".to_owned()
+            } else {
+                format!("left out: {}", missed.join(", "))
+            }
         );
     }
     if let Some(path) = &args.save_samples {
@@ -849,13 +875,31 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         .iter()
         .map(MeasuredSample::parallax_sample)
         .collect();
-    let fit = fit_parallax(
-        &parallax,
-        coilpick::fit::FitTerms {
-            sin2_phi: args.with_e,
-            tilt: args.with_theta,
-        },
-    )?;
+    let terms = coilpick::fit::FitTerms {
+        sin2_phi: args.with_e,
+        tilt: args.with_theta,
+    };
+    let fit = fit_parallax(&parallax, terms)?;
+    let against_truth = if args.touch_off {
+        let truth: Vec<_> = truth_samples
+            .iter()
+            .map(MeasuredSample::parallax_sample)
+            .collect();
+        Some(coilpick::fit::check_against(&parallax, &truth, terms)?)
+    } else {
+        None
+    };
+    let validation = match &args.validate {
+        Some(path) => {
+            let held = coilpick::fit::load_samples(path, focal_baseline)?;
+            let held: Vec<_> = held.iter().map(MeasuredSample::parallax_sample).collect();
+            Some(
+                coilpick::fit::check_parallax(fit.coefficients(), &held)
+                    .with_context(|| format!("validating on {}", path.display()))?,
+            )
+        }
+        None => None,
+    };
     if let Some(path) = &args.apply {
         let mut preset = if path.is_file() {
             Params::load(path)?
@@ -866,12 +910,56 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         preset.save(path)?;
     }
     if args.json {
-        return write_stdout(&serde_json::to_string_pretty(&fit)?);
+        #[derive(serde::Serialize)]
+        struct Report<'a> {
+            #[serde(flatten)]
+            fit: &'a coilpick::fit::ParallaxFit,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            against_truth: Option<coilpick::fit::ParallaxCheck>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            validation: Option<coilpick::fit::ParallaxCheck>,
+        }
+        let report = Report {
+            fit: &fit,
+            against_truth,
+            validation,
+        };
+        return write_stdout(&serde_json::to_string_pretty(&report)?);
+    }
+    let mut extra = String::new();
+    if let Some(c) = &against_truth {
+        extra.push_str(&format!(
+            "\nagainst the simulator's truth (the fit saw only touch-offs): RMS {:.2} mm \
+             uncorrected, {:.2} mm corrected, {:.2} mm held out; mean |error| {:.2} -> {:.2} mm, \
+             bias {:+.2} mm",
+            c.rms_uncorrected_mm,
+            c.rms_corrected_mm,
+            c.rms_leave_one_out_mm.unwrap_or(f64::NAN),
+            c.mean_abs_uncorrected_mm,
+            c.mean_abs_corrected_mm,
+            c.mean_corrected_mm
+        ));
+    }
+    if let (Some(c), Some(path)) = (&validation, &args.validate) {
+        extra.push_str(&format!(
+            "\nvalidation on {} samples in {}: RMS {:.2} mm uncorrected, {:.2} mm corrected; \
+             mean |error| {:.2} -> {:.2} mm, bias {:+.2} mm",
+            c.samples,
+            path.display(),
+            c.rms_uncorrected_mm,
+            c.rms_corrected_mm,
+            c.mean_abs_uncorrected_mm,
+            c.mean_abs_corrected_mm,
+            c.mean_corrected_mm
+        ));
+    }
+    if let Some(p) = &args.apply {
+        extra.push_str(&format!("\nwritten into {}", p.display()));
     }
     write_stdout(&format!(
         "a = {:.4e} px/deg, b = {:.4e}, c = {:.3} px, e = {:.3} px, g = {:.3} px, h = {:.3} px from {}\n\
          depth error RMS: {:.2} mm uncorrected, {:.2} mm fitted, {:.2} mm held out (leave-one-out)\n\
-         mean |depth error|: {:.2} mm uncorrected, {:.2} mm fitted{}",
+         mean |depth error|: {:.2} mm uncorrected, {:.2} mm fitted{extra}",
         fit.a_px_per_deg,
         fit.b,
         fit.c_px,
@@ -887,9 +975,6 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         fit.rms_leave_one_out_mm,
         fit.mean_abs_uncorrected_mm,
         fit.mean_abs_fitted_mm,
-        args.apply
-            .as_ref()
-            .map_or(String::new(), |p| format!("\nwritten into {}", p.display()))
     ))
 }
 

@@ -500,6 +500,33 @@ fn fit_samples_round_trip_through_save_samples() {
         "{out}"
     );
 
+    // Validated on its own samples, the fit leaves exactly its fitted error; a missing
+    // validation file is named.
+    let o = coilpick(&[
+        "fit",
+        "--samples",
+        s(&samples),
+        "--validate",
+        s(&samples),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["validation"]["samples"], rows);
+    let (fitted, validated) = (
+        v["rms_fitted_mm"].as_f64().unwrap(),
+        v["validation"]["rms_corrected_mm"].as_f64().unwrap(),
+    );
+    assert!((fitted - validated).abs() < 1e-9, "{v}");
+    assert_eq!(
+        v["validation"]["rms_uncorrected_mm"],
+        v["rms_uncorrected_mm"]
+    );
+    let missing = dir.join("no-such-samples.csv");
+    let o = coilpick(&["fit", "--samples", s(&samples), "--validate", s(&missing)]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("no-such-samples.csv"), "{}", stderr(&o));
+
     // A malformed row: the file, the line and the column.
     let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
     let mut fields: Vec<String> = lines[3].split(',').map(str::to_owned).collect();

@@ -94,6 +94,16 @@ pub enum FitError {
     /// Fewer samples than unknowns, or samples that do not pin them down.
     #[error("need at least 4 samples spread in phi and parallax, got {0}")]
     TooFewSamples(usize),
+    /// Two lists of the same springs' samples differ in length.
+    #[error(
+        "{fitted} fitted samples but {reference} reference heights: they must be the same springs"
+    )]
+    Mismatched {
+        /// Samples fitted.
+        fitted: usize,
+        /// Reference samples.
+        reference: usize,
+    },
     /// The least-squares problem is degenerate (all samples at one phi, one parallax, or one
     /// theta when the tilt terms are fitted).
     #[error(
@@ -192,19 +202,7 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
 /// [`FitError`] when there are too few samples or they do not vary enough.
 pub fn fit_parallax(samples: &[ParallaxSample], terms: FitTerms) -> Result<ParallaxFit, FitError> {
     let abc = solve(samples, terms)?;
-    let loo: Vec<f64> = (0..samples.len())
-        .filter_map(|i| {
-            let rest: Vec<ParallaxSample> = samples
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| *j != i)
-                .map(|(_, s)| *s)
-                .collect();
-            solve(&rest, terms)
-                .ok()
-                .map(|fit| samples[i].depth_error_mm(fit))
-        })
-        .collect();
+    let loo = leave_one_out_errors_mm(samples, samples, terms);
     let mean_abs = |abc: [f64; 6]| {
         samples
             .iter()
@@ -226,6 +224,102 @@ pub fn fit_parallax(samples: &[ParallaxSample], terms: FitTerms) -> Result<Paral
         mean_abs_uncorrected_mm: mean_abs([0.0; 6]),
         mean_abs_fitted_mm: mean_abs(abc),
     })
+}
+
+/// The depth error (mm) of each `reference[i]` under a fit of `fitted` without its sample
+/// `i`: leave-one-out prediction errors measured against other heights of the same springs
+/// (a fit to touch-off heights judged against the simulator's truth, say). Samples whose
+/// fit without them is degenerate are left out.
+fn leave_one_out_errors_mm(
+    fitted: &[ParallaxSample],
+    reference: &[ParallaxSample],
+    terms: FitTerms,
+) -> Vec<f64> {
+    (0..fitted.len().min(reference.len()))
+        .filter_map(|i| {
+            let rest: Vec<ParallaxSample> = fitted
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, s)| *s)
+                .collect();
+            solve(&rest, terms)
+                .ok()
+                .map(|fit| reference[i].depth_error_mm(fit))
+        })
+        .collect()
+}
+
+/// How well a correction predicts heights it was not fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParallaxCheck {
+    /// Samples checked.
+    pub samples: usize,
+    /// RMS depth error without any correction, mm.
+    pub rms_uncorrected_mm: f64,
+    /// RMS depth error with the correction, mm.
+    pub rms_corrected_mm: f64,
+    /// Mean |depth error| without correction, mm.
+    pub mean_abs_uncorrected_mm: f64,
+    /// Mean |depth error| with the correction, mm.
+    pub mean_abs_corrected_mm: f64,
+    /// Mean depth error with the correction (estimated minus true), mm: a bias left over.
+    pub mean_corrected_mm: f64,
+    /// RMS, against these samples' heights, of leave-one-out predictions of a fit to other
+    /// heights of the same springs (`None` when the samples are not the fitted springs).
+    pub rms_leave_one_out_mm: Option<f64>,
+}
+
+/// Applies the coefficients `a, b, c, e, g, h` to `samples` it was not fitted to and
+/// measures the depth errors left (a validation set, or the true heights of springs whose
+/// fit used touch-off heights).
+///
+/// # Errors
+/// [`FitError::TooFewSamples`] when `samples` is empty.
+pub fn check_parallax(
+    coefficients: [f64; 6],
+    samples: &[ParallaxSample],
+) -> Result<ParallaxCheck, FitError> {
+    if samples.is_empty() {
+        return Err(FitError::TooFewSamples(0));
+    }
+    let n = samples.len() as f64;
+    let errors = |k: [f64; 6]| samples.iter().map(move |s| s.depth_error_mm(k));
+    Ok(ParallaxCheck {
+        samples: samples.len(),
+        rms_uncorrected_mm: rms(errors([0.0; 6])),
+        rms_corrected_mm: rms(errors(coefficients)),
+        mean_abs_uncorrected_mm: errors([0.0; 6]).map(f64::abs).sum::<f64>() / n,
+        mean_abs_corrected_mm: errors(coefficients).map(f64::abs).sum::<f64>() / n,
+        mean_corrected_mm: errors(coefficients).sum::<f64>() / n,
+        rms_leave_one_out_mm: None,
+    })
+}
+
+/// [`check_parallax`] of a fit to `fitted` against other heights of the same springs
+/// (`reference[i]` is `fitted[i]` with another true height), with the leave-one-out RMS:
+/// each reference height predicted by a fit without that spring.
+///
+/// # Errors
+/// [`FitError::Mismatched`] when the two lists differ in length; [`FitError`] when the fit
+/// fails.
+pub fn check_against(
+    fitted: &[ParallaxSample],
+    reference: &[ParallaxSample],
+    terms: FitTerms,
+) -> Result<ParallaxCheck, FitError> {
+    if fitted.len() != reference.len() {
+        return Err(FitError::Mismatched {
+            fitted: fitted.len(),
+            reference: reference.len(),
+        });
+    }
+    let coefficients = solve(fitted, terms)?;
+    let mut check = check_parallax(coefficients, reference)?;
+    check.rms_leave_one_out_mm = Some(rms(
+        leave_one_out_errors_mm(fitted, reference, terms).into_iter()
+    ));
+    Ok(check)
 }
 
 #[cfg(test)]
@@ -412,5 +506,57 @@ mod tests {
             fit_parallax(&[s; 10], FitTerms::default()).unwrap_err(),
             FitError::Degenerate
         );
+    }
+
+    #[test]
+    fn a_fit_to_biased_heights_is_judged_against_the_true_ones() {
+        // True heights follow a, b, c exactly; the "touch-off" heights of the same springs
+        // read 0.7 mm low plus noise. The check against the truth sees the bias the fit took
+        // in, and its leave-one-out error is at least that bias.
+        let ft = 4637.68 * 51.0;
+        let (a, b, c) = (0.02, -0.015, 4.0);
+        let mut truth = Vec::new();
+        let mut touched = Vec::new();
+        for k in 0..50 {
+            let phi = -85.0 + 170.0 * f64::from(k % 13) / 12.0;
+            let d = 300.0 + f64::from(k % 7) * 6.0;
+            let target = d + a * phi + b * d + c;
+            let s = ParallaxSample {
+                disparity_px: d,
+                phi_deg: phi,
+                theta_deg: 0.0,
+                target_disparity_px: target,
+                focal_baseline_px_mm: ft,
+            };
+            truth.push(s);
+            let true_depth = ft / target;
+            let noise = 0.2 * (((f64::from(k) * 12.9898).sin() * 43758.5453).fract() - 0.5);
+            // 0.7 mm lower is 0.7 mm deeper.
+            let touched_depth = true_depth + 0.7 + noise;
+            touched.push(ParallaxSample {
+                target_disparity_px: ft / touched_depth,
+                ..s
+            });
+        }
+        let check = check_against(&touched, &truth, FitTerms::default()).unwrap();
+        assert_eq!(check.samples, 50);
+        assert!(
+            (check.mean_corrected_mm - 0.7).abs() < 0.1,
+            "deeper by the bias: {check:?}"
+        );
+        let loo = check.rms_leave_one_out_mm.unwrap();
+        assert!((0.6..0.9).contains(&loo), "{check:?}");
+        // The exact coefficients leave nothing against the truth.
+        let exact = check_parallax([a, b, c, 0.0, 0.0, 0.0], &truth).unwrap();
+        assert!(exact.rms_corrected_mm < 1e-9 && exact.rms_uncorrected_mm > 1.0);
+        assert_eq!(exact.rms_leave_one_out_mm, None);
+        assert_eq!(
+            check_against(&touched[1..], &truth, FitTerms::default()).unwrap_err(),
+            FitError::Mismatched {
+                fitted: 49,
+                reference: 50
+            }
+        );
+        assert!(check_parallax([a, b, c, 0.0, 0.0, 0.0], &[]).is_err());
     }
 }

@@ -89,6 +89,23 @@ pub struct Judgement {
     pub closed_empty: bool,
 }
 
+/// Why a touch-off gave no height.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TouchOffMiss {
+    /// The detection has no usable axis.
+    #[error("the detection has no axis to touch along")]
+    NoAxis,
+    /// The probe reached the end of its travel without touching anything.
+    #[error("the probe touched nothing (no spring where it was detected)")]
+    NoContact,
+    /// The probe could not even reach its stand-off point.
+    #[error("the probe's stand-off point is inside the {0}")]
+    Blocked(String),
+    /// The probe stopped on something other than a spring.
+    #[error("the probe stopped on the {0}, not on a spring")]
+    Touched(String),
+}
+
 /// The simulated cell a simulated arm picks from.
 pub struct SimPickCell {
     rig: StereoRig,
@@ -453,21 +470,58 @@ impl SimPickCell {
         }
     }
 
-    /// A touch-off on the detected spring `target` (cell frame): [`Self::touch_off_mm`] over
-    /// its centre with the fingers' narrow side along its axis; the height of the axis under
-    /// the fingertips, mm: a coil radius over cos theta and the fingers' half thickness up the
-    /// slope below them (theta from the detection, at most 70 deg, where the slope term is
-    /// already larger than the coil). `None` when the fingers reach the floor.
-    #[must_use]
-    pub fn touch_off_axis_height_mm(&self, target: &super::plan::Target) -> Option<f64> {
-        let along = Vector3::new(target.axis.x, target.axis.y, 0.0);
-        let tip_mm = self.touch_off_mm(target.center.x, target.center.y, &along)?;
-        let theta = target.theta_deg.to_radians().clamp(0.0, 70f64.to_radians());
-        Some(
-            tip_mm
-                - 0.5 * self.spec.outer_diameter_mm / theta.cos()
-                - self.gripper.finger_thickness_mm * theta.tan(),
-        )
+    /// A touch-off on the detected spring `target` (cell frame): the height of its axis over
+    /// its detected centre, mm above the floor. `None` when the probe touched something
+    /// else (floor, wall, another spring) or nothing.
+    ///
+    /// The closed gripper is tilted so that its fingertips' face lies parallel to the
+    /// estimated axis (the tool points along the axis' upward normal `n`, the fingers'
+    /// narrow side along the axis), comes to 30 mm off the spring along `n` and moves in
+    /// along `-n`, guarded, up to 10 mm past where the detection puts the spring's bottom. The face then rests on the turns' tops, which all lie on one
+    /// line of the coil's outer cylinder, a coil radius from the axis: a level face would
+    /// stop on whichever turn is highest under its uphill edge, up to a pitch times
+    /// sin theta short of the slope (how the first version of this touch-off read inclined
+    /// springs 1-3 mm low). The face is 6 mm long along the axis, more than a pitch, so a
+    /// turn is always under it. The axis lies a coil radius behind the face along `n`, and
+    /// so `d / cos theta` above the detected centre when the face stops `d + R` along `n`
+    /// above it (theta from the detection, at most 70 deg).
+    ///
+    /// # Errors
+    /// [`TouchOffMiss`] when the probe stopped on something else, or on nothing.
+    pub fn touch_off_axis_height_mm(
+        &self,
+        target: &super::plan::Target,
+    ) -> Result<f64, TouchOffMiss> {
+        let up = Vector3::z();
+        let axis = target
+            .axis
+            .try_normalize(1e-9)
+            .ok_or(TouchOffMiss::NoAxis)?;
+        let n = (up - axis * up.dot(&axis))
+            .try_normalize(1e-6)
+            .unwrap_or(up);
+        let cos_theta = n.z.clamp(70f64.to_radians().cos(), 1.0);
+        let r_mm = 0.5 * self.spec.outer_diameter_mm;
+        // The travel ends with the fingertips' face a coil radius and 10 mm past the
+        // detected centre (the tool centre point `tip_depth_mm` behind it along `n`), and
+        // starts 30 mm off the spring.
+        let overshoot_mm = r_mm + 10.0;
+        let tcp = target.center + n * (self.gripper.tip_depth_mm - overshoot_mm);
+        let along = axis - n * axis.dot(&n);
+        let frame = ToolFrame::new(tcp, along, -n)
+            .or_else(|| ToolFrame::new(tcp, Vector3::x(), -n))
+            .ok_or(TouchOffMiss::NoAxis)?;
+        let travel_mm = overshoot_mm + r_mm + 30.0;
+        match self.first_contact(&frame, 0.0, travel_mm) {
+            Some((stop_mm, _, kind)) if stop_mm >= travel_mm - 0.1 => {
+                Err(TouchOffMiss::Blocked(self.name_of(kind)))
+            }
+            Some((stop_mm, _, ObstacleKind::Spring(_))) => {
+                Ok(target.center.z + (stop_mm - overshoot_mm - r_mm) / cos_theta)
+            }
+            Some((_, _, kind)) => Err(TouchOffMiss::Touched(self.name_of(kind))),
+            None => Err(TouchOffMiss::NoContact),
+        }
     }
 
     /// Pushes the closed fingers along `path` through the pile and lets it settle; how it
@@ -1957,7 +2011,62 @@ mod tests {
             .touch_off_axis_height_mm(&planner.targets()[0])
             .expect("it touches the spring");
         let r = 0.5 * spec.outer_diameter_mm;
-        assert!(axis <= r + 0.01 && axis > r - 0.6, "{axis}");
+        assert!((axis - r).abs() < 0.1, "{axis}");
+        // Where nothing was: no height, and why.
+        let mut empty = planner.targets()[0].clone();
+        empty.center = Point3::new(50.0, 40.0, r);
+        assert_eq!(
+            box_.touch_off_axis_height_mm(&empty),
+            Err(TouchOffMiss::Touched("box floor".to_owned()))
+        );
+        empty.center.z = 60.0;
+        assert_eq!(
+            box_.touch_off_axis_height_mm(&empty),
+            Err(TouchOffMiss::NoContact)
+        );
+    }
+
+    #[test]
+    fn a_touch_off_reads_an_inclined_axis_over_the_detected_centre_whatever_the_turns_phase() {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let frame = CellFrame::new(&rig, &cell);
+        for (theta_deg, spin_deg) in [
+            (20.0_f64, 0.0_f64),
+            (40.0, 0.0),
+            (40.0, 100.0),
+            (55.0, 230.0),
+        ] {
+            let theta = theta_deg.to_radians();
+            // The axis rises along +x; the spring floats (the touch-off has no physics).
+            let axis = Vector3::new(theta.cos(), 0.0, theta.sin());
+            let center = Point3::new(0.0, 0.0, 30.0);
+            let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap()
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin_deg.to_radians());
+            let pose = physics::to_camera_pose(&frame, &center, &q);
+            let box_ = SimPickCell::new(&rig, &cell, &spec, &g, vec![pose]);
+            // Detected 2 mm up the axis and 1 mm beside it: the axis' height over that
+            // point is 30 + 2 sin theta.
+            let detected = center + axis * 2.0 + Vector3::y();
+            let target = Target {
+                detection: 0,
+                center: detected,
+                axis,
+                grasp: detected,
+                mode: GraspMode::Center,
+                theta_deg,
+            };
+            let h = box_
+                .touch_off_axis_height_mm(&target)
+                .expect("it touches the spring");
+            let truth = 30.0 + 2.0 * theta.sin();
+            assert!(
+                (h - truth).abs() < 0.15,
+                "theta {theta_deg}, spin {spin_deg}: {h} against {truth}"
+            );
+        }
     }
 
     #[test]
