@@ -25,7 +25,8 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "calib/NAME.json")]
     out: PathBuf,
     /// Also export OpenCV YAML: a folder (existing, or ending in /) gets intrinsics.yml and
-    /// extrinsics.yml; anything else is a prefix (calib/lab- gives calib/lab-intrinsics.yml).
+    /// extrinsics.yml; anything else is a prefix (calib/lab- gives calib/lab-intrinsics.yml,
+    /// and so does calib/lab.yml).
     #[arg(long, value_name = "OUT_DIR_OR_PREFIX")]
     yaml: Option<PathBuf>,
     /// Print the figures as JSON.
@@ -80,10 +81,40 @@ fn yaml_paths(arg: &Path) -> Result<(PathBuf, PathBuf)> {
             .with_context(|| format!("{}: cannot create folder", arg.display()))?;
         return Ok((arg.join("intrinsics.yml"), arg.join("extrinsics.yml")));
     }
+    // A file name given as if for one file (`calib/lab.yml`) is a stem: calib/lab-intrinsics.yml.
+    let prefix = match text
+        .strip_suffix(".yml")
+        .or_else(|| text.strip_suffix(".yaml"))
+    {
+        Some(stem) => format!("{stem}-"),
+        None => text.into_owned(),
+    };
     Ok((
-        PathBuf::from(format!("{text}intrinsics.yml")),
-        PathBuf::from(format!("{text}extrinsics.yml")),
+        PathBuf::from(format!("{prefix}intrinsics.yml")),
+        PathBuf::from(format!("{prefix}extrinsics.yml")),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yaml_paths_take_a_folder_a_prefix_or_a_file_name_as_a_stem() {
+        let dir = std::env::temp_dir().join(format!("coilpick-yaml-{}", std::process::id()));
+        let (i, e) = yaml_paths(&dir.join("out/")).unwrap();
+        assert_eq!(i, dir.join("out").join("intrinsics.yml"));
+        assert_eq!(e, dir.join("out").join("extrinsics.yml"));
+        assert!(dir.join("out").is_dir());
+        let (i, _) = yaml_paths(Path::new("calib/lab-")).unwrap();
+        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
+        let (i, e) = yaml_paths(Path::new("calib/lab.yml")).unwrap();
+        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
+        assert_eq!(e, PathBuf::from("calib/lab-extrinsics.yml"));
+        let (i, _) = yaml_paths(Path::new("calib/lab.yaml")).unwrap();
+        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 fn create_parent(path: &Path) -> Result<()> {
