@@ -95,28 +95,6 @@ fn yaml_paths(arg: &Path) -> Result<(PathBuf, PathBuf)> {
     ))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn yaml_paths_take_a_folder_a_prefix_or_a_file_name_as_a_stem() {
-        let dir = std::env::temp_dir().join(format!("coilpick-yaml-{}", std::process::id()));
-        let (i, e) = yaml_paths(&dir.join("out/")).unwrap();
-        assert_eq!(i, dir.join("out").join("intrinsics.yml"));
-        assert_eq!(e, dir.join("out").join("extrinsics.yml"));
-        assert!(dir.join("out").is_dir());
-        let (i, _) = yaml_paths(Path::new("calib/lab-")).unwrap();
-        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
-        let (i, e) = yaml_paths(Path::new("calib/lab.yml")).unwrap();
-        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
-        assert_eq!(e, PathBuf::from("calib/lab-extrinsics.yml"));
-        let (i, _) = yaml_paths(Path::new("calib/lab.yaml")).unwrap();
-        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
 fn create_parent(path: &Path) -> Result<()> {
     if let Some(parent) = path.parent()
         && !parent.as_os_str().is_empty()
@@ -322,4 +300,26 @@ pub fn robot(args: &RobotArgs) -> Result<()> {
         out.display()
     );
     crate::write_stdout(&s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yaml_paths_take_a_folder_a_prefix_or_a_file_name_as_a_stem() {
+        let dir = std::env::temp_dir().join(format!("coilpick-yaml-{}", std::process::id()));
+        let (i, e) = yaml_paths(&dir.join("out/")).unwrap();
+        assert_eq!(i, dir.join("out").join("intrinsics.yml"));
+        assert_eq!(e, dir.join("out").join("extrinsics.yml"));
+        assert!(dir.join("out").is_dir());
+        let (i, _) = yaml_paths(Path::new("calib/lab-")).unwrap();
+        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
+        let (i, e) = yaml_paths(Path::new("calib/lab.yml")).unwrap();
+        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
+        assert_eq!(e, PathBuf::from("calib/lab-extrinsics.yml"));
+        let (i, _) = yaml_paths(Path::new("calib/lab.yaml")).unwrap();
+        assert_eq!(i, PathBuf::from("calib/lab-intrinsics.yml"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
