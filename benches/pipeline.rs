@@ -1,6 +1,6 @@
 //! Pipeline timings on full-size 1296x964 pairs rendered in the simulated cell (settled piles):
 //! per stage, in total, against the floor (threshold plus connected components on both
-//! images), and over 10/20/40/80 springs.
+//! images), over 10/20/40/80 springs, and the dense surface the grasp planner uses.
 //!
 //! Run with `make bench` (or `cargo bench --bench pipeline`); figures go to
 //! `docs/performance.md`.
@@ -97,6 +97,25 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             stereo::match_groups(out.left.view(), out.right.view(), expected, &params.stereo)
                 .expect("stereo")
+        });
+    });
+    // Beyond the paper: the pile's surface by dense stereo, for the grasp planner.
+    let floor_mm = rig.reference_plane.distance_mm;
+    let surface = coilpick::vision::dense::SurfaceConfig {
+        block_size_px: 5,
+        step_px: 4,
+        near_depth_mm: floor_mm - Cell::paper().part_box.wall_height_mm - 18.0,
+        far_depth_mm: floor_mm + 10.0,
+    };
+    g.bench_function("dense surface (StereoSGBM, both images)", |b| {
+        b.iter(|| {
+            coilpick::vision::dense::surface_points(
+                &rect,
+                black_box(&out.left.image),
+                black_box(&out.right.image),
+                &surface,
+            )
+            .expect("dense")
         });
     });
     g.bench_function("pose+grasp", |b| {

@@ -28,6 +28,10 @@ pub struct TrialArgs {
     /// seen in both images.
     #[arg(long)]
     no_highlight_points: bool,
+    /// Do not keep the fingers away from the pile's surface measured by dense stereo (block
+    /// matching), only from the recognised springs and the highlights seen in both images.
+    #[arg(long)]
+    no_dense_surface: bool,
     /// When nothing is feasible with the most cautious obstacle model, try a less cautious
     /// one (half-size bodies under the unrecognised highlights) before stirring or giving up.
     #[arg(long)]
@@ -116,6 +120,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         seed: args.seed,
         collision_check: !args.no_collision_check,
         highlight_points: !args.no_highlight_points,
+        dense_surface: !args.no_dense_surface,
         fallback: args.fallback,
         robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),

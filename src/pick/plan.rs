@@ -194,6 +194,70 @@ pub fn highlight_points(
     out
 }
 
+/// The steel of the pile's visible surface that belongs to no recognised spring, cell frame:
+/// the dense surface (`vision::dense::surface_points`, left rectified frame) inside the box,
+/// at least `floor_margin_mm` above its floor and under a spring's diameter above the walls,
+/// off every target's cylinder grown by `target_margin_mm`, thinned to one point per
+/// `voxel_mm` cube (the highest) that at least `min_samples` points fell in (a lone
+/// mismatch does not make a surface). A spring the detector missed shows here with its whole
+/// top, where its highlights may give a point or none.
+#[must_use]
+#[allow(clippy::too_many_arguments)]
+pub fn surface_obstacles(
+    surface_rect_mm: &[Point3<f64>],
+    rect: &RectifiedRig,
+    frame: &CellFrame,
+    cell: &Cell,
+    spec: &SpringSpec,
+    targets: &[Target],
+    floor_margin_mm: f64,
+    target_margin_mm: f64,
+    voxel_mm: f64,
+    min_samples: usize,
+) -> Vec<Point3<f64>> {
+    let b = &cell.part_box;
+    let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+    let top = b.wall_height_mm + spec.outer_diameter_mm;
+    let left_from_rect = rect.rect_from_left.transpose();
+    let (half_len, radius) = (0.5 * spec.free_length_mm, 0.5 * spec.outer_diameter_mm);
+    let on_a_target = |p: &Point3<f64>| {
+        targets.iter().any(|t| {
+            let d = p - t.center;
+            let along = d.dot(&t.axis);
+            along.abs() <= half_len + target_margin_mm
+                && (d - t.axis * along).norm() <= radius + target_margin_mm
+        })
+    };
+    let voxel = voxel_mm.max(0.1);
+    // Per cube: the highest point and how many fell in it.
+    let mut cells: std::collections::HashMap<(i64, i64, i64), (Point3<f64>, usize)> =
+        std::collections::HashMap::new();
+    for p in surface_rect_mm {
+        let c = frame.to_cell(&Point3::from(left_from_rect * p.coords));
+        let inside = c.x.abs() <= hx - 1.0 && c.y.abs() <= hy - 1.0;
+        if !inside || c.z < floor_margin_mm || c.z > top || on_a_target(&c) {
+            continue;
+        }
+        let key = (
+            (c.x / voxel).floor() as i64,
+            (c.y / voxel).floor() as i64,
+            (c.z / voxel).floor() as i64,
+        );
+        let kept = cells.entry(key).or_insert((c, 0));
+        kept.1 += 1;
+        if c.z > kept.0.z {
+            kept.0 = c;
+        }
+    }
+    let mut out: Vec<Point3<f64>> = cells
+        .into_values()
+        .filter(|(_, n)| *n >= min_samples)
+        .map(|(p, _)| p)
+        .collect();
+    out.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    out
+}
+
 /// What the planner kept the gripper away from, most cautious first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -584,6 +648,98 @@ impl Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The committed sample pile (23 springs): its pair, truth, rig and cell.
+    fn sample_pile() -> (image::GrayImage, image::GrayImage, crate::sim::scene::Truth) {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/sample");
+        let load = |name: &str| image::open(dir.join(name)).unwrap().to_luma8();
+        let truth: crate::sim::scene::Truth =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap())
+                .unwrap();
+        (load("left.png"), load("right.png"), truth)
+    }
+
+    #[test]
+    fn the_dense_surface_lies_on_the_springs_and_covers_the_visible_ones() {
+        let (left, right, truth) = sample_pile();
+        let params = crate::params::Params::simulated_cell().unwrap();
+        let pipeline = crate::vision::Pipeline::new(&truth.rig, params.clone()).unwrap();
+        let output = pipeline.run_full(&left, &right).unwrap();
+        let rect = pipeline.rig();
+        let frame = CellFrame::new(&truth.rig, &truth.cell);
+        let floor_mm = truth.rig.reference_plane.distance_mm;
+        let config = crate::vision::dense::SurfaceConfig {
+            block_size_px: 5,
+            step_px: 4,
+            near_depth_mm: floor_mm - truth.cell.part_box.wall_height_mm - 30.0,
+            far_depth_mm: floor_mm + 10.0,
+        };
+        let t = std::time::Instant::now();
+        let surface = crate::vision::dense::surface_points(
+            rect,
+            &output.left.image,
+            &output.right.image,
+            &config,
+        )
+        .unwrap();
+        let dense_s = t.elapsed().as_secs_f64();
+        let spec = &params.spring;
+        // All steel (no targets left out): each point on one of the true springs.
+        let steel = surface_obstacles(
+            &surface,
+            rect,
+            &frame,
+            &truth.cell,
+            spec,
+            &[],
+            5.0,
+            4.0,
+            3.0,
+            6,
+        );
+        let springs: Vec<(Point3<f64>, Vector3<f64>)> = truth
+            .springs
+            .iter()
+            .map(|s| {
+                let c = frame.to_cell(&Point3::from(s.center_mm));
+                let a = frame.to_cell(&Point3::from(
+                    nalgebra::Vector3::from(s.center_mm) + nalgebra::Vector3::from(s.axis),
+                )) - c;
+                (c, a.normalize())
+            })
+            .collect();
+        let near = |p: &Point3<f64>, (c, a): &(Point3<f64>, Vector3<f64>), m: f64| {
+            let d = p - c;
+            let along = d.dot(a);
+            along.abs() <= 0.5 * spec.free_length_mm + m
+                && (d - a * along).norm() <= 0.5 * spec.outer_diameter_mm + m
+        };
+        let on_steel = steel
+            .iter()
+            .filter(|p| springs.iter().any(|s| near(p, s, 2.0)))
+            .count();
+        let covered = truth
+            .springs
+            .iter()
+            .zip(&springs)
+            .filter(|(t, _)| t.visible_fraction >= 0.7)
+            .map(|(_, s)| steel.iter().filter(|p| near(p, s, 1.0)).count() >= 10)
+            .collect::<Vec<_>>();
+        let share = on_steel as f64 / steel.len().max(1) as f64;
+        let coverage = covered.iter().filter(|c| **c).count() as f64 / covered.len() as f64;
+        eprintln!(
+            "{} surface px, {} kept, {:.1} % on a spring, {:.1} % of {} visible springs covered, {:.0} ms",
+            surface.len(),
+            steel.len(),
+            100.0 * share,
+            100.0 * coverage,
+            covered.len(),
+            1e3 * dense_s
+        );
+        assert!(steel.len() > 200, "{}", steel.len());
+        assert!(share >= 0.9, "{share}");
+        assert!(coverage >= 0.9, "{coverage}");
+    }
 
     #[test]
     fn a_detection_rests_on_the_floor_or_on_steel_under_it_and_a_floating_one_does_not() {

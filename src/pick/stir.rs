@@ -45,6 +45,24 @@ pub struct StirPlan {
 }
 
 impl StirPlan {
+    /// Whether the fingers' path passes within `radius_mm` of `p`, horizontally (cell
+    /// frame): where the stir may have moved what was there.
+    #[must_use]
+    pub fn reaches(&self, p: &Point3<f64>, radius_mm: f64) -> bool {
+        let (a, b) = (
+            nalgebra::Vector2::new(self.start_mm[0], self.start_mm[1]),
+            nalgebra::Vector2::new(self.end_mm[0], self.end_mm[1]),
+        );
+        let q = nalgebra::Vector2::new(p.x, p.y);
+        let ab = b - a;
+        let t = if ab.norm_squared() > 1e-12 {
+            ((q - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (a + ab * t - q).norm() <= radius_mm
+    }
+
     /// The line a sweep followed: whether along the box's x axis, and where across it, mm
     /// (cell frame). `None` for a nudge.
     #[must_use]
@@ -428,5 +446,25 @@ mod tests {
             (s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9,
             "{s:?}"
         );
+    }
+
+    #[test]
+    fn a_stir_reaches_what_lies_near_its_path_and_not_beyond_its_ends() {
+        let plan = StirPlan {
+            kind: StirKind::Sweep,
+            start_mm: [-50.0, 10.0, 9.0],
+            end_mm: [30.0, 10.0, 9.0],
+            direction: [1.0, 0.0, 0.0],
+            closing: [1.0, 0.0, 0.0],
+            tip_height_mm: 9.0,
+            crowd: 0,
+            entry_tip_mm: 9.0,
+        };
+        // Beside the path (height does not matter), past its end, far across.
+        assert!(plan.reaches(&Point3::new(0.0, 35.0, 40.0), 30.0));
+        assert!(!plan.reaches(&Point3::new(0.0, 45.0, 9.0), 30.0));
+        assert!(plan.reaches(&Point3::new(55.0, 10.0, 9.0), 30.0));
+        assert!(!plan.reaches(&Point3::new(65.0, 10.0, 9.0), 30.0));
+        assert!(!plan.reaches(&Point3::new(-57.0, 43.0, 9.0), 30.0));
     }
 }

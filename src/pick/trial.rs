@@ -16,7 +16,9 @@ use super::geometry::{
 use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
 use super::plan::Target;
-use super::plan::{GraspPlan, NoGrasp, Planner, highlight_points, resting, targets_in_cell};
+use super::plan::{
+    GraspPlan, NoGrasp, Planner, highlight_points, resting, surface_obstacles, targets_in_cell,
+};
 use super::stir::{StirPlan, SweepLine, plan_nudge, plan_stir};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
@@ -26,6 +28,7 @@ use crate::robot::{Driver, Gripper, Pose, RobotError, SafeDriver, Safety};
 use crate::sim::cell::Cell;
 use crate::sim::physics::{self, PourSettings, StirPath, cell_pose};
 use crate::sim::render::{CellFrame, Scene, SpringPose, render_pair};
+use crate::vision::dense::{SurfaceConfig, surface_points};
 use crate::vision::{Pipeline, VisionError};
 use image::GrayImage;
 use nalgebra::{Point3, UnitQuaternion, Vector3};
@@ -593,6 +596,18 @@ pub const STIR_MAX_FORCE_N: f64 = 20.0;
 /// changed the pile but freed nothing yet (`docs/accuracy.md`, 2026-12-15); six did not.
 pub const DEFAULT_MAX_STIRS: usize = 6;
 
+/// The dense surface's points count as steel from this height above the floor, mm (the floor
+/// itself reads a few millimetres up where matching is poor).
+const SURFACE_FLOOR_MARGIN_MM: f64 = 5.0;
+/// Surface points this close to a recognised spring's cylinder are its own, mm.
+const SURFACE_TARGET_MARGIN_MM: f64 = 4.0;
+/// The dense surface is thinned to one point per cube of this size, mm ...
+const SURFACE_VOXEL_MM: f64 = 3.0;
+/// ... that at least this many sampled pixels fell in.
+const SURFACE_MIN_SAMPLES: usize = 6;
+/// Radius of the ball the planner keeps under each surface point, mm.
+const SURFACE_BALL_MM: f64 = 1.5;
+
 /// Settings of a trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialOptions {
@@ -607,6 +622,11 @@ pub struct TrialOptions {
     /// Also keep the fingers away from every highlight seen in both images (springs that
     /// were not recognised), not only from the recognised springs.
     pub highlight_points: bool,
+    /// Also keep the fingers away from the pile's visible surface measured by dense stereo
+    /// ([`crate::vision::dense`]), off the recognised springs: springs whose highlights
+    /// were not seen in both images show there. Only with `collision_check` and
+    /// `highlight_points`.
+    pub dense_surface: bool,
     /// When nothing is feasible with the most cautious obstacle model, try the less cautious
     /// ones (the highlights alone, then the recognised springs alone) before giving up.
     pub fallback: bool,
@@ -654,6 +674,7 @@ impl Default for TrialOptions {
             seed: 1,
             collision_check: true,
             highlight_points: true,
+            dense_surface: true,
             fallback: false,
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
@@ -1070,6 +1091,13 @@ pub fn run_once(
     let pour_s = t0.elapsed().as_secs_f64();
     let mut box_ = SimPickCell::new(rig, cell, &params.spring, &params.gripper, poses);
     let frame = CellFrame::new(rig, cell);
+    let floor_mm = rig.reference_plane.distance_mm;
+    let surface_config = SurfaceConfig {
+        block_size_px: 5,
+        step_px: 4,
+        near_depth_mm: floor_mm - cell.part_box.wall_height_mm - params.spring.outer_diameter_mm,
+        far_depth_mm: floor_mm + 10.0,
+    };
     let offset = box_.robot_from_cell.translation_mm;
     let robot = TrialRobot::new(cell, &offset, options)?;
     let b = &cell.part_box;
@@ -1112,9 +1140,32 @@ pub fn run_once(
         let render_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let output = pipeline.run_full(&left, &right)?;
+        let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
+        let surface =
+            if options.collision_check && options.highlight_points && options.dense_surface {
+                let dense = surface_points(
+                    pipeline.rig(),
+                    &output.left.image,
+                    &output.right.image,
+                    &surface_config,
+                )?;
+                surface_obstacles(
+                    &dense,
+                    pipeline.rig(),
+                    &frame,
+                    cell,
+                    &params.spring,
+                    &targets,
+                    SURFACE_FLOOR_MARGIN_MM,
+                    SURFACE_TARGET_MARGIN_MM,
+                    SURFACE_VOXEL_MM,
+                    SURFACE_MIN_SAMPLES,
+                )
+            } else {
+                Vec::new()
+            };
         let detect_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
         last_targets = targets.clone();
         let points = if options.collision_check {
             highlight_points(
@@ -1190,6 +1241,9 @@ pub fn run_once(
                 }
                 if options.collision_check && !felt.is_empty() {
                     planner = planner.with_points(&felt, 0.5 * params.spring.outer_diameter_mm);
+                }
+                if *model == ObstacleModel::SeenBodies && !surface.is_empty() {
+                    planner = planner.with_points(&surface, SURFACE_BALL_MM);
                 }
                 blocked = 0;
                 for &i in &order {
@@ -1331,13 +1385,19 @@ pub fn run_once(
                     swept.extend(r.plan.line());
                     stirs_in_a_row += 1;
                     consecutive = 0;
-                    // The pile has changed: places that failed may hold springs now.
-                    failed_grasps.clear();
-                    felt.clear();
                     nudged.clear();
                     r
                 }
             };
+            // The pile has changed where the fingers went: places that failed there may
+            // hold graspable springs now, and felt steel may have moved. Elsewhere they are
+            // kept (a sweep across the other side of the box leaves an unseen spring where
+            // it was felt, and the same grasp would stop on it again).
+            let reach_mm = 0.5 * params.spring.free_length_mm
+                + 0.5 * params.spring.outer_diameter_mm
+                + 0.5 * g.finger_width_mm;
+            failed_grasps.retain(|p| !record.plan.reaches(p, reach_mm));
+            felt.retain(|p| !record.plan.reaches(p, reach_mm));
             let step = progress(&CycleView {
                 decision: Decision::Stir(&record),
                 left: &left,
@@ -2024,6 +2084,86 @@ mod tests {
             box_.touch_off_axis_height_mm(&empty),
             Err(TouchOffMiss::NoContact)
         );
+    }
+
+    #[test]
+    fn the_dense_surface_keeps_the_fingers_off_a_spring_the_detector_missed() {
+        // Two springs lying side by side along x, 4 mm of air between their coils; the
+        // planner knows only the first (the detector missed the second, and no highlight of
+        // it is given). The vertical grasp across the first puts a finger into the second.
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let frame = CellFrame::new(&rig, &cell);
+        let r = 0.5 * spec.outer_diameter_mm;
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &Vector3::x()).unwrap();
+        let poses: Vec<SpringPose> = [0.0, 2.0 * r + 4.0]
+            .iter()
+            .map(|y| physics::to_camera_pose(&frame, &Point3::new(0.0, *y, r), &q))
+            .collect();
+        let box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
+        let known = Target {
+            detection: 0,
+            center: Point3::new(0.0, 0.0, r),
+            axis: Vector3::x(),
+            grasp: Point3::new(0.0, 0.0, r),
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        };
+        let blind = Planner::new(&cell, &spec, &g, vec![known.clone()]);
+        let plan = blind
+            .plan(0)
+            .expect("without the neighbour the grasp is free");
+        let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+        assert_eq!(j.hit, Some(1), "{:?}", j.result);
+
+        // The surface, measured from the rendered pair, shows the neighbour.
+        let (left, right) = box_.render(5);
+        let pipeline = Pipeline::new(&rig, Params::simulated_cell().unwrap()).unwrap();
+        let output = pipeline.run_full(&left, &right).unwrap();
+        let floor_mm = rig.reference_plane.distance_mm;
+        let config = SurfaceConfig {
+            block_size_px: 5,
+            step_px: 4,
+            near_depth_mm: floor_mm - cell.part_box.wall_height_mm - 18.0,
+            far_depth_mm: floor_mm + 10.0,
+        };
+        let dense = surface_points(
+            pipeline.rig(),
+            &output.left.image,
+            &output.right.image,
+            &config,
+        )
+        .unwrap();
+        let surface = surface_obstacles(
+            &dense,
+            pipeline.rig(),
+            &frame,
+            &cell,
+            &spec,
+            std::slice::from_ref(&known),
+            SURFACE_FLOOR_MARGIN_MM,
+            SURFACE_TARGET_MARGIN_MM,
+            SURFACE_VOXEL_MM,
+            SURFACE_MIN_SAMPLES,
+        );
+        let on_neighbour = surface
+            .iter()
+            .filter(|p| (p.y - (2.0 * r + 4.0)).abs() <= r + 1.0 && p.x.abs() <= 18.0)
+            .count();
+        assert!(on_neighbour >= 20, "{on_neighbour} of {}", surface.len());
+        let seeing =
+            Planner::new(&cell, &spec, &g, vec![known]).with_points(&surface, SURFACE_BALL_MM);
+        match seeing.plan(0) {
+            Ok(plan) => {
+                let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+                assert_eq!(j.hit, None, "{:?}", j.result);
+                assert_eq!(j.result, Ok(0));
+            }
+            // (What happens here: every approach keeps a finger in the 4 mm gap.)
+            Err(e) => assert!(matches!(e, NoGrasp::Blocked { .. }), "{e}"),
+        }
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! and a function from the previous stage's domain structs to its own.
 
 pub mod binarize;
+pub mod dense;
 pub mod ellipse;
 pub mod ends;
 pub mod explain;
