@@ -130,18 +130,28 @@ fn the_trial_command_writes_json_and_the_fig22_plot() {
     // Both bar colours are drawn.
     let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
     assert!(has([70, 110, 190]) && has([230, 140, 40]));
-    // The session: one folder per attempt, each a pair the workbench opens, with its record.
-    let attempts: usize = runs
+    // The session: one folder per cycle (an attempt or a stir), each a pair the workbench
+    // opens, with its record.
+    let cycles_reported: usize = runs
         .iter()
-        .map(|r| r["attempts"].as_array().unwrap().len())
+        .map(|r| r["attempts"].as_array().unwrap().len() + r["stirs"].as_array().unwrap().len())
         .sum();
     let cycles = coilpick::pick::session::cycles_in(&session).unwrap();
-    assert_eq!(cycles.len(), attempts);
+    assert_eq!(cycles.len(), cycles_reported);
     let pairs = coilpick::camera::pairs_in_folder(&session).unwrap();
-    assert_eq!(pairs.len(), attempts);
+    assert_eq!(pairs.len(), cycles_reported);
     let first = coilpick::pick::session::read_cycle(&cycles[0]).unwrap();
     assert_eq!((first.run, first.cycle), (1, 1));
-    assert_eq!(first.attempt, runs[0]["attempts"][0]);
+    // The first cycle is the first attempt, or the first stir when the run began with one.
+    let first_stir_before_any_attempt = runs[0]["stirs"]
+        .as_array()
+        .unwrap()
+        .first()
+        .filter(|s| s["after_attempts"] == 0);
+    match first_stir_before_any_attempt {
+        Some(stir) => assert_eq!(&first.attempt, stir),
+        None => assert_eq!(first.attempt, runs[0]["attempts"][0]),
+    }
     // Recording again into the same folder is refused; nothing recorded is touched.
     let before = std::fs::read(cycles[0].join("cycle.json")).unwrap();
     let again = trial();
