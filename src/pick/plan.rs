@@ -926,9 +926,10 @@ impl PickPath {
     }
 }
 
-/// Plans the pick of detection `index` of `output` as the trial does: the cautious obstacle
-/// models first ([`ObstacleModel`]), the paper's unchecked grasp when `collision_check` is
-/// off.
+/// Plans the pick of detection `index` of `output` as the trial does, but without the dense
+/// surface ([`surface_obstacles`], which the trial adds to the most cautious model): the
+/// cautious obstacle models first ([`ObstacleModel`]), the paper's unchecked grasp when
+/// `collision_check` is off.
 ///
 /// # Errors
 /// [`NoGrasp`] of the least cautious model tried when no approach is free.
