@@ -601,18 +601,22 @@ fn picking_cycles_run_in_the_background_are_shown_recorded_and_replayed() {
         h.query_by_label_contains("picking run 1, attempt")
             .is_some()
     );
-    // Every cycle was recorded; replay opens the session and shows the recorded decision.
+    // Every cycle (each attempt and each stir) was recorded; replay opens the session and
+    // shows the recorded decision of the first: a pick, or a stir when the run began with one.
+    let stirs = &report.runs[0].stirs;
     assert_eq!(
         coilpick::pick::session::cycles_in(&session).unwrap().len(),
-        attempts
+        attempts + stirs.len()
     );
     h.get_by_label("Replay session").click();
     h.run_steps(2);
     settle(&mut h);
-    assert!(
-        h.query_by_label_contains("recorded: run 1 cycle 1: detection #")
-            .is_some()
-    );
+    let first = if stirs.first().is_some_and(|s| s.after_attempts == 0) {
+        "recorded: run 1 cycle 1: stirred the pile"
+    } else {
+        "recorded: run 1 cycle 1: detection #"
+    };
+    assert!(h.query_by_label_contains(first).is_some(), "{first}");
     let _ = std::fs::remove_dir_all(&root);
 }
 
