@@ -100,13 +100,7 @@ fn benches(c: &mut Criterion) {
         });
     });
     // Beyond the paper: the pile's surface by dense stereo, for the grasp planner.
-    let floor_mm = rig.reference_plane.distance_mm;
-    let surface = coilpick::vision::dense::SurfaceConfig {
-        block_size_px: 5,
-        step_px: 4,
-        near_depth_mm: floor_mm - Cell::paper().part_box.wall_height_mm - 18.0,
-        far_depth_mm: floor_mm + 10.0,
-    };
+    let surface = coilpick::pick::plan::surface_config(&rect, &Cell::paper(), &params.spring);
     g.bench_function("dense surface (StereoSGBM, both images)", |b| {
         b.iter(|| {
             coilpick::vision::dense::surface_points(

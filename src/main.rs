@@ -926,31 +926,32 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         };
         return write_stdout(&serde_json::to_string_pretty(&report)?);
     }
-    let mut extra = String::new();
-    if let Some(c) = &against_truth {
-        extra.push_str(&format!(
-            "\nagainst the simulator's truth (the fit saw only touch-offs): RMS {:.2} mm \
-             uncorrected, {:.2} mm corrected, {:.2} mm held out; mean |error| {:.2} -> {:.2} mm, \
+    let errors_left = |c: &coilpick::fit::ParallaxCheck| {
+        format!(
+            "RMS {:.2} mm uncorrected, {:.2} mm corrected{}; mean |error| {:.2} -> {:.2} mm, \
              bias {:+.2} mm",
             c.rms_uncorrected_mm,
             c.rms_corrected_mm,
-            c.rms_leave_one_out_mm.unwrap_or(f64::NAN),
+            c.rms_leave_one_out_mm
+                .map_or(String::new(), |h| format!(", {h:.2} mm held out")),
             c.mean_abs_uncorrected_mm,
             c.mean_abs_corrected_mm,
             c.mean_corrected_mm
+        )
+    };
+    let mut extra = String::new();
+    if let Some(c) = &against_truth {
+        extra.push_str(&format!(
+            "\nagainst the simulator's truth (the fit saw only touch-offs): {}",
+            errors_left(c)
         ));
     }
     if let (Some(c), Some(path)) = (&validation, &args.validate) {
         extra.push_str(&format!(
-            "\nvalidation on {} samples in {}: RMS {:.2} mm uncorrected, {:.2} mm corrected; \
-             mean |error| {:.2} -> {:.2} mm, bias {:+.2} mm",
+            "\nvalidation on {} samples in {}: {}",
             c.samples,
             path.display(),
-            c.rms_uncorrected_mm,
-            c.rms_corrected_mm,
-            c.mean_abs_uncorrected_mm,
-            c.mean_abs_corrected_mm,
-            c.mean_corrected_mm
+            errors_left(c)
         ));
     }
     if let Some(p) = &args.apply {

@@ -203,13 +203,8 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
 pub fn fit_parallax(samples: &[ParallaxSample], terms: FitTerms) -> Result<ParallaxFit, FitError> {
     let abc = solve(samples, terms)?;
     let loo = leave_one_out_errors_mm(samples, samples, terms);
-    let mean_abs = |abc: [f64; 6]| {
-        samples
-            .iter()
-            .map(|s| s.depth_error_mm(abc).abs())
-            .sum::<f64>()
-            / samples.len() as f64
-    };
+    // `solve` succeeded, so there are samples.
+    let own = check_parallax(abc, samples)?;
     Ok(ParallaxFit {
         a_px_per_deg: abc[0],
         b: abc[1],
@@ -218,11 +213,11 @@ pub fn fit_parallax(samples: &[ParallaxSample], terms: FitTerms) -> Result<Paral
         g_px: abc[4],
         h_px: abc[5],
         samples: samples.len(),
-        rms_uncorrected_mm: rms(samples.iter().map(|s| s.depth_error_mm([0.0; 6]))),
-        rms_fitted_mm: rms(samples.iter().map(|s| s.depth_error_mm(abc))),
+        rms_uncorrected_mm: own.rms_uncorrected_mm,
+        rms_fitted_mm: own.rms_corrected_mm,
         rms_leave_one_out_mm: rms(loo.into_iter()),
-        mean_abs_uncorrected_mm: mean_abs([0.0; 6]),
-        mean_abs_fitted_mm: mean_abs(abc),
+        mean_abs_uncorrected_mm: own.mean_abs_uncorrected_mm,
+        mean_abs_fitted_mm: own.mean_abs_corrected_mm,
     })
 }
 

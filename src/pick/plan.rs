@@ -14,9 +14,10 @@ use crate::calib::RectifiedRig;
 use crate::params::SpringSpec;
 use crate::sim::cell::Cell;
 use crate::sim::render::CellFrame;
-use crate::vision::PipelineOutput;
+use crate::vision::dense::{SurfaceConfig, surface_points};
 use crate::vision::grasp::GraspMode;
 use crate::vision::output::Detections;
+use crate::vision::{PipelineOutput, VisionError};
 use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -194,6 +195,79 @@ pub fn highlight_points(
     out
 }
 
+/// Whether `p` lies in the cylinder of a spring (centre, unit axis) grown by `margin_mm`.
+#[must_use]
+pub fn in_spring_cylinder(
+    p: &Point3<f64>,
+    center: &Point3<f64>,
+    axis: &Vector3<f64>,
+    spec: &SpringSpec,
+    margin_mm: f64,
+) -> bool {
+    let d = p - center;
+    let along = d.dot(axis);
+    along.abs() <= 0.5 * spec.free_length_mm + margin_mm
+        && (d - axis * along).norm() <= 0.5 * spec.outer_diameter_mm + margin_mm
+}
+
+/// Dense surface points count as steel from this height above the floor, mm (the floor
+/// itself reads a few millimetres up where matching is poor).
+pub const SURFACE_FLOOR_MARGIN_MM: f64 = 5.0;
+/// Surface points this close to a recognised spring's cylinder are its own, mm.
+pub const SURFACE_TARGET_MARGIN_MM: f64 = 4.0;
+/// The dense surface is thinned to one point per cube of this size, mm ...
+pub const SURFACE_VOXEL_MM: f64 = 3.0;
+/// ... that at least this many sampled pixels fell in.
+pub const SURFACE_MIN_SAMPLES: usize = 6;
+/// Radius of the ball the planner keeps under each surface point, mm.
+pub const SURFACE_BALL_MM: f64 = 1.5;
+
+/// Dense matching for the cell: 5 px blocks, every 4th pixel, depths from 10 mm under the
+/// floor to a spring's diameter above the walls.
+#[must_use]
+pub fn surface_config(rect: &RectifiedRig, cell: &Cell, spec: &SpringSpec) -> SurfaceConfig {
+    let floor_mm = rect.reference_plane.distance_mm;
+    SurfaceConfig {
+        block_size_px: 5,
+        step_px: 4,
+        near_depth_mm: floor_mm - cell.part_box.wall_height_mm - spec.outer_diameter_mm,
+        far_depth_mm: floor_mm + 10.0,
+    }
+}
+
+/// The dense surface of a pipeline run as the planner's obstacles: [`surface_points`] with
+/// [`surface_config`], then [`surface_obstacles`] with the `SURFACE_*` settings.
+///
+/// # Errors
+/// [`VisionError`] when matching fails.
+pub fn dense_obstacles(
+    output: &PipelineOutput,
+    rect: &RectifiedRig,
+    frame: &CellFrame,
+    cell: &Cell,
+    spec: &SpringSpec,
+    targets: &[Target],
+) -> Result<Vec<Point3<f64>>, VisionError> {
+    let dense = surface_points(
+        rect,
+        &output.left.image,
+        &output.right.image,
+        &surface_config(rect, cell, spec),
+    )?;
+    Ok(surface_obstacles(
+        &dense,
+        rect,
+        frame,
+        cell,
+        spec,
+        targets,
+        SURFACE_FLOOR_MARGIN_MM,
+        SURFACE_TARGET_MARGIN_MM,
+        SURFACE_VOXEL_MM,
+        SURFACE_MIN_SAMPLES,
+    ))
+}
+
 /// The steel of the pile's visible surface that belongs to no recognised spring, cell frame:
 /// the dense surface (`vision::dense::surface_points`, left rectified frame) inside the box,
 /// at least `floor_margin_mm` above its floor and under a spring's diameter above the walls,
@@ -219,14 +293,10 @@ pub fn surface_obstacles(
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let top = b.wall_height_mm + spec.outer_diameter_mm;
     let left_from_rect = rect.rect_from_left.transpose();
-    let (half_len, radius) = (0.5 * spec.free_length_mm, 0.5 * spec.outer_diameter_mm);
     let on_a_target = |p: &Point3<f64>| {
-        targets.iter().any(|t| {
-            let d = p - t.center;
-            let along = d.dot(&t.axis);
-            along.abs() <= half_len + target_margin_mm
-                && (d - t.axis * along).norm() <= radius + target_margin_mm
-        })
+        targets
+            .iter()
+            .any(|t| in_spring_cylinder(p, &t.center, &t.axis, spec, target_margin_mm))
     };
     let voxel = voxel_mm.max(0.1);
     // Per cube: the highest point and how many fell in it.
@@ -436,11 +506,7 @@ impl Planner {
     /// Whether `p` lies on or in target `i` (its cylinder grown by `margin_mm`).
     fn on_target(&self, i: usize, p: &Point3<f64>, margin_mm: f64) -> bool {
         let t = &self.targets[i];
-        let d = p - t.center;
-        let along = d.dot(&t.axis);
-        let across = (d - t.axis * along).norm();
-        along.abs() <= 0.5 * self.spec.free_length_mm + margin_mm
-            && across <= 0.5 * self.spec.outer_diameter_mm + margin_mm
+        in_spring_cylinder(p, &t.center, &t.axis, &self.spec, margin_mm)
     }
 
     /// The targets.
@@ -667,36 +733,9 @@ mod tests {
         let output = pipeline.run_full(&left, &right).unwrap();
         let rect = pipeline.rig();
         let frame = CellFrame::new(&truth.rig, &truth.cell);
-        let floor_mm = truth.rig.reference_plane.distance_mm;
-        let config = crate::vision::dense::SurfaceConfig {
-            block_size_px: 5,
-            step_px: 4,
-            near_depth_mm: floor_mm - truth.cell.part_box.wall_height_mm - 30.0,
-            far_depth_mm: floor_mm + 10.0,
-        };
-        let t = std::time::Instant::now();
-        let surface = crate::vision::dense::surface_points(
-            rect,
-            &output.left.image,
-            &output.right.image,
-            &config,
-        )
-        .unwrap();
-        let dense_s = t.elapsed().as_secs_f64();
         let spec = &params.spring;
         // All steel (no targets left out): each point on one of the true springs.
-        let steel = surface_obstacles(
-            &surface,
-            rect,
-            &frame,
-            &truth.cell,
-            spec,
-            &[],
-            5.0,
-            4.0,
-            3.0,
-            6,
-        );
+        let steel = dense_obstacles(&output, rect, &frame, &truth.cell, spec, &[]).unwrap();
         let springs: Vec<(Point3<f64>, Vector3<f64>)> = truth
             .springs
             .iter()
@@ -709,10 +748,7 @@ mod tests {
             })
             .collect();
         let near = |p: &Point3<f64>, (c, a): &(Point3<f64>, Vector3<f64>), m: f64| {
-            let d = p - c;
-            let along = d.dot(a);
-            along.abs() <= 0.5 * spec.free_length_mm + m
-                && (d - a * along).norm() <= 0.5 * spec.outer_diameter_mm + m
+            in_spring_cylinder(p, c, a, spec, m)
         };
         let on_steel = steel
             .iter()
@@ -727,15 +763,6 @@ mod tests {
             .collect::<Vec<_>>();
         let share = on_steel as f64 / steel.len().max(1) as f64;
         let coverage = covered.iter().filter(|c| **c).count() as f64 / covered.len() as f64;
-        eprintln!(
-            "{} surface px, {} kept, {:.1} % on a spring, {:.1} % of {} visible springs covered, {:.0} ms",
-            surface.len(),
-            steel.len(),
-            100.0 * share,
-            100.0 * coverage,
-            covered.len(),
-            1e3 * dense_s
-        );
         assert!(steel.len() > 200, "{}", steel.len());
         assert!(share >= 0.9, "{share}");
         assert!(coverage >= 0.9, "{coverage}");

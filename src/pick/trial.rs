@@ -17,7 +17,8 @@ use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
 use super::plan::Target;
 use super::plan::{
-    GraspPlan, NoGrasp, Planner, highlight_points, resting, surface_obstacles, targets_in_cell,
+    GraspPlan, NoGrasp, Planner, SURFACE_BALL_MM, dense_obstacles, highlight_points, resting,
+    targets_in_cell,
 };
 use super::stir::{StirPlan, SweepLine, plan_nudge, plan_stir};
 use crate::calib::StereoRig;
@@ -28,7 +29,6 @@ use crate::robot::{Driver, Gripper, Pose, RobotError, SafeDriver, Safety};
 use crate::sim::cell::Cell;
 use crate::sim::physics::{self, PourSettings, StirPath, cell_pose};
 use crate::sim::render::{CellFrame, Scene, SpringPose, render_pair};
-use crate::vision::dense::{SurfaceConfig, surface_points};
 use crate::vision::{Pipeline, VisionError};
 use image::GrayImage;
 use nalgebra::{Point3, UnitQuaternion, Vector3};
@@ -454,34 +454,15 @@ impl SimPickCell {
         }
     }
 
-    /// A robot touch-off at `(x, y)` (cell frame, mm): the closed gripper, its fingers closing
-    /// along `closing` (horizontal), descends straight down, guarded, from above the walls;
-    /// the height of its fingertips where it stops, mm above the floor. `None` when it
-    /// reaches the floor untouched. The closed fingers are `2 finger_thickness_mm` along
-    /// `closing` and `finger_width_mm` across: on a spring inclined by theta along `closing`
-    /// they stop `finger_thickness_mm tan(theta)` above the surface over the centre.
-    #[must_use]
-    pub fn touch_off_mm(&self, x_mm: f64, y_mm: f64, closing: &Vector3<f64>) -> Option<f64> {
-        // Tool centre point `tip_depth_mm` above the floor: the fingertips on the floor.
-        let tcp = Point3::new(x_mm, y_mm, self.gripper.tip_depth_mm);
-        let frame = ToolFrame::new(tcp, *closing, -Vector3::z())
-            .or_else(|| ToolFrame::new(tcp, Vector3::x(), -Vector3::z()))?;
-        let travel = self.cell.part_box.wall_height_mm + 40.0;
-        match self.first_contact(&frame, 0.0, travel)? {
-            (short, _, ObstacleKind::Floor) if short < 0.1 => None,
-            (short, _, _) => Some(short),
-        }
-    }
-
     /// A touch-off on the detected spring `target` (cell frame): the height of its axis over
-    /// its detected centre, mm above the floor. `None` when the probe touched something
-    /// else (floor, wall, another spring) or nothing.
+    /// its detected centre, mm above the floor.
     ///
     /// The closed gripper is tilted so that its fingertips' face lies parallel to the
     /// estimated axis (the tool points along the axis' upward normal `n`, the fingers'
     /// narrow side along the axis), comes to 30 mm off the spring along `n` and moves in
-    /// along `-n`, guarded, up to 10 mm past where the detection puts the spring's bottom. The face then rests on the turns' tops, which all lie on one
-    /// line of the coil's outer cylinder, a coil radius from the axis: a level face would
+    /// along `-n`, guarded, up to 10 mm past where the detection puts the spring's bottom.
+    /// The face then rests on the turns' tops, which all lie on one line of the coil's outer
+    /// cylinder, a coil radius from the axis: a level face would
     /// stop on whichever turn is highest under its uphill edge, up to a pitch times
     /// sin theta short of the slope (how the first version of this touch-off read inclined
     /// springs 1-3 mm low). The face is 6 mm long along the axis, more than a pitch, so a
@@ -595,18 +576,6 @@ pub const STIR_MAX_FORCE_N: f64 = 20.0;
 /// grasped. Three ended runs with 8-22 springs left in a dense, low pile where each sweep
 /// changed the pile but freed nothing yet (`docs/accuracy.md`, 2026-12-15); six did not.
 pub const DEFAULT_MAX_STIRS: usize = 6;
-
-/// The dense surface's points count as steel from this height above the floor, mm (the floor
-/// itself reads a few millimetres up where matching is poor).
-const SURFACE_FLOOR_MARGIN_MM: f64 = 5.0;
-/// Surface points this close to a recognised spring's cylinder are its own, mm.
-const SURFACE_TARGET_MARGIN_MM: f64 = 4.0;
-/// The dense surface is thinned to one point per cube of this size, mm ...
-const SURFACE_VOXEL_MM: f64 = 3.0;
-/// ... that at least this many sampled pixels fell in.
-const SURFACE_MIN_SAMPLES: usize = 6;
-/// Radius of the ball the planner keeps under each surface point, mm.
-const SURFACE_BALL_MM: f64 = 1.5;
 
 /// Settings of a trial.
 #[derive(Debug, Clone, PartialEq)]
@@ -1091,13 +1060,6 @@ pub fn run_once(
     let pour_s = t0.elapsed().as_secs_f64();
     let mut box_ = SimPickCell::new(rig, cell, &params.spring, &params.gripper, poses);
     let frame = CellFrame::new(rig, cell);
-    let floor_mm = rig.reference_plane.distance_mm;
-    let surface_config = SurfaceConfig {
-        block_size_px: 5,
-        step_px: 4,
-        near_depth_mm: floor_mm - cell.part_box.wall_height_mm - params.spring.outer_diameter_mm,
-        far_depth_mm: floor_mm + 10.0,
-    };
     let offset = box_.robot_from_cell.translation_mm;
     let robot = TrialRobot::new(cell, &offset, options)?;
     let b = &cell.part_box;
@@ -1143,24 +1105,14 @@ pub fn run_once(
         let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
         let surface =
             if options.collision_check && options.highlight_points && options.dense_surface {
-                let dense = surface_points(
-                    pipeline.rig(),
-                    &output.left.image,
-                    &output.right.image,
-                    &surface_config,
-                )?;
-                surface_obstacles(
-                    &dense,
+                dense_obstacles(
+                    &output,
                     pipeline.rig(),
                     &frame,
                     cell,
                     &params.spring,
                     &targets,
-                    SURFACE_FLOOR_MARGIN_MM,
-                    SURFACE_TARGET_MARGIN_MM,
-                    SURFACE_VOXEL_MM,
-                    SURFACE_MIN_SAMPLES,
-                )
+                )?
             } else {
                 Vec::new()
             };
@@ -2054,19 +2006,8 @@ mod tests {
     #[test]
     fn a_touch_off_stops_on_the_top_of_a_lying_spring_and_reaches_the_floor_beside_it() {
         let spec = SpringSpec::paper();
-        let (box_, _) = one_lying(0.0, 0.0);
-        // Along the axis, the closed fingers rest on the turns' tops, a coil diameter up
-        // (or a little lower, between two turns).
-        let top = box_
-            .touch_off_mm(0.0, 0.0, &Vector3::x())
-            .expect("it touches the spring");
-        assert!(
-            top <= spec.outer_diameter_mm + 0.01 && top > spec.outer_diameter_mm - 0.6,
-            "{top}"
-        );
-        assert_eq!(box_.touch_off_mm(50.0, 40.0, &Vector3::x()), None);
-        // The axis under the fingertips: a coil radius lower.
-        let (_, planner) = one_lying(0.0, 0.0);
+        // The face rests on the turns' tops; the axis is a coil radius lower.
+        let (box_, planner) = one_lying(0.0, 0.0);
         let axis = box_
             .touch_off_axis_height_mm(&planner.targets()[0])
             .expect("it touches the spring");
@@ -2122,32 +2063,15 @@ mod tests {
         let (left, right) = box_.render(5);
         let pipeline = Pipeline::new(&rig, Params::simulated_cell().unwrap()).unwrap();
         let output = pipeline.run_full(&left, &right).unwrap();
-        let floor_mm = rig.reference_plane.distance_mm;
-        let config = SurfaceConfig {
-            block_size_px: 5,
-            step_px: 4,
-            near_depth_mm: floor_mm - cell.part_box.wall_height_mm - 18.0,
-            far_depth_mm: floor_mm + 10.0,
-        };
-        let dense = surface_points(
-            pipeline.rig(),
-            &output.left.image,
-            &output.right.image,
-            &config,
-        )
-        .unwrap();
-        let surface = surface_obstacles(
-            &dense,
+        let surface = crate::pick::plan::dense_obstacles(
+            &output,
             pipeline.rig(),
             &frame,
             &cell,
             &spec,
             std::slice::from_ref(&known),
-            SURFACE_FLOOR_MARGIN_MM,
-            SURFACE_TARGET_MARGIN_MM,
-            SURFACE_VOXEL_MM,
-            SURFACE_MIN_SAMPLES,
-        );
+        )
+        .unwrap();
         let on_neighbour = surface
             .iter()
             .filter(|p| (p.y - (2.0 * r + 4.0)).abs() <= r + 1.0 && p.x.abs() <= 18.0)
