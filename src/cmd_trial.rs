@@ -185,7 +185,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
             Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),
         };
         eprintln!(
-            "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {}, confidence {:.2}{} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
+            "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {}, confidence {:.2}{}{} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
             run + 1,
             a.springs_in_box,
             a.detected,
@@ -200,6 +200,10 @@ pub fn run(args: &TrialArgs) -> Result<()> {
                 .map_or_else(|| "-".to_owned(), |c| format!("{c:.1} mm")),
             a.confidence,
             if a.resting { "" } else { ", floating" },
+            a.surface.map_or_else(String::new, |e| format!(
+                ", surface {} on / {} through",
+                e.on, e.through
+            )),
             what,
             a.times.render_s,
             a.times.detect_s,

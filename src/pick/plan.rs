@@ -235,8 +235,8 @@ pub fn surface_config(rect: &RectifiedRig, cell: &Cell, spec: &SpringSpec) -> Su
     }
 }
 
-/// The dense surface of a pipeline run as the planner's obstacles: [`surface_points`] with
-/// [`surface_config`], then [`surface_obstacles`] with the `SURFACE_*` settings.
+/// The dense surface of a pipeline run as the planner's obstacles: [`DenseSurface::measure`],
+/// then [`DenseSurface::obstacles`] off `targets`.
 ///
 /// # Errors
 /// [`VisionError`] when matching fails.
@@ -248,39 +248,214 @@ pub fn dense_obstacles(
     spec: &SpringSpec,
     targets: &[Target],
 ) -> Result<Vec<Point3<f64>>, VisionError> {
-    let dense = surface_points(
-        rect,
-        &output.left.image,
-        &output.right.image,
-        &surface_config(rect, cell, spec),
-    )?;
-    Ok(surface_obstacles(
-        &dense,
-        rect,
-        frame,
-        cell,
-        spec,
-        targets,
-        SURFACE_FLOOR_MARGIN_MM,
-        SURFACE_TARGET_MARGIN_MM,
-        SURFACE_VOXEL_MM,
-        SURFACE_MIN_SAMPLES,
-    ))
+    Ok(DenseSurface::measure(output, rect, frame, cell, spec)?.obstacles(cell, spec, targets))
+}
+
+/// A surface point this close to a detection's cylinder lies on it, mm
+/// ([`SurfaceEvidence::on`]).
+pub const EVIDENCE_ON_MARGIN_MM: f64 = 3.0;
+/// A detection is contradicted by the surface when at least this many surface points are
+/// seen through it ...
+pub const EVIDENCE_MIN_THROUGH: usize = 40;
+/// ... and the points on it are fewer than this share of those seen through it. On piles 6-8,
+/// 45 springs and then 35, 25 and 15 of them, the 231 true detections had 6 to 25 times as
+/// many points on them as through them (at most 182 through), a false one floating 60 mm up
+/// a third as many.
+pub const EVIDENCE_MAX_ON_SHARE: f64 = 1.0;
+
+/// What the dense surface says of one detection: how many of its points lie on the detected
+/// spring, and how many were seen through where it would be. A real spring hides what lies
+/// under it (but for the gaps between its turns and its bore); a false pairing of two
+/// springs' highlights, floating in the air, hides nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct SurfaceEvidence {
+    /// Surface points in the detection's cylinder grown by [`EVIDENCE_ON_MARGIN_MM`].
+    pub on: usize,
+    /// Surface points outside that cylinder whose line of sight from the left camera crosses
+    /// its core (the cylinder shrunk by a wire diameter all round): seen through it.
+    pub through: usize,
+}
+
+impl SurfaceEvidence {
+    /// Whether the surface shows empty space where the detection would be: at least
+    /// [`EVIDENCE_MIN_THROUGH`] points seen through it and fewer than
+    /// [`EVIDENCE_MAX_ON_SHARE`] of that on it. A detection the surface says nothing about
+    /// (hidden under others, or on a part where matching failed) is not contradicted.
+    #[must_use]
+    pub fn contradicts(&self) -> bool {
+        self.through >= EVIDENCE_MIN_THROUGH
+            && (self.on as f64) < EVIDENCE_MAX_ON_SHARE * self.through as f64
+    }
+}
+
+/// The pile's visible surface measured by dense stereo ([`surface_points`] with
+/// [`surface_config`]), in the cell frame, with the left camera it was seen from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenseSurface {
+    /// The surface points inside the box, floor included, cell frame, mm.
+    pub points_mm: Vec<Point3<f64>>,
+    /// The left camera's centre, cell frame, mm.
+    pub camera_mm: Point3<f64>,
+}
+
+impl DenseSurface {
+    /// Measures the surface of a pipeline run's rectified pair.
+    ///
+    /// # Errors
+    /// [`VisionError`] when matching fails.
+    pub fn measure(
+        output: &PipelineOutput,
+        rect: &RectifiedRig,
+        frame: &CellFrame,
+        cell: &Cell,
+        spec: &SpringSpec,
+    ) -> Result<Self, VisionError> {
+        let dense = surface_points(
+            rect,
+            &output.left.image,
+            &output.right.image,
+            &surface_config(rect, cell, spec),
+        )?;
+        Ok(Self::from_rectified(&dense, rect, frame, cell))
+    }
+
+    /// The surface from points in the left rectified frame, keeping those inside the box.
+    #[must_use]
+    pub fn from_rectified(
+        surface_rect_mm: &[Point3<f64>],
+        rect: &RectifiedRig,
+        frame: &CellFrame,
+        cell: &Cell,
+    ) -> Self {
+        let b = &cell.part_box;
+        let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
+        let left_from_rect = rect.rect_from_left.transpose();
+        let points_mm = surface_rect_mm
+            .iter()
+            .map(|p| frame.to_cell(&Point3::from(left_from_rect * p.coords)))
+            .filter(|c| c.x.abs() <= hx - 1.0 && c.y.abs() <= hy - 1.0)
+            .collect();
+        Self {
+            points_mm,
+            camera_mm: frame.to_cell(&Point3::origin()),
+        }
+    }
+
+    /// The planner's obstacles: [`surface_obstacles`] with the `SURFACE_*` settings.
+    #[must_use]
+    pub fn obstacles(
+        &self,
+        cell: &Cell,
+        spec: &SpringSpec,
+        targets: &[Target],
+    ) -> Vec<Point3<f64>> {
+        surface_obstacles(
+            &self.points_mm,
+            cell,
+            spec,
+            targets,
+            SURFACE_FLOOR_MARGIN_MM,
+            SURFACE_TARGET_MARGIN_MM,
+            SURFACE_VOXEL_MM,
+            SURFACE_MIN_SAMPLES,
+        )
+    }
+
+    /// What the surface says of each of `targets` ([`SurfaceEvidence`]).
+    #[must_use]
+    pub fn evidence(&self, targets: &[Target], spec: &SpringSpec) -> Vec<SurfaceEvidence> {
+        let r = 0.5 * spec.outer_diameter_mm;
+        let half = 0.5 * spec.free_length_mm;
+        let core_r = (r - spec.wire_diameter_mm).max(0.5);
+        // The core as a capsule inside the cylinder: its rounded ends stay within the end
+        // turns.
+        let core_half = (half - spec.wire_diameter_mm - core_r).max(0.0);
+        let reach = half.hypot(r);
+        let cam = self.camera_mm;
+        targets
+            .iter()
+            .map(|t| {
+                let (a, e) = (t.center - t.axis * core_half, t.center + t.axis * core_half);
+                let mut ev = SurfaceEvidence::default();
+                for p in &self.points_mm {
+                    if in_spring_cylinder(p, &t.center, &t.axis, spec, EVIDENCE_ON_MARGIN_MM) {
+                        ev.on += 1;
+                        continue;
+                    }
+                    // Quick reject: the sight line passes the whole cylinder by.
+                    let d = p - cam;
+                    let len2 = d.norm_squared();
+                    if len2 < 1e-9 {
+                        continue;
+                    }
+                    let w = t.center - cam;
+                    let along = w.dot(&d);
+                    if along <= 0.0 || along >= len2 {
+                        continue;
+                    }
+                    if w.norm_squared() - along * along / len2 > reach * reach {
+                        continue;
+                    }
+                    if segment_distance(&cam, p, &a, &e) < core_r {
+                        ev.through += 1;
+                    }
+                }
+                ev
+            })
+            .collect()
+    }
+}
+
+/// The shortest distance between segments `p0`-`p1` and `q0`-`q1`, mm.
+fn segment_distance(p0: &Point3<f64>, p1: &Point3<f64>, q0: &Point3<f64>, q1: &Point3<f64>) -> f64 {
+    let d1 = p1 - p0;
+    let d2 = q1 - q0;
+    let r = p0 - q0;
+    let a = d1.norm_squared();
+    let e = d2.norm_squared();
+    let f = d2.dot(&r);
+    let eps = 1e-12;
+    let (s, t) = if a <= eps && e <= eps {
+        (0.0, 0.0)
+    } else if a <= eps {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(&r);
+        if e <= eps {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(&d2);
+            let denom = a * e - b * b;
+            let mut s = if denom > eps {
+                ((b * f - c * e) / denom).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let mut t = (b * s + f) / e;
+            if t < 0.0 {
+                t = 0.0;
+                s = (-c / a).clamp(0.0, 1.0);
+            } else if t > 1.0 {
+                t = 1.0;
+                s = ((b - c) / a).clamp(0.0, 1.0);
+            }
+            (s, t)
+        }
+    };
+    ((p0 + d1 * s) - (q0 + d2 * t)).norm()
 }
 
 /// The steel of the pile's visible surface that belongs to no recognised spring, cell frame:
-/// the dense surface (`vision::dense::surface_points`, left rectified frame) inside the box,
-/// at least `floor_margin_mm` above its floor and under a spring's diameter above the walls,
-/// off every target's cylinder grown by `target_margin_mm`, thinned to one point per
-/// `voxel_mm` cube (the highest) that at least `min_samples` points fell in (a lone
-/// mismatch does not make a surface). A spring the detector missed shows here with its whole
-/// top, where its highlights may give a point or none.
+/// of the dense surface's points inside the box (`surface_mm`, cell frame, as in
+/// [`DenseSurface`]), those at least `floor_margin_mm` above its floor and under a spring's
+/// diameter above the walls, off every target's cylinder grown by `target_margin_mm`,
+/// thinned to one point per `voxel_mm` cube (the highest) that at least `min_samples`
+/// points fell in (a lone mismatch does not make a surface). A spring the detector missed
+/// shows here with its whole top, where its highlights may give a point or none.
 #[must_use]
 #[allow(clippy::too_many_arguments)]
 pub fn surface_obstacles(
-    surface_rect_mm: &[Point3<f64>],
-    rect: &RectifiedRig,
-    frame: &CellFrame,
+    surface_mm: &[Point3<f64>],
     cell: &Cell,
     spec: &SpringSpec,
     targets: &[Target],
@@ -292,7 +467,6 @@ pub fn surface_obstacles(
     let b = &cell.part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let top = b.wall_height_mm + spec.outer_diameter_mm;
-    let left_from_rect = rect.rect_from_left.transpose();
     let on_a_target = |p: &Point3<f64>| {
         targets
             .iter()
@@ -302,8 +476,7 @@ pub fn surface_obstacles(
     // Per cube: the highest point and how many fell in it.
     let mut cells: std::collections::HashMap<(i64, i64, i64), (Point3<f64>, usize)> =
         std::collections::HashMap::new();
-    for p in surface_rect_mm {
-        let c = frame.to_cell(&Point3::from(left_from_rect * p.coords));
+    for &c in surface_mm {
         let inside = c.x.abs() <= hx - 1.0 && c.y.abs() <= hy - 1.0;
         if !inside || c.z < floor_margin_mm || c.z > top || on_a_target(&c) {
             continue;
@@ -500,6 +673,18 @@ impl Planner {
                 .iter()
                 .map(|p| Placed::ball(ObstacleKind::Seen, p - Vector3::z() * r, r)),
         );
+        self
+    }
+
+    /// No longer keeps the fingers away from the targets marked in `false_detections` (one
+    /// flag per target): detections that are not there ([`SurfaceEvidence::contradicts`]),
+    /// whose cylinders would only block the way to real springs. They can still be planned.
+    #[must_use]
+    pub fn without_obstacles(mut self, false_detections: &[bool]) -> Self {
+        self.obstacles.retain(|o| match o.kind {
+            ObstacleKind::Spring(i) => !false_detections.get(i).copied().unwrap_or(false),
+            _ => true,
+        });
         self
     }
 
@@ -766,6 +951,98 @@ mod tests {
         assert!(steel.len() > 200, "{}", steel.len());
         assert!(share >= 0.9, "{share}");
         assert!(coverage >= 0.9, "{coverage}");
+    }
+
+    #[test]
+    fn the_dense_surface_bears_out_the_detections_and_is_seen_through_a_false_one() {
+        let (left, right, truth) = sample_pile();
+        let params = crate::params::Params::simulated_cell().unwrap();
+        let pipeline = crate::vision::Pipeline::new(&truth.rig, params.clone()).unwrap();
+        let output = pipeline.run_full(&left, &right).unwrap();
+        let rect = pipeline.rig();
+        let frame = CellFrame::new(&truth.rig, &truth.cell);
+        let spec = &params.spring;
+        let surface = DenseSurface::measure(&output, rect, &frame, &truth.cell, spec).unwrap();
+        let mut targets = targets_in_cell(&output.detections, rect, &frame);
+        assert!(targets.len() >= 10, "{}", targets.len());
+        // A false pairing floating over the pile: above the highest detection's centre by
+        // three spring diameters, where nothing is.
+        let top = targets
+            .iter()
+            .max_by(|a, b| a.center.z.total_cmp(&b.center.z))
+            .unwrap()
+            .clone();
+        let mut ghost = top.clone();
+        ghost.detection = targets.len();
+        ghost.center.z += 3.0 * spec.outer_diameter_mm;
+        ghost.grasp.z += 3.0 * spec.outer_diameter_mm;
+        targets.push(ghost);
+        let evidence = surface.evidence(&targets, spec);
+        let (real, false_one) = evidence.split_at(targets.len() - 1);
+        for (t, e) in targets.iter().zip(real) {
+            assert!(
+                !e.contradicts(),
+                "detection {} at {:?}: {e:?}",
+                t.detection,
+                t.center
+            );
+            assert!(e.on >= 100, "detection {}: {e:?}", t.detection);
+        }
+        let e = false_one[0];
+        assert!(e.contradicts(), "{e:?}");
+        // Its sight lines end on the detection it floats over.
+        assert!(e.through >= 100, "{e:?}");
+        // The planner no longer keeps the fingers off it once told, and still off the others.
+        let g = GripperConfig::default();
+        let ghost = targets.len() - 1;
+        let flags: Vec<bool> = (0..targets.len()).map(|i| i == ghost).collect();
+        let planner = Planner::new(&truth.cell, spec, &g, targets.clone());
+        let n = planner.obstacles.len();
+        let planner = planner.without_obstacles(&flags);
+        assert_eq!(planner.obstacles.len(), n - 1);
+        assert!(
+            !planner
+                .obstacles
+                .iter()
+                .any(|o| o.kind == ObstacleKind::Spring(ghost))
+        );
+    }
+
+    #[test]
+    fn segments_are_as_far_apart_as_their_closest_points() {
+        let p = |x, y, z| Point3::new(x, y, z);
+        // Crossing at right angles, 3 apart.
+        let d = segment_distance(
+            &p(-1.0, 0.0, 0.0),
+            &p(1.0, 0.0, 0.0),
+            &p(0.0, -1.0, 3.0),
+            &p(0.0, 1.0, 3.0),
+        );
+        assert!((d - 3.0).abs() < 1e-12, "{d}");
+        // Parallel, overlapping: their distance apart.
+        let d = segment_distance(
+            &p(0.0, 0.0, 0.0),
+            &p(4.0, 0.0, 0.0),
+            &p(1.0, 2.0, 0.0),
+            &p(6.0, 2.0, 0.0),
+        );
+        assert!((d - 2.0).abs() < 1e-12, "{d}");
+        // In line, apart: end to end.
+        let d = segment_distance(
+            &p(0.0, 0.0, 0.0),
+            &p(1.0, 0.0, 0.0),
+            &p(3.0, 0.0, 0.0),
+            &p(5.0, 0.0, 0.0),
+        );
+        assert!((d - 2.0).abs() < 1e-12, "{d}");
+        // A point and a segment: to its nearest end.
+        let d = segment_distance(
+            &p(0.0, 0.0, 0.0),
+            &p(0.0, 0.0, 0.0),
+            &p(3.0, 4.0, 0.0),
+            &p(6.0, 4.0, 0.0),
+        );
+        assert!((d - 5.0).abs() < 1e-12, "{d}");
     }
 
     #[test]

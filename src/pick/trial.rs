@@ -17,8 +17,8 @@ use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
 use super::plan::Target;
 use super::plan::{
-    GraspPlan, NoGrasp, Planner, SURFACE_BALL_MM, dense_obstacles, highlight_points, resting,
-    targets_in_cell,
+    DenseSurface, GraspPlan, NoGrasp, Planner, SURFACE_BALL_MM, SurfaceEvidence, highlight_points,
+    resting, targets_in_cell,
 };
 use super::stir::{StirPlan, SweepLine, plan_nudge, plan_stir};
 use crate::calib::StereoRig;
@@ -703,6 +703,8 @@ pub struct Attempt {
     /// Whether the detection could rest where it was seen ([`resting`]): on the floor or on
     /// steel under it.
     pub resting: bool,
+    /// What the dense surface said of the detection (`None` without it).
+    pub surface: Option<SurfaceEvidence>,
     /// How it ended.
     pub outcome: Outcome,
     /// What the cycle took.
@@ -1103,19 +1105,26 @@ pub fn run_once(
         let t = Instant::now();
         let output = pipeline.run_full(&left, &right)?;
         let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
-        let surface =
+        // The dense surface: what it says of each detection, and the steel of it that no
+        // detection it bears out explains (the planner's obstacles).
+        let (surface, evidence) =
             if options.collision_check && options.highlight_points && options.dense_surface {
-                dense_obstacles(
-                    &output,
-                    pipeline.rig(),
-                    &frame,
-                    cell,
-                    &params.spring,
-                    &targets,
-                )?
+                let dense =
+                    DenseSurface::measure(&output, pipeline.rig(), &frame, cell, &params.spring)?;
+                let evidence = dense.evidence(&targets, &params.spring);
+                let borne_out: Vec<Target> = targets
+                    .iter()
+                    .zip(&evidence)
+                    .filter(|(_, e)| !e.contradicts())
+                    .map(|(t, _)| t.clone())
+                    .collect();
+                (dense.obstacles(cell, &params.spring, &borne_out), evidence)
             } else {
-                Vec::new()
+                (Vec::new(), Vec::new())
             };
+        let contradicted: Vec<bool> = (0..targets.len())
+            .map(|i| evidence.get(i).is_some_and(SurfaceEvidence::contradicts))
+            .collect();
         let detect_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         last_targets = targets.clone();
@@ -1151,6 +1160,10 @@ pub fn run_once(
         // Whether each detection could rest where it was seen, and its confidence: the pick
         // order uses them, and each attempt records them.
         let rest = resting(&targets, &points, &params.spring);
+        // Detections the dense surface shows empty space for are not tried at all.
+        let before = order.len();
+        order.retain(|&i| !contradicted[i]);
+        let not_there = before - order.len();
         let confidences: Vec<f64> = targets
             .iter()
             .map(|t| {
@@ -1194,8 +1207,10 @@ pub fn run_once(
                 if options.collision_check && !felt.is_empty() {
                     planner = planner.with_points(&felt, 0.5 * params.spring.outer_diameter_mm);
                 }
-                if *model == ObstacleModel::SeenBodies && !surface.is_empty() {
-                    planner = planner.with_points(&surface, SURFACE_BALL_MM);
+                if *model == ObstacleModel::SeenBodies && !evidence.is_empty() {
+                    planner = planner
+                        .with_points(&surface, SURFACE_BALL_MM)
+                        .without_obstacles(&contradicted);
                 }
                 blocked = 0;
                 for &i in &order {
@@ -1249,6 +1264,11 @@ pub fn run_once(
                     why.push_str(&format!(
                         "; {given_up} more given up after {} failed tries each",
                         options.max_tries_per_place.max(1)
+                    ));
+                }
+                if not_there > 0 {
+                    why.push_str(&format!(
+                        "; {not_there} not tried: the dense surface was seen through them"
                     ));
                 }
                 if deferred > 0 {
@@ -1381,6 +1401,7 @@ pub fn run_once(
             clearance_mm: plan.clearance_mm.is_finite().then_some(plan.clearance_mm),
             confidence: confidences.get(plan.target).copied().unwrap_or(1.0),
             resting: rest.get(plan.target).copied().unwrap_or(true),
+            surface: evidence.get(plan.target).copied(),
             outcome: Outcome::Failed {
                 cause: Cause::MissedGrasp,
                 detail: String::new(),
