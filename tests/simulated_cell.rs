@@ -396,3 +396,92 @@ fn a_spring_whose_end_meets_a_wall_keeps_its_highlight_centre() {
     let (_, shift) = along_axis_error_mm(&detections, &r.truth.springs[0]).expect("found");
     assert_eq!(shift, None);
 }
+
+#[test]
+fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_measured() {
+    // Upright springs at four places in the box: the rim's triangulation alone tilts their
+    // axes by a few degrees at random, which moves the axis midpoint half a free length
+    // times that sideways. Standing on the floor, they are vertical.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = Params::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/presets/paper-spring-sim.json"
+    )))
+    .unwrap();
+    let mut free = params.clone();
+    free.pose.stand_max_tilt_deg = 0.0;
+    let [cx, cy] = cell.part_box.center_mm;
+    let mut worst_free_deg: f64 = 0.0;
+    // Sums of the horizontal errors on the floor, standing and as measured.
+    let mut sums = [0.0; 2];
+    for (k, (dx, dy, lift)) in [
+        (-35.0, 25.0, 0.0),
+        (30.0, -25.0, 0.0),
+        (10.0, 40.0, 0.0),
+        (-30.0, -30.0, 10.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (pose, blocks) = scene::single_raised(
+            &rig,
+            &cell,
+            &params.spring,
+            [cx + dx, cy + dy],
+            90.0,
+            0.0,
+            0.0,
+            lift,
+        );
+        let r = scene::render_scene(
+            &rig,
+            &cell,
+            &params.spring,
+            &[pose],
+            &blocks,
+            "single",
+            11 + k as u64,
+        )
+        .unwrap();
+        let detect = |p: &Params| {
+            let pipeline = Pipeline::new(&rig, p.clone()).unwrap();
+            let d = pipeline.run(&r.left, &r.right).unwrap();
+            let judged =
+                coilpick::eval::score(&d, &r.truth.springs, pipeline.rig().reference_plane.normal);
+            assert_eq!(
+                judged.matches.len(),
+                1,
+                "spring {k}: {} found",
+                judged.matches.len()
+            );
+            judged.matches[0].clone()
+        };
+        let (standing, measured) = (detect(&params), detect(&free));
+        worst_free_deg = worst_free_deg.max(measured.axis_deg);
+        if lift == 0.0 {
+            assert!(
+                standing.axis_deg < 0.01,
+                "spring {k}: {}",
+                standing.axis_deg
+            );
+            assert!(
+                standing.horizontal_mm < 0.7,
+                "spring {k}: {}",
+                standing.horizontal_mm
+            );
+            eprintln!(
+                "spring {k}: horizontal {:.2} mm standing, {:.2} mm as measured ({:.1} deg)",
+                standing.horizontal_mm, measured.horizontal_mm, measured.axis_deg
+            );
+            sums[0] += standing.horizontal_mm;
+            sums[1] += measured.horizontal_mm;
+        } else {
+            // On a 10 mm pedestal its face is not a free length over the floor: left alone.
+            assert_eq!(standing.axis_deg, measured.axis_deg, "spring {k}");
+        }
+    }
+    // The constraint has something to correct, and it corrects it.
+    assert!(worst_free_deg > 0.5, "{worst_free_deg}");
+    assert!(sums[0] < sums[1], "{sums:?}");
+}

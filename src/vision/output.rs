@@ -292,7 +292,7 @@ pub fn springs(
     }
     for m in end_face_matches {
         let (lf, rf) = (&left.end_faces[m.left], &right.end_faces[m.right]);
-        let Some(pose) = end_face_pose(rig, &params.spring, lf, rf) else {
+        let Some(pose) = end_face_pose(rig, &params.spring, &params.pose, lf, rf) else {
             continue;
         };
         let area_agreement = lf.area_px.min(rf.area_px) / lf.area_px.max(rf.area_px).max(1e-9);

@@ -85,6 +85,15 @@ pub struct PoseConfig {
     pub ends_tolerance_mm: f64,
     /// How much uniform background, mm along the axis, must lie beyond each end.
     pub ends_clear_mm: f64,
+    /// Beyond the paper: an end-face spring that stands on the floor (the face a free length
+    /// above it, within `stand_tolerance_mm`) and whose measured tilt from vertical is under
+    /// this, degrees, is taken as standing straight up: a ground end on a flat floor holds the
+    /// axis vertical (tilted by 3 deg, one side of the bottom ring would float 0.9 mm), while
+    /// the rim's triangulation tilts it by 2-4 deg at random. 0: never.
+    pub stand_max_tilt_deg: f64,
+    /// How far, mm, the end face may be from a free length above the floor for the spring to
+    /// count as standing on it.
+    pub stand_tolerance_mm: f64,
 }
 
 impl Default for PoseConfig {
@@ -111,6 +120,8 @@ impl Default for PoseConfig {
             ends_min_contrast: 12.0,
             ends_tolerance_mm: 0.8,
             ends_clear_mm: 3.0,
+            stand_max_tilt_deg: 6.0,
+            stand_tolerance_mm: 2.0,
         }
     }
 }
@@ -145,6 +156,8 @@ impl PoseConfig {
         Check::range("ends_min_contrast", self.ends_min_contrast, 1.0, 255.0)?;
         Check::range("ends_tolerance_mm", self.ends_tolerance_mm, 0.0, 50.0)?;
         Check::range("ends_clear_mm", self.ends_clear_mm, 0.5, 50.0)?;
+        Check::range("stand_max_tilt_deg", self.stand_max_tilt_deg, 0.0, 45.0)?;
+        Check::range("stand_tolerance_mm", self.stand_tolerance_mm, 0.0, 50.0)?;
         Check::range(
             "inner_wall_min_theta_deg",
             self.inner_wall_min_theta_deg,
@@ -535,11 +548,13 @@ fn rim_plane(
 /// Estimates the pose of an upright or steep spring from a corresponding pair of end faces.
 /// The face's normal (the axis) comes from the triangulated rim when the ellipse is nearly a
 /// circle (there `asin(minor / major)` is hopelessly sensitive), from the axis ratio otherwise;
-/// the face centre from the rim points.
+/// the face centre from the rim points. A spring standing on the floor within
+/// `config.stand_max_tilt_deg` of vertical is taken as vertical ([`PoseConfig`]).
 #[must_use]
 pub fn end_face_pose(
     rig: &RectifiedRig,
     spring: &SpringSpec,
+    config: &PoseConfig,
     left: &EndFace,
     right: &EndFace,
 ) -> Option<Pose> {
@@ -566,6 +581,13 @@ pub fn end_face_pose(
         if ratio > 0.8 {
             axis = normal;
         }
+    }
+    let tilt_deg = 90.0 - (-axis.dot(&n)).clamp(-1.0, 1.0).asin().to_degrees();
+    let face_height_mm = rig.reference_plane.height_mm(&top);
+    if tilt_deg < config.stand_max_tilt_deg
+        && (face_height_mm - spring.free_length_mm).abs() <= config.stand_tolerance_mm
+    {
+        axis = -n;
     }
     let theta = (-axis.dot(&n)).clamp(-1.0, 1.0).asin();
     let horizontal = axis + n * axis.dot(&n);
