@@ -36,6 +36,10 @@ pub struct TrialArgs {
     /// one (half-size bodies under the unrecognised highlights) before stirring or giving up.
     #[arg(long)]
     fallback: bool,
+    /// Do not try the less cautious model when stirring has brought nothing within reach
+    /// (`--max-stirs` stirs in a row): end the run there, as before.
+    #[arg(long)]
+    no_last_resort: bool,
     /// A run stops after this many failed picks in a row.
     #[arg(long, default_value_t = 5)]
     max_failures: usize,
@@ -122,6 +126,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         highlight_points: !args.no_highlight_points,
         dense_surface: !args.no_dense_surface,
         fallback: args.fallback,
+        last_resort: !args.no_last_resort,
         robot_address: args.robot.clone(),
         max_consecutive_failures: args.max_failures.max(1),
         max_tries_per_place: args.max_tries_per_place.max(1),

@@ -723,6 +723,22 @@ impl WorkbenchApp {
         };
         let frame = crate::sim::render::CellFrame::new(&self.rig, &self.cell);
         let robot = crate::pick::geometry::RobotFromCell::of_rig(&self.rig, &rect, &self.cell);
+        // The pile's surface, as the trial plans with it (about 0.1 s, once per request).
+        let surface = match crate::pick::plan::DenseSurface::measure(
+            &result,
+            &rect,
+            &frame,
+            &self.cell,
+            &self.params.spring,
+        ) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                self.robot
+                    .messages
+                    .push((true, format!("dense surface: {e}; planning without it")));
+                None
+            }
+        };
         match crate::pick::plan::plan_detection(
             &result,
             &rect,
@@ -731,6 +747,7 @@ impl WorkbenchApp {
             &self.params.spring,
             &self.params.gripper,
             self.params.stereo.max_highlight_row_diff_px,
+            surface.as_ref(),
             k,
             true,
         ) {

@@ -580,6 +580,12 @@ pub enum NoGrasp {
         /// Its centre, cell frame, mm.
         center_mm: [f64; 3],
     },
+    /// The dense surface was seen through the detection ([`SurfaceEvidence::contradicts`]):
+    /// a false pairing, no spring is there.
+    SeenThrough {
+        /// What the surface said of it.
+        evidence: SurfaceEvidence,
+    },
     /// Every approach tried comes closer than `min_clearance_mm` to something.
     Blocked {
         /// The best clearance found, mm.
@@ -603,6 +609,12 @@ impl std::fmt::Display for NoGrasp {
                 f,
                 "detected at ({:.0}, {:.0}, {:.0}) mm, outside the box: not a real spring",
                 c[0], c[1], c[2]
+            ),
+            Self::SeenThrough { evidence: e } => write!(
+                f,
+                "the pile's surface is seen through it ({} points through, {} on it): not a \
+                 real spring",
+                e.through, e.on
             ),
             Self::Blocked {
                 clearance_mm,
@@ -1009,6 +1021,60 @@ mod tests {
     }
 
     #[test]
+    fn go_to_grasp_refuses_a_detection_the_surface_is_seen_through_and_plans_the_real_ones() {
+        let (left, right, truth) = sample_pile();
+        let params = crate::params::Params::simulated_cell().unwrap();
+        let pipeline = crate::vision::Pipeline::new(&truth.rig, params.clone()).unwrap();
+        let mut output = pipeline.run_full(&left, &right).unwrap();
+        let rect = pipeline.rig();
+        let frame = CellFrame::new(&truth.rig, &truth.cell);
+        let spec = &params.spring;
+        let g = &params.gripper;
+        let surface = DenseSurface::measure(&output, rect, &frame, &truth.cell, spec).unwrap();
+        // A false pairing: the first detection brought 7 % nearer the cameras along its line of
+        // sight, some 50 mm over the pile.
+        let mut ghost = output.detections.springs[0].clone();
+        ghost.center_mm = ghost.center_mm.map(|v| 0.93 * v);
+        ghost.grasp_mm = ghost.grasp_mm.map(|v| 0.93 * v);
+        output.detections.springs.push(ghost);
+        let ghost = output.detections.springs.len() - 1;
+        let row = params.stereo.max_highlight_row_diff_px;
+        let plan = |i: usize, surface: Option<&DenseSurface>| {
+            plan_detection(
+                &output,
+                rect,
+                &frame,
+                &truth.cell,
+                spec,
+                g,
+                row,
+                surface,
+                i,
+                true,
+            )
+        };
+        match plan(ghost, Some(&surface)) {
+            Err(NoGrasp::SeenThrough { evidence }) => assert!(evidence.through >= 40),
+            other => panic!("{other:?}"),
+        }
+        assert!(!matches!(
+            plan(ghost, None),
+            Err(NoGrasp::SeenThrough { .. })
+        ));
+        let planned = (0..ghost)
+            .filter(|&i| plan(i, Some(&surface)).is_ok())
+            .count();
+        assert!(planned >= 3, "{planned} of {ghost}");
+        // No real detection is refused as seen through.
+        for i in 0..ghost {
+            assert!(
+                !matches!(plan(i, Some(&surface)), Err(NoGrasp::SeenThrough { .. })),
+                "detection {i}"
+            );
+        }
+    }
+
+    #[test]
     fn segments_are_as_far_apart_as_their_closest_points() {
         let p = |x, y, z| Point3::new(x, y, z);
         // Crossing at right angles, 3 apart.
@@ -1230,10 +1296,11 @@ impl PickPath {
     }
 }
 
-/// Plans the pick of detection `index` of `output` as the trial does, but without the dense
-/// surface ([`surface_obstacles`], which the trial adds to the most cautious model): the
-/// cautious obstacle models first ([`ObstacleModel`]), the paper's unchecked grasp when
-/// `collision_check` is off.
+/// Plans the pick of detection `index` of `output` as the trial does: the cautious obstacle
+/// models first ([`ObstacleModel`]), with the dense `surface` when given (its evidence
+/// refuses a detection it was seen through and drops such detections as obstacles; its
+/// steel off the other detections is kept clear of by the two most cautious models); the
+/// paper's unchecked grasp when `collision_check` is off.
 ///
 /// # Errors
 /// [`NoGrasp`] of the least cautious model tried when no approach is free.
@@ -1246,6 +1313,7 @@ pub fn plan_detection(
     spec: &SpringSpec,
     gripper: &GripperConfig,
     max_row_diff_px: f64,
+    surface: Option<&DenseSurface>,
     index: usize,
     collision_check: bool,
 ) -> Result<(GraspPlan, ObstacleModel), NoGrasp> {
@@ -1257,12 +1325,43 @@ pub fn plan_detection(
         let p = Planner::new(cell, spec, gripper, targets);
         return p.paper_grasp(index).map(|g| (g, ObstacleModel::Unchecked));
     }
+    let (steel, contradicted) = match surface {
+        Some(surface) => {
+            let evidence = surface.evidence(&targets, spec);
+            if evidence[index].contradicts() {
+                return Err(NoGrasp::SeenThrough {
+                    evidence: evidence[index],
+                });
+            }
+            let borne_out: Vec<Target> = targets
+                .iter()
+                .zip(&evidence)
+                .filter(|(_, e)| !e.contradicts())
+                .map(|(t, _)| t.clone())
+                .collect();
+            (
+                surface.obstacles(cell, spec, &borne_out),
+                evidence.iter().map(SurfaceEvidence::contradicts).collect(),
+            )
+        }
+        None => (Vec::new(), Vec::new()),
+    };
     let points = highlight_points(output, rect, frame, cell, spec, max_row_diff_px);
     let mut last = Err(NoGrasp::TooWide);
     for model in ObstacleModel::tiers(true, true, true) {
         let mut p = Planner::new(cell, spec, gripper, targets.clone());
         if let Some(r) = model.ball_radius_mm(spec) {
             p = p.with_points(&points, r);
+        }
+        if surface.is_some()
+            && matches!(
+                model,
+                ObstacleModel::SeenBodies | ObstacleModel::SeenHalfBodies
+            )
+        {
+            p = p
+                .with_points(&steel, SURFACE_BALL_MM)
+                .without_obstacles(&contradicted);
         }
         match p.plan(index) {
             Ok(g) => return Ok((g, model)),

@@ -599,6 +599,9 @@ pub struct TrialOptions {
     /// When nothing is feasible with the most cautious obstacle model, try the less cautious
     /// ones (the highlights alone, then the recognised springs alone) before giving up.
     pub fallback: bool,
+    /// Only when stirring has brought nothing within reach (`max_stirs` stirs in a row), try
+    /// the less cautious models as `fallback` does, before the run ends.
+    pub last_resort: bool,
     /// A run stops after this many failed picks in a row.
     pub max_consecutive_failures: usize,
     /// A detection within this distance of a grasp that failed earlier in the run is tried
@@ -645,6 +648,7 @@ impl Default for TrialOptions {
             highlight_points: true,
             dense_surface: true,
             fallback: false,
+            last_resort: true,
             max_consecutive_failures: 5,
             retry_radius_mm: 8.0,
             max_tries_per_place: 2,
@@ -1142,10 +1146,14 @@ pub fn run_once(
         };
         // Obstacle models, most cautious first: a tier is used only when nothing is feasible
         // with the one before.
+        // Once stirring has brought nothing within reach (`max_stirs` in a row), the less
+        // cautious model is tried too before the run ends: the guarded descent stops on what
+        // it meets, so a wrong guess costs an attempt, where giving up leaves the springs.
+        let exhausted = stirs_in_a_row >= options.max_stirs;
         let tiers = ObstacleModel::tiers(
             options.collision_check,
             options.highlight_points,
-            options.fallback,
+            options.fallback || (options.last_resort && exhausted),
         );
         // Pick order: highest first, grasps that failed earlier in the run last, and places
         // that failed `max_tries_per_place` times not at all.
@@ -1207,7 +1215,11 @@ pub fn run_once(
                 if options.collision_check && !felt.is_empty() {
                     planner = planner.with_points(&felt, 0.5 * params.spring.outer_diameter_mm);
                 }
-                if *model == ObstacleModel::SeenBodies && !evidence.is_empty() {
+                if matches!(
+                    model,
+                    ObstacleModel::SeenBodies | ObstacleModel::SeenHalfBodies
+                ) && !evidence.is_empty()
+                {
                     planner = planner
                         .with_points(&surface, SURFACE_BALL_MM)
                         .without_obstacles(&contradicted);
