@@ -112,6 +112,20 @@ fn benches(c: &mut Criterion) {
             .expect("dense")
         });
     });
+    // What the surface says of each detection (points on it, points seen through it).
+    let frame = coilpick::sim::render::CellFrame::new(&rig, &Cell::paper());
+    let dense = coilpick::pick::plan::DenseSurface::measure(
+        &out,
+        &rect,
+        &frame,
+        &Cell::paper(),
+        &params.spring,
+    )
+    .expect("dense");
+    let targets = coilpick::pick::plan::targets_in_cell(&out.detections, &rect, &frame);
+    g.bench_function("surface evidence (every detection)", |b| {
+        b.iter(|| black_box(dense.evidence(black_box(&targets), &params.spring)));
+    });
     g.bench_function("pose+grasp", |b| {
         b.iter(|| {
             output::springs(
