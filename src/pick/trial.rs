@@ -664,6 +664,23 @@ impl Default for TrialOptions {
     }
 }
 
+impl TrialOptions {
+    /// The obstacle models a cycle tries, most cautious first, after `stirs_in_a_row` stirs
+    /// with no pick between ([`ObstacleModel::tiers`]). Once stirring has brought nothing
+    /// within reach (`max_stirs` in a row) and with `last_resort`, the less cautious model is
+    /// tried too before the run ends: the guarded descent stops on what it meets, so a wrong
+    /// guess costs an attempt, where giving up leaves the springs in the box.
+    #[must_use]
+    pub fn tiers(&self, stirs_in_a_row: usize) -> Vec<ObstacleModel> {
+        let exhausted = stirs_in_a_row >= self.max_stirs;
+        ObstacleModel::tiers(
+            self.collision_check,
+            self.highlight_points,
+            self.fallback || (self.last_resort && exhausted),
+        )
+    }
+}
+
 /// How an attempt ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "result")]
@@ -1146,15 +1163,7 @@ pub fn run_once(
         };
         // Obstacle models, most cautious first: a tier is used only when nothing is feasible
         // with the one before.
-        // Once stirring has brought nothing within reach (`max_stirs` in a row), the less
-        // cautious model is tried too before the run ends: the guarded descent stops on what
-        // it meets, so a wrong guess costs an attempt, where giving up leaves the springs.
-        let exhausted = stirs_in_a_row >= options.max_stirs;
-        let tiers = ObstacleModel::tiers(
-            options.collision_check,
-            options.highlight_points,
-            options.fallback || (options.last_resort && exhausted),
-        );
+        let tiers = options.tiers(stirs_in_a_row);
         // Pick order: highest first, grasps that failed earlier in the run last, and places
         // that failed `max_tries_per_place` times not at all.
         let grasps: Vec<Point3<f64>> = targets.iter().map(|t| t.grasp).collect();
@@ -1856,6 +1865,32 @@ mod tests {
             2
         );
         assert_eq!(order, vec![0, 2]);
+    }
+
+    #[test]
+    fn the_less_cautious_model_is_tried_only_once_stirring_is_exhausted() {
+        use ObstacleModel::{SeenBodies, SeenHalfBodies};
+        let options = TrialOptions::default();
+        let m = options.max_stirs;
+        assert_eq!(options.tiers(0), vec![SeenBodies]);
+        assert_eq!(options.tiers(m - 1), vec![SeenBodies]);
+        assert_eq!(options.tiers(m), vec![SeenBodies, SeenHalfBodies]);
+        let never = TrialOptions {
+            last_resort: false,
+            ..TrialOptions::default()
+        };
+        assert_eq!(never.tiers(m), vec![SeenBodies]);
+        let always = TrialOptions {
+            fallback: true,
+            last_resort: false,
+            ..TrialOptions::default()
+        };
+        assert_eq!(always.tiers(0), vec![SeenBodies, SeenHalfBodies]);
+        let paper = TrialOptions {
+            collision_check: false,
+            ..TrialOptions::default()
+        };
+        assert_eq!(paper.tiers(m), vec![ObstacleModel::Unchecked]);
     }
 
     #[test]
