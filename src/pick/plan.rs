@@ -361,6 +361,26 @@ impl DenseSurface {
         )
     }
 
+    /// What the surface says of each of `targets` ([`Self::evidence`]), and the planner's
+    /// obstacles off the targets it bears out ([`Self::obstacles`]): where a contradicted
+    /// detection was, its steel, if any, stays an obstacle.
+    #[must_use]
+    pub fn judge(
+        &self,
+        cell: &Cell,
+        spec: &SpringSpec,
+        targets: &[Target],
+    ) -> (Vec<Point3<f64>>, Vec<SurfaceEvidence>) {
+        let evidence = self.evidence(targets, spec);
+        let borne_out: Vec<Target> = targets
+            .iter()
+            .zip(&evidence)
+            .filter(|(_, e)| !e.contradicts())
+            .map(|(t, _)| t.clone())
+            .collect();
+        (self.obstacles(cell, spec, &borne_out), evidence)
+    }
+
     /// What the surface says of each of `targets` ([`SurfaceEvidence`]).
     #[must_use]
     pub fn evidence(&self, targets: &[Target], spec: &SpringSpec) -> Vec<SurfaceEvidence> {
@@ -1076,39 +1096,48 @@ mod tests {
 
     #[test]
     fn segments_are_as_far_apart_as_their_closest_points() {
-        let p = |x, y, z| Point3::new(x, y, z);
-        // Crossing at right angles, 3 apart.
-        let d = segment_distance(
-            &p(-1.0, 0.0, 0.0),
-            &p(1.0, 0.0, 0.0),
-            &p(0.0, -1.0, 3.0),
-            &p(0.0, 1.0, 3.0),
-        );
-        assert!((d - 3.0).abs() < 1e-12, "{d}");
-        // Parallel, overlapping: their distance apart.
-        let d = segment_distance(
-            &p(0.0, 0.0, 0.0),
-            &p(4.0, 0.0, 0.0),
-            &p(1.0, 2.0, 0.0),
-            &p(6.0, 2.0, 0.0),
-        );
-        assert!((d - 2.0).abs() < 1e-12, "{d}");
-        // In line, apart: end to end.
-        let d = segment_distance(
-            &p(0.0, 0.0, 0.0),
-            &p(1.0, 0.0, 0.0),
-            &p(3.0, 0.0, 0.0),
-            &p(5.0, 0.0, 0.0),
-        );
-        assert!((d - 2.0).abs() < 1e-12, "{d}");
-        // A point and a segment: to its nearest end.
-        let d = segment_distance(
-            &p(0.0, 0.0, 0.0),
-            &p(0.0, 0.0, 0.0),
-            &p(3.0, 4.0, 0.0),
-            &p(6.0, 4.0, 0.0),
-        );
-        assert!((d - 5.0).abs() < 1e-12, "{d}");
+        let p = |[x, y, z]: [f64; 3]| Point3::new(x, y, z);
+        let cases = [
+            // Crossing at right angles, 3 apart.
+            (
+                [-1.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, -1.0, 3.0],
+                [0.0, 1.0, 3.0],
+                3.0,
+            ),
+            // Parallel, overlapping: their distance apart.
+            (
+                [0.0, 0.0, 0.0],
+                [4.0, 0.0, 0.0],
+                [1.0, 2.0, 0.0],
+                [6.0, 2.0, 0.0],
+                2.0,
+            ),
+            // In line, apart: end to end.
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [3.0, 0.0, 0.0],
+                [5.0, 0.0, 0.0],
+                2.0,
+            ),
+            // A point and a segment: to its nearest end.
+            (
+                [0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0],
+                [3.0, 4.0, 0.0],
+                [6.0, 4.0, 0.0],
+                5.0,
+            ),
+        ];
+        for (a, b, c, e, expected) in cases {
+            let d = segment_distance(&p(a), &p(b), &p(c), &p(e));
+            assert!(
+                (d - expected).abs() < 1e-12,
+                "{a:?}-{b:?} to {c:?}-{e:?}: {d}"
+            );
+        }
     }
 
     #[test]
@@ -1327,20 +1356,14 @@ pub fn plan_detection(
     }
     let (steel, contradicted) = match surface {
         Some(surface) => {
-            let evidence = surface.evidence(&targets, spec);
+            let (steel, evidence) = surface.judge(cell, spec, &targets);
             if evidence[index].contradicts() {
                 return Err(NoGrasp::SeenThrough {
                     evidence: evidence[index],
                 });
             }
-            let borne_out: Vec<Target> = targets
-                .iter()
-                .zip(&evidence)
-                .filter(|(_, e)| !e.contradicts())
-                .map(|(t, _)| t.clone())
-                .collect();
             (
-                surface.obstacles(cell, spec, &borne_out),
+                steel,
                 evidence.iter().map(SurfaceEvidence::contradicts).collect(),
             )
         }

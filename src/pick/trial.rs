@@ -1130,16 +1130,11 @@ pub fn run_once(
         // detection it bears out explains (the planner's obstacles).
         let (surface, evidence) =
             if options.collision_check && options.highlight_points && options.dense_surface {
-                let dense =
-                    DenseSurface::measure(&output, pipeline.rig(), &frame, cell, &params.spring)?;
-                let evidence = dense.evidence(&targets, &params.spring);
-                let borne_out: Vec<Target> = targets
-                    .iter()
-                    .zip(&evidence)
-                    .filter(|(_, e)| !e.contradicts())
-                    .map(|(t, _)| t.clone())
-                    .collect();
-                (dense.obstacles(cell, &params.spring, &borne_out), evidence)
+                DenseSurface::measure(&output, pipeline.rig(), &frame, cell, &params.spring)?.judge(
+                    cell,
+                    &params.spring,
+                    &targets,
+                )
             } else {
                 (Vec::new(), Vec::new())
             };
