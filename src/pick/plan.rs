@@ -942,14 +942,27 @@ mod tests {
         (load("left.png"), load("right.png"), truth)
     }
 
-    #[test]
-    fn the_dense_surface_lies_on_the_springs_and_covers_the_visible_ones() {
+    /// The sample pile run through the pipeline with the simulated cell's preset: truth,
+    /// preset, pipeline, its output and the cell frame.
+    fn sample_run() -> (
+        crate::sim::scene::Truth,
+        crate::params::Params,
+        crate::vision::Pipeline,
+        PipelineOutput,
+        CellFrame,
+    ) {
         let (left, right, truth) = sample_pile();
         let params = crate::params::Params::simulated_cell().unwrap();
         let pipeline = crate::vision::Pipeline::new(&truth.rig, params.clone()).unwrap();
         let output = pipeline.run_full(&left, &right).unwrap();
-        let rect = pipeline.rig();
         let frame = CellFrame::new(&truth.rig, &truth.cell);
+        (truth, params, pipeline, output, frame)
+    }
+
+    #[test]
+    fn the_dense_surface_lies_on_the_springs_and_covers_the_visible_ones() {
+        let (truth, params, pipeline, output, frame) = sample_run();
+        let rect = pipeline.rig();
         let spec = &params.spring;
         // All steel (no targets left out): each point on one of the true springs.
         let steel = dense_obstacles(&output, rect, &frame, &truth.cell, spec, &[]).unwrap();
@@ -987,12 +1000,8 @@ mod tests {
 
     #[test]
     fn the_dense_surface_bears_out_the_detections_and_is_seen_through_a_false_one() {
-        let (left, right, truth) = sample_pile();
-        let params = crate::params::Params::simulated_cell().unwrap();
-        let pipeline = crate::vision::Pipeline::new(&truth.rig, params.clone()).unwrap();
-        let output = pipeline.run_full(&left, &right).unwrap();
+        let (truth, params, pipeline, output, frame) = sample_run();
         let rect = pipeline.rig();
-        let frame = CellFrame::new(&truth.rig, &truth.cell);
         let spec = &params.spring;
         let surface = DenseSurface::measure(&output, rect, &frame, &truth.cell, spec).unwrap();
         let mut targets = targets_in_cell(&output.detections, rect, &frame);
@@ -1042,12 +1051,8 @@ mod tests {
 
     #[test]
     fn go_to_grasp_refuses_a_detection_the_surface_is_seen_through_and_plans_the_real_ones() {
-        let (left, right, truth) = sample_pile();
-        let params = crate::params::Params::simulated_cell().unwrap();
-        let pipeline = crate::vision::Pipeline::new(&truth.rig, params.clone()).unwrap();
-        let mut output = pipeline.run_full(&left, &right).unwrap();
+        let (truth, params, pipeline, mut output, frame) = sample_run();
         let rect = pipeline.rig();
-        let frame = CellFrame::new(&truth.rig, &truth.cell);
         let spec = &params.spring;
         let g = &params.gripper;
         let surface = DenseSurface::measure(&output, rect, &frame, &truth.cell, spec).unwrap();
@@ -1097,39 +1102,17 @@ mod tests {
     #[test]
     fn segments_are_as_far_apart_as_their_closest_points() {
         let p = |[x, y, z]: [f64; 3]| Point3::new(x, y, z);
+        // Ends of the two segments, and their distance.
+        #[rustfmt::skip]
         let cases = [
             // Crossing at right angles, 3 apart.
-            (
-                [-1.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [0.0, -1.0, 3.0],
-                [0.0, 1.0, 3.0],
-                3.0,
-            ),
+            ([-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 3.0], [0.0, 1.0, 3.0], 3.0),
             // Parallel, overlapping: their distance apart.
-            (
-                [0.0, 0.0, 0.0],
-                [4.0, 0.0, 0.0],
-                [1.0, 2.0, 0.0],
-                [6.0, 2.0, 0.0],
-                2.0,
-            ),
+            ([0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [1.0, 2.0, 0.0], [6.0, 2.0, 0.0], 2.0),
             // In line, apart: end to end.
-            (
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [3.0, 0.0, 0.0],
-                [5.0, 0.0, 0.0],
-                2.0,
-            ),
+            ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [5.0, 0.0, 0.0], 2.0),
             // A point and a segment: to its nearest end.
-            (
-                [0.0, 0.0, 0.0],
-                [0.0, 0.0, 0.0],
-                [3.0, 4.0, 0.0],
-                [6.0, 4.0, 0.0],
-                5.0,
-            ),
+            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [6.0, 4.0, 0.0], 5.0),
         ];
         for (a, b, c, e, expected) in cases {
             let d = segment_distance(&p(a), &p(b), &p(c), &p(e));
