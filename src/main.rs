@@ -61,6 +61,16 @@ enum Command {
     },
 }
 
+/// The workbench's renderer on the command line.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+enum RendererArg {
+    /// OpenGL (glow).
+    #[default]
+    Glow,
+    /// wgpu.
+    Wgpu,
+}
+
 #[derive(Args, Default)]
 struct GuiArgs {
     /// Calibration file (JSON); default: the paper's Environment A.
@@ -97,6 +107,10 @@ struct GuiArgs {
     /// here, then quit.
     #[arg(long, conflicts_with = "screenshot")]
     measure: Option<PathBuf>,
+    /// How the window is painted: glow (OpenGL, the default: far faster on a machine without a
+    /// GPU) or wgpu.
+    #[arg(long, value_enum, default_value_t = RendererArg::Glow)]
+    renderer: RendererArg,
 }
 
 #[derive(Args)]
@@ -1087,7 +1101,11 @@ fn gui(args: &GuiArgs) -> Result<()> {
             select: args.select.map(|k| k.saturating_sub(1)),
             plots: args.plots,
         });
-    coilpick::gui::run(startup, shot, args.measure.clone())?;
+    let renderer = match args.renderer {
+        RendererArg::Glow => coilpick::gui::Renderer::Glow,
+        RendererArg::Wgpu => coilpick::gui::Renderer::Wgpu,
+    };
+    coilpick::gui::run(startup, shot, args.measure.clone(), renderer)?;
     if let Some(path) = &args.measure {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("{}: the measurement was not written", path.display()))?;

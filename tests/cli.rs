@@ -406,3 +406,17 @@ fn eval_judges_the_committed_sample_scenes() {
         "{summary}"
     );
 }
+
+#[test]
+fn the_workbench_renderer_is_glow_or_wgpu_and_anything_else_is_refused() {
+    let o = coilpick(&["gui", "--renderer", "vulkan"]);
+    assert_eq!(o.status.code(), Some(2), "stderr: {}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("vulkan") && err.contains("glow") && err.contains("wgpu"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let help = String::from_utf8_lossy(&coilpick(&["gui", "--help"]).stdout).into_owned();
+    assert!(help.contains("--renderer"), "{help}");
+}

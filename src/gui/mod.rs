@@ -41,6 +41,18 @@ pub fn display_available() -> bool {
         .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
 }
 
+/// How the window is painted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Renderer {
+    /// OpenGL (eframe's glow back end). On a machine without a GPU, Mesa's llvmpipe paints the
+    /// 1600x900 window with every layer on about six times faster than wgpu on lavapipe (47
+    /// against 278 ms a frame, `docs/performance.md`), so it is the default.
+    #[default]
+    Glow,
+    /// wgpu (Vulkan, Metal, DX12 or GL, whichever the machine has).
+    Wgpu,
+}
+
 /// Opens the workbench window and runs until it is closed (or, with `screenshot`, until the
 /// screenshot is saved).
 ///
@@ -50,6 +62,7 @@ pub fn run(
     startup: Startup,
     screenshot: Option<ScreenshotPlan>,
     measure_to: Option<std::path::PathBuf>,
+    renderer: Renderer,
 ) -> Result<(), GuiError> {
     if !display_available() {
         return Err(GuiError::NoDisplay);
@@ -61,9 +74,14 @@ pub fn run(
             .with_drag_and_drop(true),
         ..Default::default()
     };
+    options.renderer = match renderer {
+        Renderer::Glow => eframe::Renderer::Glow,
+        Renderer::Wgpu => eframe::Renderer::Wgpu,
+    };
     if measure_to.is_some() {
         // Measure our work, not the display's refresh: no waiting for vsync.
         options.wgpu_options.surface.present_mode = eframe::wgpu::PresentMode::AutoNoVsync;
+        options.glow_options.vsync = false;
     }
     eframe::run_native(
         "coilpick",
