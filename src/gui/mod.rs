@@ -45,8 +45,8 @@ pub fn display_available() -> bool {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Renderer {
     /// OpenGL (eframe's glow back end). On a machine without a GPU, Mesa's llvmpipe paints the
-    /// 1600x900 window with every layer on about six times faster than wgpu on lavapipe (47
-    /// against 278 ms a frame, `docs/performance.md`), so it is the default.
+    /// 1600x900 window with every layer on three to four times faster than wgpu on lavapipe
+    /// (36-40 against 137 ms a frame, `docs/performance.md`), so it is the default.
     #[default]
     Glow,
     /// wgpu (Vulkan, Metal, DX12 or GL, whichever the machine has).
