@@ -14,6 +14,7 @@ use crate::calib::RectifiedRig;
 use crate::params::SpringSpec;
 use crate::sim::cell::Cell;
 use crate::sim::render::CellFrame;
+use crate::sim::wire::segment_segment;
 use crate::vision::dense::{SurfaceConfig, surface_points};
 use crate::vision::grasp::GraspMode;
 use crate::vision::output::Detections;
@@ -416,7 +417,7 @@ impl DenseSurface {
                     if w.norm_squared() - along * along / len2 > reach * reach {
                         continue;
                     }
-                    if segment_distance(&cam, p, &a, &e) < core_r {
+                    if segment_segment(&cam, p, &a, &e) < core_r {
                         ev.through += 1;
                     }
                 }
@@ -424,45 +425,6 @@ impl DenseSurface {
             })
             .collect()
     }
-}
-
-/// The shortest distance between segments `p0`-`p1` and `q0`-`q1`, mm.
-fn segment_distance(p0: &Point3<f64>, p1: &Point3<f64>, q0: &Point3<f64>, q1: &Point3<f64>) -> f64 {
-    let d1 = p1 - p0;
-    let d2 = q1 - q0;
-    let r = p0 - q0;
-    let a = d1.norm_squared();
-    let e = d2.norm_squared();
-    let f = d2.dot(&r);
-    let eps = 1e-12;
-    let (s, t) = if a <= eps && e <= eps {
-        (0.0, 0.0)
-    } else if a <= eps {
-        (0.0, (f / e).clamp(0.0, 1.0))
-    } else {
-        let c = d1.dot(&r);
-        if e <= eps {
-            ((-c / a).clamp(0.0, 1.0), 0.0)
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s = if denom > eps {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t = (b * s + f) / e;
-            if t < 0.0 {
-                t = 0.0;
-                s = (-c / a).clamp(0.0, 1.0);
-            } else if t > 1.0 {
-                t = 1.0;
-                s = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            (s, t)
-        }
-    };
-    ((p0 + d1 * s) - (q0 + d2 * t)).norm()
 }
 
 /// The steel of the pile's visible surface that belongs to no recognised spring, cell frame:
@@ -548,6 +510,13 @@ impl ObstacleModel {
             Self::SeenPoints => Some(1.0),
             Self::Recognised | Self::Unchecked => None,
         }
+    }
+
+    /// Whether the dense surface ([`DenseSurface`]) is kept clear of with this model: by the
+    /// two most cautious ones.
+    #[must_use]
+    pub fn uses_surface(self) -> bool {
+        matches!(self, Self::SeenBodies | Self::SeenHalfBodies)
     }
 
     /// The models tried in turn: the paper's unchecked grasp without `collision_check`; the
@@ -708,11 +677,21 @@ impl Planner {
         self
     }
 
-    /// No longer keeps the fingers away from the targets marked in `false_detections` (one
-    /// flag per target): detections that are not there ([`SurfaceEvidence::contradicts`]),
-    /// whose cylinders would only block the way to real springs. They can still be planned.
+    /// Adds the dense surface ([`DenseSurface::judge`]): its `steel` as balls of
+    /// [`SURFACE_BALL_MM`], and, by its `evidence` (one per target), no longer keeps the
+    /// fingers away from the detections it was seen through, whose cylinders would only block
+    /// the way to real springs.
     #[must_use]
-    pub fn without_obstacles(mut self, false_detections: &[bool]) -> Self {
+    pub fn with_surface(self, steel: &[Point3<f64>], evidence: &[SurfaceEvidence]) -> Self {
+        let contradicted: Vec<bool> = evidence.iter().map(SurfaceEvidence::contradicts).collect();
+        self.with_points(steel, SURFACE_BALL_MM)
+            .without_obstacles(&contradicted)
+    }
+
+    /// No longer keeps the fingers away from the targets marked in `false_detections` (one
+    /// flag per target). They can still be planned.
+    #[must_use]
+    fn without_obstacles(mut self, false_detections: &[bool]) -> Self {
         self.obstacles.retain(|o| match o.kind {
             ObstacleKind::Spring(i) => !false_detections.get(i).copied().unwrap_or(false),
             _ => true,
@@ -1036,10 +1015,9 @@ mod tests {
         // The planner no longer keeps the fingers off it once told, and still off the others.
         let g = GripperConfig::default();
         let ghost = targets.len() - 1;
-        let flags: Vec<bool> = (0..targets.len()).map(|i| i == ghost).collect();
         let planner = Planner::new(&truth.cell, spec, &g, targets.clone());
         let n = planner.obstacles.len();
-        let planner = planner.without_obstacles(&flags);
+        let planner = planner.with_surface(&[], &evidence);
         assert_eq!(planner.obstacles.len(), n - 1);
         assert!(
             !planner
@@ -1095,30 +1073,6 @@ mod tests {
             assert!(
                 !matches!(plan(i, Some(&surface)), Err(NoGrasp::SeenThrough { .. })),
                 "detection {i}"
-            );
-        }
-    }
-
-    #[test]
-    fn segments_are_as_far_apart_as_their_closest_points() {
-        let p = |[x, y, z]: [f64; 3]| Point3::new(x, y, z);
-        // Ends of the two segments, and their distance.
-        #[rustfmt::skip]
-        let cases = [
-            // Crossing at right angles, 3 apart.
-            ([-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 3.0], [0.0, 1.0, 3.0], 3.0),
-            // Parallel, overlapping: their distance apart.
-            ([0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [1.0, 2.0, 0.0], [6.0, 2.0, 0.0], 2.0),
-            // In line, apart: end to end.
-            ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [5.0, 0.0, 0.0], 2.0),
-            // A point and a segment: to its nearest end.
-            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [6.0, 4.0, 0.0], 5.0),
-        ];
-        for (a, b, c, e, expected) in cases {
-            let d = segment_distance(&p(a), &p(b), &p(c), &p(e));
-            assert!(
-                (d - expected).abs() < 1e-12,
-                "{a:?}-{b:?} to {c:?}-{e:?}: {d}"
             );
         }
     }
@@ -1337,21 +1291,14 @@ pub fn plan_detection(
         let p = Planner::new(cell, spec, gripper, targets);
         return p.paper_grasp(index).map(|g| (g, ObstacleModel::Unchecked));
     }
-    let (steel, contradicted) = match surface {
-        Some(surface) => {
-            let (steel, evidence) = surface.judge(cell, spec, &targets);
-            if evidence[index].contradicts() {
-                return Err(NoGrasp::SeenThrough {
-                    evidence: evidence[index],
-                });
-            }
-            (
-                steel,
-                evidence.iter().map(SurfaceEvidence::contradicts).collect(),
-            )
-        }
-        None => (Vec::new(), Vec::new()),
-    };
+    let judged = surface.map(|s| s.judge(cell, spec, &targets));
+    if let Some((_, evidence)) = &judged
+        && evidence[index].contradicts()
+    {
+        return Err(NoGrasp::SeenThrough {
+            evidence: evidence[index],
+        });
+    }
     let points = highlight_points(output, rect, frame, cell, spec, max_row_diff_px);
     let mut last = Err(NoGrasp::TooWide);
     for model in ObstacleModel::tiers(true, true, true) {
@@ -1359,15 +1306,10 @@ pub fn plan_detection(
         if let Some(r) = model.ball_radius_mm(spec) {
             p = p.with_points(&points, r);
         }
-        if surface.is_some()
-            && matches!(
-                model,
-                ObstacleModel::SeenBodies | ObstacleModel::SeenHalfBodies
-            )
+        if let Some((steel, evidence)) = &judged
+            && model.uses_surface()
         {
-            p = p
-                .with_points(&steel, SURFACE_BALL_MM)
-                .without_obstacles(&contradicted);
+            p = p.with_surface(steel, evidence);
         }
         match p.plan(index) {
             Ok(g) => return Ok((g, model)),

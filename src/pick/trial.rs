@@ -17,8 +17,8 @@ use super::gripper::GripperConfig;
 pub use super::plan::ObstacleModel;
 use super::plan::Target;
 use super::plan::{
-    DenseSurface, GraspPlan, NoGrasp, Planner, SURFACE_BALL_MM, SurfaceEvidence, highlight_points,
-    resting, targets_in_cell,
+    DenseSurface, GraspPlan, NoGrasp, Planner, SurfaceEvidence, highlight_points, resting,
+    targets_in_cell,
 };
 use super::stir::{StirPlan, SweepLine, plan_nudge, plan_stir};
 use crate::calib::StereoRig;
@@ -1138,9 +1138,6 @@ pub fn run_once(
             } else {
                 (Vec::new(), Vec::new())
             };
-        let contradicted: Vec<bool> = (0..targets.len())
-            .map(|i| evidence.get(i).is_some_and(SurfaceEvidence::contradicts))
-            .collect();
         let detect_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         last_targets = targets.clone();
@@ -1174,7 +1171,7 @@ pub fn run_once(
         let rest = resting(&targets, &points, &params.spring);
         // Detections the dense surface shows empty space for are not tried at all.
         let before = order.len();
-        order.retain(|&i| !contradicted[i]);
+        order.retain(|&i| !evidence.get(i).is_some_and(SurfaceEvidence::contradicts));
         let not_there = before - order.len();
         let confidences: Vec<f64> = targets
             .iter()
@@ -1219,14 +1216,8 @@ pub fn run_once(
                 if options.collision_check && !felt.is_empty() {
                     planner = planner.with_points(&felt, 0.5 * params.spring.outer_diameter_mm);
                 }
-                if matches!(
-                    model,
-                    ObstacleModel::SeenBodies | ObstacleModel::SeenHalfBodies
-                ) && !evidence.is_empty()
-                {
-                    planner = planner
-                        .with_points(&surface, SURFACE_BALL_MM)
-                        .without_obstacles(&contradicted);
+                if model.uses_surface() && !evidence.is_empty() {
+                    planner = planner.with_surface(&surface, &evidence);
                 }
                 blocked = 0;
                 for &i in &order {
@@ -2140,8 +2131,8 @@ mod tests {
             .filter(|p| (p.y - (2.0 * r + 4.0)).abs() <= r + 1.0 && p.x.abs() <= 18.0)
             .count();
         assert!(on_neighbour >= 20, "{on_neighbour} of {}", surface.len());
-        let seeing =
-            Planner::new(&cell, &spec, &g, vec![known]).with_points(&surface, SURFACE_BALL_MM);
+        let seeing = Planner::new(&cell, &spec, &g, vec![known])
+            .with_points(&surface, crate::pick::plan::SURFACE_BALL_MM);
         match seeing.plan(0) {
             Ok(plan) => {
                 let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);

@@ -217,8 +217,15 @@ fn point_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
     (p - (a + d * s)).norm()
 }
 
-/// Distance between two segments.
-fn segment_segment(p1: &Point3<f64>, q1: &Point3<f64>, p2: &Point3<f64>, q2: &Point3<f64>) -> f64 {
+/// The shortest distance between segments `p1`-`q1` and `p2`-`q2` (a degenerate one is a
+/// point).
+#[must_use]
+pub fn segment_segment(
+    p1: &Point3<f64>,
+    q1: &Point3<f64>,
+    p2: &Point3<f64>,
+    q2: &Point3<f64>,
+) -> f64 {
     let d1: Vector3<f64> = q1 - p1;
     let d2: Vector3<f64> = q2 - p2;
     let r = p1 - p2;
@@ -324,6 +331,30 @@ pub fn clearance_mm(wire: &Wire, pa: &SpringPose, pb: &SpringPose) -> f64 {
 mod tests {
     use super::*;
     use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn segments_are_as_far_apart_as_their_closest_points() {
+        let p = |[x, y, z]: [f64; 3]| Point3::new(x, y, z);
+        // Ends of the two segments, and their distance.
+        #[rustfmt::skip]
+        let cases = [
+            // Crossing at right angles, 3 apart.
+            ([-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 3.0], [0.0, 1.0, 3.0], 3.0),
+            // Parallel, overlapping: their distance apart.
+            ([0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [1.0, 2.0, 0.0], [6.0, 2.0, 0.0], 2.0),
+            // In line, apart: end to end.
+            ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [5.0, 0.0, 0.0], 2.0),
+            // A point and a segment: to its nearest end.
+            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [6.0, 4.0, 0.0], 5.0),
+        ];
+        for (a, b, c, e, expected) in cases {
+            let d = segment_segment(&p(a), &p(b), &p(c), &p(e));
+            assert!(
+                (d - expected).abs() < 1e-12,
+                "{a:?}-{b:?} to {c:?}-{e:?}: {d}"
+            );
+        }
+    }
 
     #[test]
     fn only_the_ground_end_turns_are_cut() {
