@@ -209,6 +209,11 @@ pub enum ObstacleKind {
     /// A point of steel surface seen in both images (a triangulated highlight), which may
     /// belong to a spring that was not recognised.
     Seen,
+    /// A point of the pile's surface measured by dense stereo that no recognised spring
+    /// explains.
+    Surface,
+    /// Where a guarded descent stopped on steel the cameras did not show.
+    Felt,
 }
 
 impl std::fmt::Display for ObstacleKind {
@@ -218,6 +223,8 @@ impl std::fmt::Display for ObstacleKind {
             Self::Wall => write!(f, "box wall"),
             Self::Spring(i) => write!(f, "spring {i}"),
             Self::Seen => write!(f, "highlight seen in both images"),
+            Self::Surface => write!(f, "pile surface (dense stereo)"),
+            Self::Felt => write!(f, "steel felt on an earlier descent"),
         }
     }
 }

@@ -223,8 +223,18 @@ pub const SURFACE_MIN_SAMPLES: usize = 6;
 /// Radius of the ball the planner keeps under each surface point, mm.
 pub const SURFACE_BALL_MM: f64 = 1.5;
 
+/// Pixels with less spread than this around them, gray levels, are not matched densely
+/// ([`SurfaceConfig::min_texture_gray`]): twice the sensor noise of a bare floor
+/// (about 1.5 gray levels in the simulated cell), where the wires' edges give tens.
+pub const SURFACE_MIN_TEXTURE_GRAY: f64 = 3.0;
+
+/// ... over squares of this side, px: some 2 mm on the floor, where a wire's width and a
+/// gap between turns fit.
+pub const SURFACE_TEXTURE_WINDOW_PX: u32 = 11;
+
 /// Dense matching for the cell: 5 px blocks, every 4th pixel, depths from 10 mm under the
-/// floor to a spring's diameter above the walls.
+/// floor to a spring's diameter above the walls, where there is texture to match
+/// ([`SURFACE_MIN_TEXTURE_GRAY`]).
 #[must_use]
 pub fn surface_config(rect: &RectifiedRig, cell: &Cell, spec: &SpringSpec) -> SurfaceConfig {
     let floor_mm = rect.reference_plane.distance_mm;
@@ -233,6 +243,8 @@ pub fn surface_config(rect: &RectifiedRig, cell: &Cell, spec: &SpringSpec) -> Su
         step_px: 4,
         near_depth_mm: floor_mm - cell.part_box.wall_height_mm - spec.outer_diameter_mm,
         far_depth_mm: floor_mm + 10.0,
+        min_texture_gray: SURFACE_MIN_TEXTURE_GRAY,
+        texture_window_px: SURFACE_TEXTURE_WINDOW_PX,
     }
 }
 
@@ -391,39 +403,98 @@ impl DenseSurface {
         // The core as a capsule inside the cylinder: its rounded ends stay within the end
         // turns.
         let core_half = (half - spec.wire_diameter_mm - core_r).max(0.0);
-        let reach = half.hypot(r);
-        let cam = self.camera_mm;
         targets
             .iter()
             .map(|t| {
-                let (a, e) = (t.center - t.axis * core_half, t.center + t.axis * core_half);
-                let mut ev = SurfaceEvidence::default();
-                for p in &self.points_mm {
-                    if in_spring_cylinder(p, &t.center, &t.axis, spec, EVIDENCE_ON_MARGIN_MM) {
-                        ev.on += 1;
-                        continue;
-                    }
-                    // Quick reject: the sight line passes the whole cylinder by.
-                    let d = p - cam;
-                    let len2 = d.norm_squared();
-                    if len2 < 1e-9 {
-                        continue;
-                    }
-                    let w = t.center - cam;
-                    let along = w.dot(&d);
-                    if along <= 0.0 || along >= len2 {
-                        continue;
-                    }
-                    if w.norm_squared() - along * along / len2 > reach * reach {
-                        continue;
-                    }
-                    if segment_segment(&cam, p, &a, &e) < core_r {
-                        ev.through += 1;
-                    }
-                }
-                ev
+                self.seen(
+                    |p| in_spring_cylinder(p, &t.center, &t.axis, spec, EVIDENCE_ON_MARGIN_MM),
+                    (t.center - t.axis * core_half, t.center + t.axis * core_half),
+                    core_r,
+                    half.hypot(r),
+                )
             })
             .collect()
+    }
+
+    /// What the surface says of the body of a spring under each of `points` (highlights
+    /// seen in both images, [`highlight_points`]), as [`Self::evidence`] does for a
+    /// detection: a ball of `radius_mm` with its top at the point, its core a wire diameter
+    /// smaller. A highlight paired with the wrong partner floats where the surface shows
+    /// what lies behind it.
+    #[must_use]
+    pub fn point_evidence(
+        &self,
+        points: &[Point3<f64>],
+        radius_mm: f64,
+        spec: &SpringSpec,
+    ) -> Vec<SurfaceEvidence> {
+        let core_r = (radius_mm - spec.wire_diameter_mm).max(0.5);
+        let on_r = radius_mm + EVIDENCE_ON_MARGIN_MM;
+        points
+            .iter()
+            .map(|p| {
+                let c = p - Vector3::z() * radius_mm;
+                self.seen(|q| (q - c).norm() <= on_r, (c, c), core_r, radius_mm)
+            })
+            .collect()
+    }
+
+    /// The highlights seen in both images ([`highlight_points`]) that the surface does not
+    /// contradict ([`Self::point_evidence`] with the spring's radius): what a planner keeps
+    /// the fingers away from.
+    #[must_use]
+    pub fn borne_out_points(
+        &self,
+        points: Vec<Point3<f64>>,
+        spec: &SpringSpec,
+    ) -> Vec<Point3<f64>> {
+        let evidence = self.point_evidence(&points, 0.5 * spec.outer_diameter_mm, spec);
+        points
+            .into_iter()
+            .zip(evidence)
+            .filter(|(_, e)| !e.contradicts())
+            .map(|(p, _)| p)
+            .collect()
+    }
+
+    /// The surface points `on` a body, and those off it whose line of sight from the left
+    /// camera passes within `core_r` of the segment `core` (the body's core, within `reach`
+    /// of the segment's midpoint all round).
+    fn seen(
+        &self,
+        on: impl Fn(&Point3<f64>) -> bool,
+        core: (Point3<f64>, Point3<f64>),
+        core_r: f64,
+        reach: f64,
+    ) -> SurfaceEvidence {
+        let cam = self.camera_mm;
+        let (a, e) = core;
+        let center = Point3::from((a.coords + e.coords) * 0.5);
+        let mut ev = SurfaceEvidence::default();
+        for p in &self.points_mm {
+            if on(p) {
+                ev.on += 1;
+                continue;
+            }
+            // Quick reject: the sight line passes the whole body by.
+            let d = p - cam;
+            let len2 = d.norm_squared();
+            if len2 < 1e-9 {
+                continue;
+            }
+            let w = center - cam;
+            let along = w.dot(&d);
+            if along <= 0.0 || along >= len2 {
+                continue;
+            }
+            if w.norm_squared() - along * along / len2 > reach * reach {
+                continue;
+            }
+            if segment_segment(&cam, p, &a, &e) < core_r {
+                ev.through += 1;
+            }
+        }
+        ev
     }
 }
 
@@ -663,16 +734,28 @@ impl Planner {
 
     /// Adds points of steel seen in both images ([`highlight_points`]) as obstacles: under
     /// each, the body of a spring whose top it is, a ball of the spring's radius centred one
-    /// radius below the point. Balls centred in the target (within its cylinder and 3 mm: its
-    /// own highlights that its detection did not use) are left out when planning it.
+    /// radius below the point. Balls that stand for the target itself (its own highlights
+    /// that its detection did not use, `own_highlight`) are left out when planning it.
     /// `radius_mm` is the ball's radius ([`ObstacleModel::ball_radius_mm`]).
     #[must_use]
-    pub fn with_points(mut self, points: &[Point3<f64>], radius_mm: f64) -> Self {
+    pub fn with_points(self, points: &[Point3<f64>], radius_mm: f64) -> Self {
+        self.with_balls(ObstacleKind::Seen, points, radius_mm)
+    }
+
+    /// Adds where guarded descents stopped on steel the cameras did not show, as
+    /// [`Self::with_points`] does (a ball of `radius_mm` under each), kept whatever the target.
+    #[must_use]
+    pub fn with_felt(self, points: &[Point3<f64>], radius_mm: f64) -> Self {
+        self.with_balls(ObstacleKind::Felt, points, radius_mm)
+    }
+
+    /// A ball of `radius_mm` under each of `points`, its top at the point.
+    fn with_balls(mut self, kind: ObstacleKind, points: &[Point3<f64>], radius_mm: f64) -> Self {
         let r = radius_mm;
         self.obstacles.extend(
             points
                 .iter()
-                .map(|p| Placed::ball(ObstacleKind::Seen, p - Vector3::z() * r, r)),
+                .map(|p| Placed::ball(kind, p - Vector3::z() * r, r)),
         );
         self
     }
@@ -684,7 +767,7 @@ impl Planner {
     #[must_use]
     pub fn with_surface(self, steel: &[Point3<f64>], evidence: &[SurfaceEvidence]) -> Self {
         let contradicted: Vec<bool> = evidence.iter().map(SurfaceEvidence::contradicts).collect();
-        self.with_points(steel, SURFACE_BALL_MM)
+        self.with_balls(ObstacleKind::Surface, steel, SURFACE_BALL_MM)
             .without_obstacles(&contradicted)
     }
 
@@ -697,6 +780,24 @@ impl Planner {
             _ => true,
         });
         self
+    }
+
+    /// Whether the ball `o` under a highlight seen in both images stands for target `i`
+    /// itself: centred in its cylinder grown by 3 mm (a highlight on its top that its
+    /// detection did not use), or with its highlight inside the bore (its inner wall seen
+    /// through the gaps between the turns). A neighbour's highlight just beside the target
+    /// is neither, and its body stays in the fingers' way.
+    fn own_highlight(&self, i: usize, o: &Placed) -> bool {
+        if self.on_target(i, &o.center, 3.0) {
+            return true;
+        }
+        let t = &self.targets[i];
+        let p = o.center + Vector3::z() * o.radius_mm;
+        let d = p - t.center;
+        let along = d.dot(&t.axis);
+        along.abs() <= 0.5 * self.spec.free_length_mm
+            && (d - t.axis * along).norm()
+                <= 0.5 * self.spec.outer_diameter_mm - self.spec.wire_diameter_mm
     }
 
     /// Whether `p` lies on or in target `i` (its cylinder grown by `margin_mm`).
@@ -866,7 +967,7 @@ impl Planner {
             let own = ObstacleKind::Spring(i);
             let (to_target, _) = clearance(&parts, &self.obstacles, cap, |o| o.kind != own);
             let (gap, closest) = clearance(&parts, &self.obstacles, cap, |o| {
-                o.kind == own || (o.kind == ObstacleKind::Seen && self.on_target(i, &o.center, 3.0))
+                o.kind == own || (o.kind == ObstacleKind::Seen && self.own_highlight(i, o))
             });
             let (gap, closest) = if to_target < target_min {
                 (to_target.min(gap), Some((GripperPart::FingerMinus, own)))
@@ -1300,6 +1401,10 @@ pub fn plan_detection(
         });
     }
     let points = highlight_points(output, rect, frame, cell, spec, max_row_diff_px);
+    let points = match surface {
+        Some(s) => s.borne_out_points(points, spec),
+        None => points,
+    };
     let mut last = Err(NoGrasp::TooWide);
     for model in ObstacleModel::tiers(true, true, true) {
         let mut p = Planner::new(cell, spec, gripper, targets.clone());

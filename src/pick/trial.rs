@@ -61,7 +61,10 @@ impl Cause {
     pub fn of_collision(kind: ObstacleKind) -> Self {
         match kind {
             ObstacleKind::Floor | ObstacleKind::Wall => Self::BoxWall,
-            ObstacleKind::Spring(_) | ObstacleKind::Seen => Self::Neighbour,
+            ObstacleKind::Spring(_)
+            | ObstacleKind::Seen
+            | ObstacleKind::Surface
+            | ObstacleKind::Felt => Self::Neighbour,
         }
     }
 
@@ -1128,28 +1131,40 @@ pub fn run_once(
         let targets = targets_in_cell(&output.detections, pipeline.rig(), &frame);
         // The dense surface: what it says of each detection, and the steel of it that no
         // detection it bears out explains (the planner's obstacles).
-        let (surface, evidence) =
-            if options.collision_check && options.highlight_points && options.dense_surface {
-                DenseSurface::measure(&output, pipeline.rig(), &frame, cell, &params.spring)?.judge(
-                    cell,
-                    &params.spring,
-                    &targets,
-                )
-            } else {
-                (Vec::new(), Vec::new())
-            };
+        let dense = if options.collision_check && options.highlight_points && options.dense_surface
+        {
+            Some(DenseSurface::measure(
+                &output,
+                pipeline.rig(),
+                &frame,
+                cell,
+                &params.spring,
+            )?)
+        } else {
+            None
+        };
+        let (surface, evidence) = dense.as_ref().map_or_else(
+            || (Vec::new(), Vec::new()),
+            |d| d.judge(cell, &params.spring, &targets),
+        );
         let detect_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         last_targets = targets.clone();
         let points = if options.collision_check {
-            highlight_points(
+            let points = highlight_points(
                 &output,
                 pipeline.rig(),
                 &frame,
                 cell,
                 &params.spring,
                 params.stereo.max_highlight_row_diff_px,
-            )
+            );
+            // Highlights paired with the wrong partner float where the surface shows what
+            // lies behind them.
+            match &dense {
+                Some(d) => d.borne_out_points(points, &params.spring),
+                None => points,
+            }
         } else {
             Vec::new()
         };
@@ -1214,7 +1229,7 @@ pub fn run_once(
                     planner = planner.with_points(&points, r);
                 }
                 if options.collision_check && !felt.is_empty() {
-                    planner = planner.with_points(&felt, 0.5 * params.spring.outer_diameter_mm);
+                    planner = planner.with_felt(&felt, 0.5 * params.spring.outer_diameter_mm);
                 }
                 if model.uses_surface() && !evidence.is_empty() {
                     planner = planner.with_surface(&surface, &evidence);
@@ -2130,9 +2145,14 @@ mod tests {
             .iter()
             .filter(|p| (p.y - (2.0 * r + 4.0)).abs() <= r + 1.0 && p.x.abs() <= 18.0)
             .count();
-        assert!(on_neighbour >= 20, "{on_neighbour} of {}", surface.len());
+        // Its top in 3 mm cubes, and little else: the bare floor has no texture to match.
+        assert!(
+            on_neighbour >= 20 && 2 * on_neighbour >= surface.len(),
+            "{on_neighbour} of {}",
+            surface.len()
+        );
         let seeing = Planner::new(&cell, &spec, &g, vec![known])
-            .with_points(&surface, crate::pick::plan::SURFACE_BALL_MM);
+            .with_surface(&surface, &[SurfaceEvidence::default()]);
         match seeing.plan(0) {
             Ok(plan) => {
                 let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
