@@ -36,7 +36,8 @@ pub struct TrialArgs {
     /// one (half-size bodies under the unrecognised highlights) before stirring or giving up.
     #[arg(long)]
     fallback: bool,
-    /// Do not try the less cautious model when stirring has brought nothing within reach
+    /// Do not try the less cautious models (half-size bodies, the highlights alone, the
+    /// recognised springs alone) when stirring has brought nothing within reach
     /// (`--max-stirs` stirs in a row): end the run there, as before.
     #[arg(long)]
     no_last_resort: bool,

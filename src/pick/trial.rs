@@ -600,10 +600,11 @@ pub struct TrialOptions {
     /// `highlight_points`.
     pub dense_surface: bool,
     /// When nothing is feasible with the most cautious obstacle model, try the less cautious
-    /// ones (the highlights alone, then the recognised springs alone) before giving up.
+    /// one (half-size bodies under the unrecognised highlights) before stirring or giving up.
     pub fallback: bool,
     /// Only when stirring has brought nothing within reach (`max_stirs` stirs in a row), try
-    /// the less cautious models as `fallback` does, before the run ends.
+    /// the less cautious models as `fallback` does, and after them the highlights alone and
+    /// the recognised springs alone ([`TrialOptions::tiers`]), before the run ends.
     pub last_resort: bool,
     /// A run stops after this many failed picks in a row.
     pub max_consecutive_failures: usize,
@@ -670,17 +671,22 @@ impl Default for TrialOptions {
 impl TrialOptions {
     /// The obstacle models a cycle tries, most cautious first, after `stirs_in_a_row` stirs
     /// with no pick between ([`ObstacleModel::tiers`]). Once stirring has brought nothing
-    /// within reach (`max_stirs` in a row) and with `last_resort`, the less cautious model is
-    /// tried too before the run ends: the guarded descent stops on what it meets, so a wrong
-    /// guess costs an attempt, where giving up leaves the springs in the box.
+    /// within reach (`max_stirs` in a row) and with `last_resort`, the less cautious models
+    /// are tried too before the run ends, down to the recognised springs alone: the guarded
+    /// descent stops on what it meets (and the planner keeps away from it from then on), so
+    /// a wrong guess costs an attempt, where giving up leaves the springs in the box.
     #[must_use]
     pub fn tiers(&self, stirs_in_a_row: usize) -> Vec<ObstacleModel> {
-        let exhausted = stirs_in_a_row >= self.max_stirs;
-        ObstacleModel::tiers(
+        let last_resort = self.last_resort && stirs_in_a_row >= self.max_stirs;
+        let mut tiers = ObstacleModel::tiers(
             self.collision_check,
             self.highlight_points,
-            self.fallback || (self.last_resort && exhausted),
-        )
+            self.fallback || last_resort,
+        );
+        if last_resort && self.collision_check && self.highlight_points {
+            tiers.extend([ObstacleModel::SeenPoints, ObstacleModel::Recognised]);
+        }
+        tiers
     }
 }
 
@@ -1870,12 +1876,15 @@ mod tests {
 
     #[test]
     fn the_less_cautious_model_is_tried_only_once_stirring_is_exhausted() {
-        use ObstacleModel::{SeenBodies, SeenHalfBodies};
+        use ObstacleModel::{Recognised, SeenBodies, SeenHalfBodies, SeenPoints};
         let options = TrialOptions::default();
         let m = options.max_stirs;
         assert_eq!(options.tiers(0), vec![SeenBodies]);
         assert_eq!(options.tiers(m - 1), vec![SeenBodies]);
-        assert_eq!(options.tiers(m), vec![SeenBodies, SeenHalfBodies]);
+        assert_eq!(
+            options.tiers(m),
+            vec![SeenBodies, SeenHalfBodies, SeenPoints, Recognised]
+        );
         let never = TrialOptions {
             last_resort: false,
             ..TrialOptions::default()
