@@ -61,7 +61,8 @@ pub struct TrialArgs {
     #[arg(long, conflicts_with = "stir_force")]
     kinematic_stir: bool,
     /// Do not nudge a detected spring whose grasp a wall or neighbour blocks (press the closed
-    /// fingers on it and draw it away) before stirring the whole pile.
+    /// fingers on it and draw it away, or push it by its end along its axis out from beside
+    /// a neighbour it lies against) before stirring the whole pile.
     #[arg(long)]
     no_nudge: bool,
     /// Try detections with a confidence under this (few of their highlights paired), and
@@ -170,6 +171,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
                     match p.kind {
                         coilpick::pick::stir::StirKind::Sweep => "STIR",
                         coilpick::pick::stir::StirKind::Nudge => "NUDGE",
+                        coilpick::pick::stir::StirKind::Slide => "SLIDE",
                     },
                     p.start_mm[0],
                     p.start_mm[1],

@@ -57,7 +57,8 @@ pub struct PickingPanel {
     pub fallback: bool,
     /// Stirs of the pile in a row when nothing is graspable (0: never).
     pub max_stirs: usize,
-    /// Nudge a detected spring whose grasp a wall or neighbour blocks before stirring.
+    /// Nudge (or slide) a detected spring whose grasp a wall or neighbour blocks before
+    /// stirring.
     pub nudge: bool,
     /// The largest force the arm stirs and nudges with, N.
     pub stir_force_n: f64,

@@ -99,15 +99,51 @@ pub enum StirKind {
     /// The closed fingers pressed on top of one spring and drawn away from what blocks its
     /// grasp (a wall or a neighbour), rolling it along.
     Nudge,
+    /// The closed fingers set down beyond one end of a lying spring and pushed along its
+    /// axis, sliding it lengthwise out from beside a neighbour it touches ([`plan_slide`]).
+    Slide,
 }
 
 impl StirPlan {
-    /// The closed gripper as boxes along the cell's axes, relative to the middle of the
-    /// fingertips: the fingers (both thicknesses along `closing`, their width across, their
-    /// length up) and the palm above them; centre and half sizes, mm.
+    /// How far the tool's boxes ([`Self::tool_boxes_mm`]) are turned about the vertical, rad:
+    /// 0 when `closing` lies along a box axis (the boxes are along the cell's axes), else
+    /// the angle of `closing` from the cell's x axis.
+    #[must_use]
+    pub fn tool_yaw_rad(&self) -> f64 {
+        if self.closing_along_box_axis() {
+            0.0
+        } else {
+            self.closing[1].atan2(self.closing[0])
+        }
+    }
+
+    fn closing_along_box_axis(&self) -> bool {
+        self.closing[0].abs() < 1e-9 || self.closing[1].abs() < 1e-9
+    }
+
+    /// How far the tool reaches from the middle of its fingertips along the cell's x and y,
+    /// mm (its boxes turned by [`Self::tool_yaw_rad`]).
+    #[must_use]
+    pub fn tool_reach_mm(&self, gripper: &GripperConfig) -> [f64; 2] {
+        let (s, c) = self.tool_yaw_rad().sin_cos();
+        let (mut rx, mut ry) = (0.0_f64, 0.0_f64);
+        for (m, h) in self.tool_boxes_mm(gripper) {
+            let (mx, my) = (c * m[0] - s * m[1], s * m[0] + c * m[1]);
+            rx = rx.max(mx.abs() + c.abs() * h[0] + s.abs() * h[1]);
+            ry = ry.max(my.abs() + s.abs() * h[0] + c.abs() * h[1]);
+        }
+        [rx, ry]
+    }
+
+    /// The closed gripper as boxes, relative to the middle of the fingertips: the fingers
+    /// (both thicknesses along `closing`, their width across, their length up) and the palm
+    /// above them; centre and half sizes, mm. Along the cell's axes when `closing` lies
+    /// along one, else along `closing` (x), across it (y) and up: turned by
+    /// [`Self::tool_yaw_rad`].
     #[must_use]
     pub fn tool_boxes_mm(&self, gripper: &GripperConfig) -> Vec<([f64; 3], [f64; 3])> {
-        let along_x = self.closing[0].abs() >= self.closing[1].abs();
+        let along_x =
+            !self.closing_along_box_axis() || self.closing[0].abs() >= self.closing[1].abs();
         let orient = |along: f64, across: f64, up: f64| {
             if along_x {
                 [along, across, up]
@@ -152,6 +188,7 @@ impl StirPlan {
         path.push(Point3::new(e.x, e.y, above.max(e.z)));
         StirPath {
             boxes_mm: self.tool_boxes_mm(gripper),
+            yaw_rad: self.tool_yaw_rad(),
             path_mm: path,
             speed_mm_s,
             max_force_n,
@@ -340,11 +377,7 @@ pub fn plan_nudge(
         entry_tip_mm: lowest,
     };
     // How far the tool reaches from its fingertips' centre along x and y.
-    let (mut rx, mut ry) = (0.0_f64, 0.0_f64);
-    for (c, h) in plan.tool_boxes_mm(gripper) {
-        rx = rx.max(c[0].abs() + h[0]);
-        ry = ry.max(c[1].abs() + h[1]);
-    }
+    let [rx, ry] = plan.tool_reach_mm(gripper);
     let (lx, ly) = (hx - rx - margin_mm, hy - ry - margin_mm);
     if lx <= 0.0 || ly <= 0.0 {
         return None;
@@ -368,6 +401,86 @@ pub fn plan_nudge(
     }
     plan.start_mm = start.into();
     plan.end_mm = end.into();
+    Some(plan)
+}
+
+/// How far a slide pushes a spring along its axis, in free lengths: out from beside a
+/// neighbour of the same length by more than the fingers' width and the end margin.
+pub const SLIDE_FREE_LENGTHS: f64 = 0.6;
+
+/// Plans a slide of a lying spring (centre `center_mm`, unit `axis`, cell frame) along
+/// `sense` times its axis: the closed fingers, closing along the push so that their broad
+/// side meets the end face, come down `gap_mm` beyond the end the push starts from (the
+/// descent is guarded), a quarter of the coil's diameter above the floor, and push
+/// [`SLIDE_FREE_LENGTHS`] free lengths and the gap along the axis' horizontal direction,
+/// keeping `margin_mm` from the walls (a push cut short by a wall ends there). `None` when
+/// the spring stands too steep to slide (more than 30 deg), the fingers do not fit down
+/// beyond the end, or the wall leaves less than half the push.
+#[must_use]
+#[allow(clippy::too_many_arguments)]
+pub fn plan_slide(
+    cell: &Cell,
+    spec: &SpringSpec,
+    gripper: &GripperConfig,
+    center_mm: &Point3<f64>,
+    axis: &nalgebra::Vector3<f64>,
+    sense: f64,
+    gap_mm: f64,
+    margin_mm: f64,
+) -> Option<StirPlan> {
+    let flat = nalgebra::Vector2::new(axis.x, axis.y);
+    let horizontal = flat.norm();
+    if horizontal < 30f64.to_radians().cos() {
+        return None;
+    }
+    let d = flat / horizontal * sense.signum();
+    let dir = [d.x, d.y, 0.0];
+    let tip = 0.25 * spec.outer_diameter_mm;
+    let mut plan = StirPlan {
+        kind: StirKind::Slide,
+        start_mm: [0.0; 3],
+        end_mm: [0.0; 3],
+        direction: dir,
+        closing: dir,
+        tip_height_mm: tip,
+        crowd: 1,
+        entry_tip_mm: tip,
+    };
+    let b = &cell.part_box;
+    let [rx, ry] = plan.tool_reach_mm(gripper);
+    let (lx, ly) = (
+        0.5 * b.inner_size_mm[0] - rx - margin_mm,
+        0.5 * b.inner_size_mm[1] - ry - margin_mm,
+    );
+    if lx <= 0.0 || ly <= 0.0 {
+        return None;
+    }
+    // Behind the end: half the spring's horizontal length, the gap, and the fingers'
+    // thickness (the middle of the closed fingers is one thickness behind their face).
+    let back = 0.5 * spec.free_length_mm * horizontal + gap_mm + gripper.finger_thickness_mm;
+    let c = nalgebra::Vector2::new(center_mm.x, center_mm.y);
+    let start = c - d * back;
+    if start.x.abs() > lx || start.y.abs() > ly {
+        return None;
+    }
+    let full = SLIDE_FREE_LENGTHS * spec.free_length_mm + gap_mm;
+    // The longest push along `d` that keeps the tool inside the limits.
+    let room = |p: f64, v: f64, l: f64| {
+        if v > 1e-9 {
+            (l - p) / v
+        } else if v < -1e-9 {
+            (-l - p) / v
+        } else {
+            f64::INFINITY
+        }
+    };
+    let length = full.min(room(start.x, d.x, lx)).min(room(start.y, d.y, ly));
+    if length < gap_mm + 0.5 * (full - gap_mm) {
+        return None;
+    }
+    let end = start + d * length;
+    plan.start_mm = [start.x, start.y, tip];
+    plan.end_mm = [end.x, end.y, tip];
     Some(plan)
 }
 
@@ -445,6 +558,55 @@ mod tests {
         assert!(
             (s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9,
             "{s:?}"
+        );
+    }
+
+    #[test]
+    fn a_slide_starts_beyond_the_end_pushes_along_the_axis_and_stops_short_of_the_wall() {
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let yaw = 30f64.to_radians();
+        let axis = nalgebra::Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let c = Point3::new(0.0, 0.0, 9.0);
+        let plan = plan_slide(&cell, &spec, &g, &c, &axis, -1.0, 3.0, 3.0).expect("room");
+        assert_eq!(plan.kind, StirKind::Slide);
+        let (start, end) = (Point3::from(plan.start_mm), Point3::from(plan.end_mm));
+        // Behind the +axis end (the push goes along -axis): half the length, the gap and
+        // the fingers' thickness.
+        let back = (start - c).xy().dot(&axis.xy());
+        assert!(
+            (back - (17.0 + 3.0 + g.finger_thickness_mm)).abs() < 1e-9,
+            "{back}"
+        );
+        let push = end - start;
+        assert!((push.norm() - (SLIDE_FREE_LENGTHS * 34.0 + 3.0)).abs() < 1e-9);
+        assert!((push.normalize() + axis).norm() < 1e-9, "{push}");
+        assert!((plan.tip_height_mm - 4.5).abs() < 1e-9);
+        // The tool's boxes turn with the push: their broad side meets the end face.
+        assert!((plan.tool_yaw_rad() - (yaw - std::f64::consts::PI)).abs() < 1e-9);
+        let [rx, ry] = plan.tool_reach_mm(&g);
+        assert!(rx > 0.5 * g.palm_size_mm[0] * yaw.cos() && ry > 0.0);
+        // Near the wall it heads for, the push ends short of it; closer, there is no room.
+        let hx = 0.5 * cell.part_box.inner_size_mm[0];
+        let along_x = nalgebra::Vector3::x();
+        let near = Point3::new(hx - 18.0, 0.0, 9.0);
+        let cut = plan_slide(&cell, &spec, &g, &near, &along_x, 1.0, 3.0, 3.0).expect("room");
+        assert!(
+            cut.end_mm[0] + cut.tool_reach_mm(&g)[0] <= hx - 3.0 + 1e-9,
+            "{cut:?}"
+        );
+        assert!(cut.end_mm[0] - cut.start_mm[0] < SLIDE_FREE_LENGTHS * 34.0 + 3.0);
+        let closer = Point3::new(hx - 10.0, 0.0, 9.0);
+        assert_eq!(
+            plan_slide(&cell, &spec, &g, &closer, &along_x, 1.0, 3.0, 3.0),
+            None
+        );
+        // A steep spring is not slid.
+        let steep = nalgebra::Vector3::new(0.5, 0.0, 0.866);
+        assert_eq!(
+            plan_slide(&cell, &spec, &g, &c, &steep, 1.0, 3.0, 3.0),
+            None
         );
     }
 

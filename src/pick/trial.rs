@@ -20,7 +20,7 @@ use super::plan::{
     DenseSurface, GraspPlan, NoGrasp, Planner, SurfaceEvidence, highlight_points, resting,
     targets_in_cell,
 };
-use super::stir::{StirPlan, SweepLine, plan_nudge, plan_stir};
+use super::stir::{StirPlan, SweepLine, plan_nudge, plan_slide, plan_stir};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
@@ -626,7 +626,8 @@ pub struct TrialOptions {
     /// are false pairings.
     pub min_confidence: f64,
     /// Before stirring, nudge a detected spring whose grasp a wall or a neighbour blocks
-    /// away from it ([`plan_nudge`]). Only with `collision_check`.
+    /// away from it ([`plan_nudge`]), or, lying alongside a neighbour it touches, slide it
+    /// lengthwise out from beside it ([`plan_slide`]). Only with `collision_check`.
     pub nudge: bool,
     /// Speed of the gripper through the pile while stirring, mm/s.
     pub stir_speed_mm_s: f64,
@@ -1318,13 +1319,20 @@ pub fn run_once(
                     }) {
                         return None;
                     }
-                    nudge_direction(cell, &targets, i, kind).map(|away| (i, away))
+                    // Lying alongside a neighbour it touches: slid lengthwise out from
+                    // beside it, where drawing it sideways only rolls it back.
+                    if let ObstacleKind::Spring(j) = kind
+                        && let Some(sense) = slide_sense(cell, &params.spring, &targets, i, j)
+                    {
+                        return Some((i, Shove::Slide(sense)));
+                    }
+                    nudge_direction(cell, &targets, i, kind).map(|away| (i, Shove::Nudge(away)))
                 })
             } else {
                 None
             };
             let mut record = None;
-            if let Some((i, away)) = nudge {
+            if let Some((i, shove)) = nudge {
                 nudged.push(targets[i].center);
                 let what = match blocked_by.iter().find(|(j, _)| *j == i) {
                     Some((_, ObstacleKind::Wall)) => "the box wall".to_owned(),
@@ -1333,22 +1341,30 @@ pub fn run_once(
                     }
                     _ => "what blocks it".to_owned(),
                 };
-                let why = format!(
-                    "{why}: nudging detection {} away from {what}",
-                    targets[i].detection
-                );
-                record = nudge_once(
-                    &mut box_,
-                    &robot,
-                    cell,
-                    params,
-                    options,
-                    &targets[i],
-                    &away,
-                    why,
-                    attempts.len(),
-                    targets.len(),
-                )?;
+                let d = targets[i].detection;
+                let (plan, how) = match shove {
+                    Shove::Nudge(away) => (
+                        nudge_plan(&box_, cell, params, &targets[i], &away),
+                        format!("nudging detection {d} away from {what}"),
+                    ),
+                    Shove::Slide(sense) => (
+                        slide_plan(&box_, cell, params, &targets[i], sense),
+                        format!("sliding detection {d} along its axis from beside {what}"),
+                    ),
+                };
+                if let Some(plan) = plan {
+                    record = push_along(
+                        &mut box_,
+                        &robot,
+                        cell,
+                        params,
+                        options,
+                        plan,
+                        format!("{why}: {how}"),
+                        attempts.len(),
+                        targets.len(),
+                    )?;
+                }
             }
             // Nothing nudged: the whole pile is stirred.
             let record = match record {
@@ -1636,46 +1652,119 @@ fn stir_once(
     )
 }
 
-/// Nudges the detected spring `target` (cell frame) along `away` ([`plan_nudge`]): the
+/// A nudge of the detected spring `target` (cell frame) along `away` ([`plan_nudge`]): the
 /// closed gripper comes down on it, guarded, presses on it and draws it along. `None` when
-/// no nudge fits, the descent touched nothing, or a pose is outside the limits.
-#[allow(clippy::too_many_arguments)]
-fn nudge_once(
-    box_: &mut SimPickCell,
-    robot: &TrialRobot,
+/// no nudge fits or the descent touched nothing.
+fn nudge_plan(
+    box_: &SimPickCell,
     cell: &Cell,
     params: &Params,
-    options: &TrialOptions,
     target: &Target,
     away: &[f64; 3],
-    why: String,
-    after_attempts: usize,
-    detected: usize,
-) -> Result<Option<StirRecord>, TrialError> {
+) -> Option<StirPlan> {
     let g = &params.gripper;
     let margin = g.min_clearance_mm.max(1.0) + 2.0;
     let r = 0.5 * params.spring.outer_diameter_mm;
     let top = target.center.z + r;
-    let Some(mut plan) = plan_nudge(cell, &params.spring, g, &target.center, top, away, margin)
-    else {
-        return Ok(None);
-    };
+    let mut plan = plan_nudge(cell, &params.spring, g, &target.center, top, away, margin)?;
     plan.entry_tip_mm = box_.stir_entry_mm(&plan);
     if plan.entry_tip_mm <= plan.tip_height_mm + 0.1 {
-        return Ok(None);
+        return None;
     }
     plan.press_below_entry(NUDGE_PRESS_MM);
-    push_along(
-        box_,
-        robot,
-        cell,
-        params,
-        options,
-        plan,
-        why,
-        after_attempts,
-        detected,
-    )
+    Some(plan)
+}
+
+/// How a blocked detection is moved before the whole pile is stirred.
+enum Shove {
+    /// Drawn sideways along this direction ([`plan_nudge`]).
+    Nudge([f64; 3]),
+    /// Pushed along its axis, in this sense of it ([`plan_slide`]).
+    Slide(f64),
+}
+
+/// Springs lying this close to parallel (deg, between their axes) and side by side count as
+/// a pair to slide apart ([`slide_sense`]).
+const SLIDE_MAX_ANGLE_DEG: f64 = 25.0;
+
+/// Whether detection `i` lies alongside detection `j` that blocks its grasp, so that
+/// sliding it along its axis would free it, and in which sense of its axis: both lying (under
+/// 20 deg), their axes within [`SLIDE_MAX_ANGLE_DEG`], their axes less than a coil diameter
+/// and a finger's thickness apart across `i`'s axis, and overlapping along it. The sense
+/// moves `i` further out from beside `j` (where they lie level, toward the farther wall).
+fn slide_sense(
+    cell: &Cell,
+    spec: &SpringSpec,
+    targets: &[Target],
+    i: usize,
+    j: usize,
+) -> Option<f64> {
+    let (a, b) = (targets.get(i)?, targets.get(j)?);
+    if a.theta_deg >= 20.0 || b.theta_deg >= 20.0 {
+        return None;
+    }
+    let flat = |v: &Vector3<f64>| nalgebra::Vector2::new(v.x, v.y).try_normalize(1e-9);
+    let (ai, aj) = (flat(&a.axis)?, flat(&b.axis)?);
+    if ai.dot(&aj).abs() < SLIDE_MAX_ANGLE_DEG.to_radians().cos() {
+        return None;
+    }
+    let d = nalgebra::Vector2::new(b.center.x - a.center.x, b.center.y - a.center.y);
+    let along = d.dot(&ai);
+    let across = (d - ai * along).norm();
+    if across > spec.outer_diameter_mm + 3.0 || along.abs() >= spec.free_length_mm {
+        return None;
+    }
+    if along.abs() > 1.0 {
+        return Some(-along.signum());
+    }
+    // Level: toward the wall farther along the axis.
+    let bx = &cell.part_box;
+    let (hx, hy) = (0.5 * bx.inner_size_mm[0], 0.5 * bx.inner_size_mm[1]);
+    let room = |s: f64| {
+        let v = ai * s;
+        let to = |p: f64, v: f64, h: f64| {
+            if v.abs() < 1e-9 {
+                f64::INFINITY
+            } else {
+                ((h * v.signum()) - p) / v
+            }
+        };
+        to(a.center.x, v.x, hx).min(to(a.center.y, v.y, hy))
+    };
+    Some(if room(1.0) >= room(-1.0) { 1.0 } else { -1.0 })
+}
+
+/// How far beyond a spring's end the closed fingers come down for a slide, mm.
+const SLIDE_GAP_MM: f64 = 3.0;
+
+/// A slide of detection `target` along its axis ([`plan_slide`]) in `sense`, or, where the
+/// fingers cannot come down beyond that end (a wall, or the guarded descent stops on steel
+/// there), in the other. `None` when neither end is free.
+fn slide_plan(
+    box_: &SimPickCell,
+    cell: &Cell,
+    params: &Params,
+    target: &Target,
+    sense: f64,
+) -> Option<StirPlan> {
+    let g = &params.gripper;
+    let margin = g.min_clearance_mm.max(1.0) + 2.0;
+    [sense, -sense].into_iter().find_map(|s| {
+        let mut plan = plan_slide(
+            cell,
+            &params.spring,
+            g,
+            &target.center,
+            &target.axis,
+            s,
+            SLIDE_GAP_MM,
+            margin,
+        )?;
+        plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+        // Steel where the fingers come down: pushing from up there would not move the
+        // spring's end.
+        (plan.entry_tip_mm <= plan.tip_height_mm + 1.0).then_some(plan)
+    })
 }
 
 /// Which way to nudge detection `i` of `targets` (cell frame) when `blocker` blocks its
@@ -2278,6 +2367,7 @@ mod tests {
         let above = cell.part_box.wall_height_mm + 10.0;
         // The fingers pushed at the springs' mid-height right into the wall.
         let path = |max_force_n| StirPath {
+            yaw_rad: 0.0,
             boxes_mm: vec![(
                 [0.0, 0.0, 0.5 * g.finger_length_mm],
                 [
@@ -2368,6 +2458,97 @@ mod tests {
         };
         let again = Planner::new(&cell, &spec, &g, vec![moved]);
         assert!(again.plan(0).is_ok(), "{:?}", again.plan(0));
+    }
+
+    #[test]
+    fn a_slide_pushes_one_of_two_touching_springs_out_from_beside_the_other() {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let frame = CellFrame::new(&rig, &cell);
+        let r = 0.5 * spec.outer_diameter_mm;
+        // Side by side along a diagonal (30 deg from x), 0.5 mm of air between the coils:
+        // no finger fits between them, and neither can be grasped.
+        let yaw = 30f64.to_radians();
+        let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let across = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap();
+        let centers = [
+            Point3::new(0.0, -10.0, r),
+            Point3::new(0.0, -10.0, r) + across * (2.0 * r + 0.5),
+        ];
+        let poses = centers
+            .iter()
+            .map(|c| physics::to_camera_pose(&frame, c, &q))
+            .collect();
+        let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
+        let target = |c: Point3<f64>, detection| Target {
+            detection,
+            center: c,
+            axis,
+            grasp: c,
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        };
+        let targets = vec![target(centers[0], 0), target(centers[1], 1)];
+        let planner = Planner::new(&cell, &spec, &g, targets.clone());
+        for i in 0..2 {
+            match planner.plan(i) {
+                Err(NoGrasp::Blocked { kind, .. }) => {
+                    assert_eq!(kind, Some(ObstacleKind::Spring(1 - i)));
+                }
+                other => panic!("blocked by the other expected: {other:?}"),
+            }
+        }
+        // Level pair: toward the farther wall along the axis.
+        let sense = slide_sense(&cell, &spec, &targets, 0, 1).expect("a pair to slide");
+        let mut plan = plan_slide(&cell, &spec, &g, &centers[0], &axis, sense, 3.0, 3.0)
+            .expect("room beyond the end");
+        plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+        assert!(
+            plan.entry_tip_mm <= plan.tip_height_mm + 0.1,
+            "nothing where the fingers come down: {plan:?}"
+        );
+        let stats = box_
+            .stir(&plan.path(&g, &cell, 100.0, Some(STIR_MAX_FORCE_N)))
+            .expect("springs in the box");
+        assert!(!stats.stalled, "{stats:?}");
+        let now = box_.centers_in_cell();
+        let moved = now[0] - centers[0];
+        let along = moved.dot(&axis) * sense;
+        assert!(along > 12.0, "slid {along:.1} mm along its axis: {moved}");
+        assert!(moved.dot(&across).abs() < 3.0, "kept beside: {moved}");
+        assert!(
+            (now[1] - centers[1]).norm() < 3.0,
+            "the other stays: {}",
+            now[1]
+        );
+        // Staggered now, the slid one can be grasped at its free end.
+        let (_, turn) = cell_pose(&frame, &box_.poses()[0]);
+        let axis_now = turn * Vector3::z();
+        let after = Planner::new(
+            &cell,
+            &spec,
+            &g,
+            vec![
+                Target {
+                    axis: axis_now,
+                    ..target(now[0], 0)
+                },
+                target(now[1], 1),
+            ],
+        );
+        let plan = after.plan(0).expect("a grasp beside the free end");
+        let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+        assert_eq!(j.result, Ok(0), "{:?}", j.hit);
+        // Steep springs are not slid, nor springs that only cross.
+        let mut steep = targets.clone();
+        steep[0].theta_deg = 40.0;
+        assert_eq!(slide_sense(&cell, &spec, &steep, 0, 1), None);
+        let mut crossing = targets;
+        crossing[1].axis = across;
+        assert_eq!(slide_sense(&cell, &spec, &crossing, 0, 1), None);
     }
 
     #[test]

@@ -422,9 +422,11 @@ pub fn settle(
 /// as the closed gripper of an arm stirring the pile.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StirPath {
-    /// The tool's boxes: centre relative to the tool's origin and half sizes along the cell's
-    /// x, y, z, mm.
+    /// The tool's boxes: centre relative to the tool's origin and half sizes along the
+    /// tool's x, y, z (the cell's, turned by `yaw_rad` about the vertical), mm.
     pub boxes_mm: Vec<([f64; 3], [f64; 3])>,
+    /// How far the tool is turned about the vertical, rad (0: its axes are the cell's).
+    pub yaw_rad: f64,
     /// Way points of the tool's origin, cell frame, mm.
     pub path_mm: Vec<Point3<f64>>,
     /// Speed along the path, mm/s.
@@ -494,12 +496,21 @@ pub fn stir(
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
     let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
+    let turn = Rotation3::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
     let parts: Vec<(Pose, SharedShape)> = stir
         .boxes_mm
         .iter()
         .map(|(c, h)| {
+            let pose = if stir.yaw_rad == 0.0 {
+                Pose::from_translation(v(c[0], c[1], c[2]))
+            } else {
+                let t = turn * Vector3::new(c[0], c[1], c[2]);
+                let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
+                let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32);
+                Pose::from_parts(v(t.x, t.y, t.z), rot)
+            };
             (
-                Pose::from_translation(v(c[0], c[1], c[2])),
+                pose,
                 SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
             )
         })
