@@ -223,18 +223,8 @@ pub const SURFACE_MIN_SAMPLES: usize = 6;
 /// Radius of the ball the planner keeps under each surface point, mm.
 pub const SURFACE_BALL_MM: f64 = 1.5;
 
-/// Pixels with less spread than this around them, gray levels, are not matched densely
-/// ([`SurfaceConfig::min_texture_gray`]): twice the sensor noise of a bare floor
-/// (about 1.5 gray levels in the simulated cell), where the wires' edges give tens.
-pub const SURFACE_MIN_TEXTURE_GRAY: f64 = 3.0;
-
-/// ... over squares of this side, px: some 2 mm on the floor, where a wire's width and a
-/// gap between turns fit.
-pub const SURFACE_TEXTURE_WINDOW_PX: u32 = 11;
-
 /// Dense matching for the cell: 5 px blocks, every 4th pixel, depths from 10 mm under the
-/// floor to a spring's diameter above the walls, where there is texture to match
-/// ([`SURFACE_MIN_TEXTURE_GRAY`]).
+/// floor to a spring's diameter above the walls.
 #[must_use]
 pub fn surface_config(rect: &RectifiedRig, cell: &Cell, spec: &SpringSpec) -> SurfaceConfig {
     let floor_mm = rect.reference_plane.distance_mm;
@@ -243,8 +233,6 @@ pub fn surface_config(rect: &RectifiedRig, cell: &Cell, spec: &SpringSpec) -> Su
         step_px: 4,
         near_depth_mm: floor_mm - cell.part_box.wall_height_mm - spec.outer_diameter_mm,
         far_depth_mm: floor_mm + 10.0,
-        min_texture_gray: SURFACE_MIN_TEXTURE_GRAY,
-        texture_window_px: SURFACE_TEXTURE_WINDOW_PX,
     }
 }
 

@@ -27,43 +27,12 @@ pub struct SurfaceConfig {
     pub near_depth_mm: f64,
     /// Farthest depth to look for, mm (sets the smallest disparity searched).
     pub far_depth_mm: f64,
-    /// Least spread of the left image's gray levels (standard deviation) over the
-    /// `texture_window_px` square around a pixel for its disparity to be used. Matching
-    /// where there is nothing but sensor noise (a bare matte floor) finds a disparity at
-    /// random; OpenCV's `StereoBM` has a like test (`textureThreshold`), `StereoSGBM` does
-    /// not. 0: every pixel.
-    pub min_texture_gray: f64,
-    /// Side of the square the texture is measured over, px (odd). Wider than the block:
-    /// the steel of a wire is smooth across a few pixels, its edges are not.
-    pub texture_window_px: u32,
-}
-
-/// Standard deviation of the gray levels of `image` over the `block` x `block` window
-/// centred on (`u`, `v`), clipped at the borders.
-fn block_spread(image: &GrayImage, u: u32, v: u32, block: u32) -> f64 {
-    let half = block / 2;
-    let (w, h) = image.dimensions();
-    let (mut n, mut sum, mut sum2) = (0.0_f64, 0.0_f64, 0.0_f64);
-    for y in v.saturating_sub(half)..(v + half + 1).min(h) {
-        for x in u.saturating_sub(half)..(u + half + 1).min(w) {
-            let g = f64::from(image.get_pixel(x, y)[0]);
-            n += 1.0;
-            sum += g;
-            sum2 += g * g;
-        }
-    }
-    if n < 1.0 {
-        return 0.0;
-    }
-    let mean = sum / n;
-    (sum2 / n - mean * mean).max(0.0).sqrt()
 }
 
 /// The points of the visible surface, left rectified frame, mm: every `step_px`-th pixel
 /// of the rectified left image whose disparity block matching found (OpenCV's
 /// `StereoSGBM`, 3-way, with a left-right check and speckle filtering), within the depth
-/// range of `config`, where the left image has texture enough to match
-/// ([`SurfaceConfig::min_texture_gray`]).
+/// range of `config`.
 ///
 /// # Errors
 /// [`VisionError::OpenCv`] when matching fails (images of different sizes, say).
@@ -113,12 +82,6 @@ pub fn surface_points(
             .map_err(VisionError::opencv(ctx))?;
         for (u, &d16) in row.iter().enumerate().step_by(step) {
             if d16 < invalid_below {
-                continue;
-            }
-            if config.min_texture_gray > 0.0
-                && block_spread(left, u as u32, v as u32, config.texture_window_px)
-                    < config.min_texture_gray
-            {
                 continue;
             }
             let d = f64::from(d16) / 16.0;
