@@ -3,7 +3,7 @@
 use super::VisionError;
 use crate::params::{Check, FieldError};
 use image::GrayImage;
-use opencv::core::Mat;
+use opencv::core::{Mat, MatTraitConstManual};
 use serde::{Deserialize, Serialize};
 
 /// How the binarization threshold is chosen.
@@ -33,6 +33,11 @@ pub struct BinarizeConfig {
     /// The automatic threshold never goes below this gray level, so a scene without highlights
     /// does not binarize its noise.
     pub auto_min_threshold: u8,
+    /// Hysteresis: a pixel up to this many gray levels below the threshold is a highlight pixel
+    /// too when it is connected (8-neighbourhood) to one above the threshold, so a highlight
+    /// whose brightness straddles the threshold (an end-face ring) stays in one piece while dim
+    /// pixels on their own stay dark; 0 turns it off.
+    pub hysteresis_levels: u8,
 }
 
 impl Default for BinarizeConfig {
@@ -43,6 +48,7 @@ impl Default for BinarizeConfig {
             auto_percentile: 99.95,
             auto_fraction: 0.75,
             auto_min_threshold: 80,
+            hysteresis_levels: 0,
         }
     }
 }
@@ -96,29 +102,69 @@ fn percentile_level(image: &GrayImage, percentile: f64) -> u8 {
     u8::MAX
 }
 
-/// Binarizes `image`: 255 where the gray level is above the threshold, 0 elsewhere.
+/// Binarizes `image`: 255 where the gray level is above the threshold (or, with hysteresis,
+/// above the lower level and connected to a pixel above the threshold), 0 elsewhere.
 /// Returns the binary image and the threshold used.
 ///
 /// # Errors
-/// [`VisionError::OpenCv`] if OpenCV's `threshold` fails.
+/// [`VisionError::OpenCv`] if an OpenCV call fails.
 pub fn binarize(
     image: &GrayImage,
     config: &BinarizeConfig,
 ) -> Result<(GrayImage, u8), VisionError> {
     let threshold = config.threshold_for(image);
+    let low = threshold.saturating_sub(config.hysteresis_levels);
     let src = crate::cv::gray_as_mat(image).map_err(VisionError::opencv("wrapping the image"))?;
     let mut dst = Mat::default();
     opencv::imgproc::threshold(
         &src,
         &mut dst,
-        f64::from(threshold),
+        f64::from(low),
         255.0,
         opencv::imgproc::THRESH_BINARY,
     )
     .map_err(VisionError::opencv("thresholding"))?;
-    let binary =
+    let mut binary =
         crate::cv::mat_to_gray(&dst).map_err(VisionError::opencv("reading the binary image"))?;
+    if low < threshold {
+        keep_seeded(&dst, image, threshold, &mut binary)?;
+    }
     Ok((binary, threshold))
+}
+
+/// Clears the components of `low_mask` (also held as `binary`) that have no pixel of `image`
+/// above `threshold`.
+fn keep_seeded(
+    low_mask: &Mat,
+    image: &GrayImage,
+    threshold: u8,
+    binary: &mut GrayImage,
+) -> Result<(), VisionError> {
+    let mut labels = Mat::default();
+    let count =
+        opencv::imgproc::connected_components(low_mask, &mut labels, 8, opencv::core::CV_32S)
+            .map_err(VisionError::opencv("labelling the hysteresis mask"))?;
+    let labels = labels
+        .data_typed::<i32>()
+        .map_err(VisionError::opencv("reading the hysteresis labels"))?;
+    let mut seeded = vec![false; usize::try_from(count).unwrap_or(0).max(1)];
+    for (&label, &gray) in labels.iter().zip(image.as_raw()) {
+        if gray > threshold {
+            if let Some(s) = usize::try_from(label).ok().and_then(|l| seeded.get_mut(l)) {
+                *s = true;
+            }
+        }
+    }
+    for (pixel, &label) in binary.iter_mut().zip(labels) {
+        let keep = usize::try_from(label)
+            .ok()
+            .and_then(|l| seeded.get(l).copied())
+            .unwrap_or(false);
+        if !keep {
+            *pixel = 0;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -167,5 +213,57 @@ mod tests {
         let (binary, t) = binarize(&flat, &config).unwrap();
         assert_eq!(t, 80);
         assert!(binary.pixels().all(|p| p.0[0] == 0));
+    }
+
+    #[test]
+    fn hysteresis_joins_a_straddling_highlight_and_leaves_lone_dim_pixels_dark() {
+        // A ring-like bar whose gray level alternates above and just below the threshold,
+        // and a separate dim blob that never reaches it.
+        let image = GrayImage::from_fn(60, 20, |x, y| {
+            let v = if (5..9).contains(&y) && (5..45).contains(&x) {
+                if (x / 5) % 2 == 0 { 210 } else { 192 }
+            } else if (12..16).contains(&y) && (50..56).contains(&x) {
+                195
+            } else {
+                40
+            };
+            image::Luma([v])
+        });
+        let components = |binary: &GrayImage| {
+            let mat = crate::cv::gray_as_mat(binary).unwrap();
+            let mut labels = Mat::default();
+            opencv::imgproc::connected_components(&mat, &mut labels, 8, opencv::core::CV_32S)
+                .unwrap()
+                - 1
+        };
+        let plain = binarize(&image, &BinarizeConfig::default()).unwrap().0;
+        assert_eq!(
+            components(&plain),
+            4,
+            "the bar falls apart without hysteresis"
+        );
+        let config = BinarizeConfig {
+            hysteresis_levels: 12,
+            ..BinarizeConfig::default()
+        };
+        let (joined, t) = binarize(&image, &config).unwrap();
+        assert_eq!(t, 200);
+        assert_eq!(components(&joined), 1, "the bar is one highlight");
+        assert_eq!(
+            joined.get_pixel(17, 6).0[0],
+            255,
+            "a dim part of the bar joins"
+        );
+        assert_eq!(
+            joined.get_pixel(52, 13).0[0],
+            0,
+            "the lone dim blob stays dark"
+        );
+        // Too small a margin does not reach the dim parts.
+        let narrow = BinarizeConfig {
+            hysteresis_levels: 5,
+            ..BinarizeConfig::default()
+        };
+        assert_eq!(components(&binarize(&image, &narrow).unwrap().0), 4);
     }
 }
