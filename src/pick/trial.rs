@@ -1347,10 +1347,28 @@ pub fn run_once(
                         nudge_plan(&box_, cell, params, &targets[i], &away),
                         format!("nudging detection {d} away from {what}"),
                     ),
-                    Shove::Slide(sense) => (
-                        slide_plan(&box_, cell, params, &targets[i], sense),
-                        format!("sliding detection {d} along its axis from beside {what}"),
-                    ),
+                    Shove::Slide(sense) => {
+                        match slide_plan(&box_, cell, params, &targets[i], sense) {
+                            Some(plan) => (
+                                Some(plan),
+                                format!("sliding detection {d} along its axis from beside {what}"),
+                            ),
+                            // No room to slide it out (the walls too near both ends): drawn
+                            // sideways off its neighbour instead.
+                            None => (
+                                blocked_by
+                                    .iter()
+                                    .find(|(j, _)| *j == i)
+                                    .and_then(|&(_, kind)| nudge_direction(cell, &targets, i, kind))
+                                    .and_then(|away| {
+                                        nudge_plan(&box_, cell, params, &targets[i], &away)
+                                    }),
+                                format!(
+                                    "nudging detection {d} away from {what} (no room to slide it)"
+                                ),
+                            ),
+                        }
+                    }
                 };
                 if let Some(plan) = plan {
                     record = push_along(
@@ -2453,6 +2471,71 @@ mod tests {
         };
         let again = Planner::new(&cell, &spec, &g, vec![moved]);
         assert!(again.plan(0).is_ok(), "{:?}", again.plan(0));
+    }
+
+    #[test]
+    fn a_pair_too_near_a_wall_to_slide_is_nudged_apart_sideways() {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let frame = CellFrame::new(&rig, &cell);
+        let r = 0.5 * spec.outer_diameter_mm;
+        let hy = 0.5 * cell.part_box.inner_size_mm[1];
+        // Side by side along y, 0.5 mm of air between the coils, their -y ends 14 mm from
+        // the wall (the end of run 1 of the trial's pile 6): the fingers do not fit down
+        // beyond those ends, and pushed from the other end they would meet the wall at once.
+        let axis = Vector3::y();
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap();
+        let y = -hy + 14.0 + 0.5 * spec.free_length_mm;
+        let centers = [
+            Point3::new(29.0, y, r),
+            Point3::new(29.0 + 2.0 * r + 0.5, y, r),
+        ];
+        for sense in [1.0, -1.0] {
+            assert_eq!(
+                plan_slide(&cell, &spec, &g, &centers[0], &axis, sense, 3.0, 3.0),
+                None,
+                "no slide {sense}"
+            );
+        }
+        let poses = centers
+            .iter()
+            .map(|c| physics::to_camera_pose(&frame, c, &q))
+            .collect();
+        let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
+        let target = |c: Point3<f64>, detection| Target {
+            detection,
+            center: c,
+            axis,
+            grasp: c,
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        };
+        let targets = vec![target(centers[0], 0), target(centers[1], 1)];
+        let planner = Planner::new(&cell, &spec, &g, targets.clone());
+        assert!(planner.plan(0).is_err() && planner.plan(1).is_err());
+        let away = nudge_direction(&cell, &targets, 0, ObstacleKind::Spring(1)).expect("away");
+        assert_eq!(away, [-1.0, 0.0, 0.0]);
+        let mut plan = plan_nudge(&cell, &spec, &g, &centers[0], 2.0 * r, &away, 3.0)
+            .expect("the fingers reach its top");
+        plan.entry_tip_mm = box_.stir_entry_mm(&plan);
+        plan.press_below_entry(NUDGE_PRESS_MM);
+        let stats = box_
+            .stir(&plan.path(&g, &cell, 100.0, Some(STIR_MAX_FORCE_N)))
+            .expect("springs in the box");
+        assert!(!stats.stalled, "{stats:?}");
+        let now = box_.centers_in_cell();
+        assert!(now[0].x < centers[0].x - 6.0, "drawn off: {}", now[0]);
+        assert!(
+            (now[1] - centers[1]).norm() < 3.0,
+            "the other stays: {}",
+            now[1]
+        );
+        let after = Planner::new(&cell, &spec, &g, vec![target(now[0], 0), target(now[1], 1)]);
+        let plan = after.plan(0).expect("a grasp between them now");
+        let j = box_.judge(&plan.frame, plan.opening_mm, g.approach_distance_mm);
+        assert_eq!(j.result, Ok(0), "{:?}", j.hit);
     }
 
     #[test]

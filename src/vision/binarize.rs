@@ -149,10 +149,10 @@ fn keep_seeded(
         .map_err(VisionError::opencv("reading the hysteresis labels"))?;
     let mut seeded = vec![false; usize::try_from(count).unwrap_or(0).max(1)];
     for (&label, &gray) in labels.iter().zip(image.as_raw()) {
-        if gray > threshold {
-            if let Some(s) = usize::try_from(label).ok().and_then(|l| seeded.get_mut(l)) {
-                *s = true;
-            }
+        if gray > threshold
+            && let Some(s) = usize::try_from(label).ok().and_then(|l| seeded.get_mut(l))
+        {
+            *s = true;
         }
     }
     for (pixel, &label) in binary.iter_mut().zip(labels) {
