@@ -2640,20 +2640,46 @@ mod tests {
         assert!(plan.end_mm[1] < plan.start_mm[1] - 9.0);
     }
 
+    /// A lying spring at `c` (cell frame) along `axis`, as a detection that knows it exactly.
+    fn lying_target(c: Point3<f64>, axis: Vector3<f64>, detection: usize) -> Target {
+        Target {
+            detection,
+            center: c,
+            axis,
+            grasp: c,
+            mode: GraspMode::Center,
+            theta_deg: 0.0,
+        }
+    }
+
+    /// A cell with two springs lying at `centers` (cell frame) along `axis`, and their exact
+    /// detections.
+    fn lying_pair(centers: &[Point3<f64>; 2], axis: Vector3<f64>) -> (SimPickCell, Vec<Target>) {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let frame = CellFrame::new(&rig, &cell);
+        let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).expect("a turn");
+        let poses = centers
+            .iter()
+            .map(|c| physics::to_camera_pose(&frame, c, &q))
+            .collect();
+        let g = GripperConfig::default();
+        let box_ = SimPickCell::new(&rig, &cell, &SpringSpec::paper(), &g, poses);
+        let targets = (0..2).map(|i| lying_target(centers[i], axis, i)).collect();
+        (box_, targets)
+    }
+
     #[test]
     fn a_pair_too_near_a_wall_to_slide_is_nudged_apart_sideways() {
-        let rig = StereoRig::paper_env_a();
         let cell = Cell::paper();
         let spec = SpringSpec::paper();
         let g = GripperConfig::default();
-        let frame = CellFrame::new(&rig, &cell);
         let r = 0.5 * spec.outer_diameter_mm;
         let hy = 0.5 * cell.part_box.inner_size_mm[1];
         // Side by side along y, 0.5 mm of air between the coils, their -y ends 14 mm from
         // the wall (the end of run 1 of the trial's pile 6): the fingers do not fit down
         // beyond those ends, and pushed from the other end they would meet the wall at once.
         let axis = Vector3::y();
-        let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap();
         let y = -hy + 14.0 + 0.5 * spec.free_length_mm;
         let centers = [
             Point3::new(29.0, y, r),
@@ -2666,20 +2692,8 @@ mod tests {
                 "no slide {sense}"
             );
         }
-        let poses = centers
-            .iter()
-            .map(|c| physics::to_camera_pose(&frame, c, &q))
-            .collect();
-        let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
-        let target = |c: Point3<f64>, detection| Target {
-            detection,
-            center: c,
-            axis,
-            grasp: c,
-            mode: GraspMode::Center,
-            theta_deg: 0.0,
-        };
-        let targets = vec![target(centers[0], 0), target(centers[1], 1)];
+        let (mut box_, targets) = lying_pair(&centers, axis);
+        let target = |c: Point3<f64>, detection| lying_target(c, axis, detection);
         let planner = Planner::new(&cell, &spec, &g, targets.clone());
         assert!(planner.plan(0).is_err() && planner.plan(1).is_err());
         let away = nudge_direction(&cell, &targets, 0, ObstacleKind::Spring(1)).expect("away");
@@ -2718,25 +2732,12 @@ mod tests {
         let yaw = 30f64.to_radians();
         let axis = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
         let across = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
-        let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap();
         let centers = [
             Point3::new(0.0, -10.0, r),
             Point3::new(0.0, -10.0, r) + across * (2.0 * r + 0.5),
         ];
-        let poses = centers
-            .iter()
-            .map(|c| physics::to_camera_pose(&frame, c, &q))
-            .collect();
-        let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, poses);
-        let target = |c: Point3<f64>, detection| Target {
-            detection,
-            center: c,
-            axis,
-            grasp: c,
-            mode: GraspMode::Center,
-            theta_deg: 0.0,
-        };
-        let targets = vec![target(centers[0], 0), target(centers[1], 1)];
+        let (mut box_, targets) = lying_pair(&centers, axis);
+        let target = |c: Point3<f64>, detection| lying_target(c, axis, detection);
         let planner = Planner::new(&cell, &spec, &g, targets.clone());
         for i in 0..2 {
             match planner.plan(i) {
