@@ -38,6 +38,16 @@ fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
         "progress once per cycle, pick or stir"
     );
     assert_eq!(run.picked + run.left, 6, "{}", report.table());
+    // The springs left are listed where they lie, inside the box, none of them picked.
+    assert_eq!(run.left_springs.len(), run.left);
+    assert_eq!(
+        run.left_springs.iter().filter(|l| !l.detected).count(),
+        run.left_not_detected
+    );
+    for l in &run.left_springs {
+        assert!(l.wall_distance_mm > 0.0 && l.center_mm[2] > 0.0, "{l:?}");
+        assert!((0.0..=90.0).contains(&l.theta_deg), "{l:?}");
+    }
     let picked: Vec<usize> = run
         .attempts
         .iter()
@@ -46,6 +56,10 @@ fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
             Outcome::Failed { .. } => None,
         })
         .collect();
+    assert!(
+        run.left_springs.iter().all(|l| !picked.contains(&l.id)),
+        "a spring both picked and left"
+    );
     let distinct: BTreeSet<usize> = picked.iter().copied().collect();
     assert_eq!(
         distinct.len(),

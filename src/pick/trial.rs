@@ -789,6 +789,9 @@ pub struct RunReport {
     pub left: usize,
     /// Of those, not detected in the last image.
     pub left_not_detected: usize,
+    /// Where the springs left lie (the simulation's truth), so a run that did not empty the
+    /// box can be looked into.
+    pub left_springs: Vec<LeftSpring>,
     /// Why the run ended.
     pub end: String,
     /// Wall-clock time of pouring the pile, s.
@@ -810,6 +813,21 @@ impl RunReport {
         }
         out
     }
+}
+
+/// A spring left in the box at the end of a run, as the simulation knows it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LeftSpring {
+    /// Its number in the poured pile.
+    pub id: usize,
+    /// Centre, cell frame (box floor centre, z up), mm.
+    pub center_mm: [f64; 3],
+    /// Inclination of its axis from the floor, deg.
+    pub theta_deg: f64,
+    /// Distance from its centre to the nearest wall, mm.
+    pub wall_distance_mm: f64,
+    /// Whether the last detection found it (a detected centre within a coil radius).
+    pub detected: bool,
 }
 
 /// Times of one cycle (or their means over many), s.
@@ -918,6 +936,24 @@ impl TrialReport {
                 r.left_not_detected,
                 r.end
             ));
+            for l in &r.left_springs {
+                s.push_str(&format!(
+                    "{:>11} left: spring {} at ({:.0}, {:.0}, {:.0}) mm, theta {:.0} deg, {:.0} mm \
+                     from a wall, {}\n",
+                    "",
+                    l.id,
+                    l.center_mm[0],
+                    l.center_mm[1],
+                    l.center_mm[2],
+                    l.theta_deg,
+                    l.wall_distance_mm,
+                    if l.detected {
+                        "detected"
+                    } else {
+                        "not detected"
+                    }
+                ));
+            }
         }
         s.push_str(&format!(
             "per-trial success {:.1} %   per-spring success {:.1} %\nfailures:",
@@ -1635,11 +1671,19 @@ pub fn run_once(
     };
     // Springs left that the last detection did not find (centre within a spring radius).
     let radius = 0.5 * params.spring.outer_diameter_mm;
-    let left_not_detected = box_
-        .centers_in_cell()
+    let left_springs: Vec<LeftSpring> = box_
+        .true_springs()
         .iter()
-        .filter(|c| !last_targets.iter().any(|t| (t.center - *c).norm() < radius))
-        .count();
+        .enumerate()
+        .map(|(i, (c, axis, _))| LeftSpring {
+            id: box_.id(i),
+            center_mm: [c.x, c.y, c.z],
+            theta_deg: axis.z.abs().clamp(0.0, 1.0).asin().to_degrees(),
+            wall_distance_mm: nearest_wall(cell, c).0,
+            detected: last_targets.iter().any(|t| (t.center - *c).norm() < radius),
+        })
+        .collect();
+    let left_not_detected = left_springs.iter().filter(|l| !l.detected).count();
     let picked = attempts
         .iter()
         .filter(|a| matches!(a.outcome, Outcome::Picked { .. }))
@@ -1650,6 +1694,7 @@ pub fn run_once(
         picked,
         left: box_.len(),
         left_not_detected,
+        left_springs,
         attempts,
         stirs,
         end,
