@@ -408,19 +408,14 @@ pub fn plan_nudge(
 /// neighbour of the same length by more than the fingers' width and the end margin.
 pub const SLIDE_FREE_LENGTHS: f64 = 0.6;
 
-/// The shortest slide worth making, in free lengths: less leaves no room for the fingers
-/// beside the spring's end that came out.
-pub const SLIDE_MIN_FREE_LENGTHS: f64 = 0.5;
-
 /// Plans a slide of a lying spring (centre `center_mm`, unit `axis`, cell frame) along
 /// `sense` times its axis: the closed fingers, closing along the push so that their broad
 /// side meets the end face, come down `gap_mm` beyond the end the push starts from (the
 /// descent is guarded), a quarter of the coil's diameter above the floor, and push
 /// [`SLIDE_FREE_LENGTHS`] free lengths and the gap along the axis' horizontal direction,
-/// keeping `margin_mm` between the walls and both the tool and the spring's leading end (a
-/// push cut short by a wall ends there). `None` when the spring stands too steep to slide
-/// (more than 30 deg), the fingers do not fit down beyond the end, or the walls leave less
-/// than [`SLIDE_MIN_FREE_LENGTHS`] of the spring's length to push.
+/// keeping `margin_mm` from the walls (a push cut short by a wall ends there). `None` when
+/// the spring stands too steep to slide (more than 30 deg), the fingers do not fit down
+/// beyond the end, or the wall leaves less than half the push.
 #[must_use]
 #[allow(clippy::too_many_arguments)]
 pub fn plan_slide(
@@ -469,7 +464,7 @@ pub fn plan_slide(
         return None;
     }
     let full = SLIDE_FREE_LENGTHS * spec.free_length_mm + gap_mm;
-    // The longest push along `d` that keeps a point at `p` inside `+-l`.
+    // The longest push along `d` that keeps the tool inside the limits.
     let room = |p: f64, v: f64, l: f64| {
         if v > 1e-9 {
             (l - p) / v
@@ -479,21 +474,8 @@ pub fn plan_slide(
             f64::INFINITY
         }
     };
-    // The spring's leading end, its rim included, stops `margin_mm` short of the wall it
-    // heads for: pushed further, it jams there and the push only lifts the tool.
-    let lead = c + d * (0.5 * spec.free_length_mm * horizontal);
-    let rim = 0.5 * spec.outer_diameter_mm;
-    let (ex, ey) = (
-        0.5 * b.inner_size_mm[0] - margin_mm - rim * d.y.abs(),
-        0.5 * b.inner_size_mm[1] - margin_mm - rim * d.x.abs(),
-    );
-    let spring_room = gap_mm + room(lead.x, d.x, ex).min(room(lead.y, d.y, ey));
-    let length = full
-        .min(room(start.x, d.x, lx))
-        .min(room(start.y, d.y, ly))
-        .min(spring_room);
-    // Moved less than half its length, it still lies beside its neighbour.
-    if length < gap_mm + SLIDE_MIN_FREE_LENGTHS * spec.free_length_mm {
+    let length = full.min(room(start.x, d.x, lx)).min(room(start.y, d.y, ly));
+    if length < gap_mm + 0.5 * (full - gap_mm) {
         return None;
     }
     let end = start + d * length;
@@ -605,27 +587,19 @@ mod tests {
         assert!((plan.tool_yaw_rad() - (yaw - std::f64::consts::PI)).abs() < 1e-9);
         let [rx, ry] = plan.tool_reach_mm(&g);
         assert!(rx > 0.5 * g.palm_size_mm[0] * yaw.cos() && ry > 0.0);
-        // Near the wall it heads for, the push ends with the spring's leading end short of
-        // it; closer, the spring would not come out far enough, and there is no slide.
+        // Near the wall it heads for, the push ends short of it; closer, there is no room.
         let hx = 0.5 * cell.part_box.inner_size_mm[0];
         let along_x = nalgebra::Vector3::x();
-        let near = Point3::new(hx - 39.0, 0.0, 9.0);
+        let near = Point3::new(hx - 18.0, 0.0, 9.0);
         let cut = plan_slide(&cell, &spec, &g, &near, &along_x, 1.0, 3.0, 3.0).expect("room");
-        let moved = cut.end_mm[0] - cut.start_mm[0] - 3.0;
-        assert!((moved - 19.0).abs() < 1e-9, "{cut:?}");
-        assert!(near.x + 17.0 + moved <= hx - 3.0 + 1e-9);
-        for closer in [hx - 36.0, hx - 10.0] {
-            let c = Point3::new(closer, 0.0, 9.0);
-            assert_eq!(
-                plan_slide(&cell, &spec, &g, &c, &along_x, 1.0, 3.0, 3.0),
-                None,
-                "centre {closer}"
-            );
-        }
-        // Its tool keeps off the wall behind it too.
-        let back_wall = Point3::new(-hx + 22.0, 0.0, 9.0);
+        assert!(
+            cut.end_mm[0] + cut.tool_reach_mm(&g)[0] <= hx - 3.0 + 1e-9,
+            "{cut:?}"
+        );
+        assert!(cut.end_mm[0] - cut.start_mm[0] < SLIDE_FREE_LENGTHS * 34.0 + 3.0);
+        let closer = Point3::new(hx - 10.0, 0.0, 9.0);
         assert_eq!(
-            plan_slide(&cell, &spec, &g, &back_wall, &along_x, 1.0, 3.0, 3.0),
+            plan_slide(&cell, &spec, &g, &closer, &along_x, 1.0, 3.0, 3.0),
             None
         );
         // A steep spring is not slid.

@@ -1368,7 +1368,6 @@ pub fn run_once(
                 None
             };
             let mut record = None;
-            let shoved = nudge.is_some();
             if let Some((i, shove)) = nudge {
                 nudged.push(targets[i].center);
                 let what = match blocked_by.iter().find(|(j, _)| *j == i) {
@@ -1384,28 +1383,10 @@ pub fn run_once(
                         nudge_plan(&box_, cell, params, &targets[i], &away),
                         format!("nudging detection {d} away from {what}"),
                     ),
-                    Shove::Slide(sense) => {
-                        match slide_plan(&box_, cell, params, &targets[i], sense) {
-                            Some(plan) => (
-                                Some(plan),
-                                format!("sliding detection {d} along its axis from beside {what}"),
-                            ),
-                            // No room to slide it out (the walls too near both ends): drawn
-                            // sideways off its neighbour instead.
-                            None => (
-                                blocked_by
-                                    .iter()
-                                    .find(|(j, _)| *j == i)
-                                    .and_then(|&(_, kind)| nudge_direction(cell, &targets, i, kind))
-                                    .and_then(|away| {
-                                        nudge_plan(&box_, cell, params, &targets[i], &away)
-                                    }),
-                                format!(
-                                    "nudging detection {d} away from {what} (no room to slide it)"
-                                ),
-                            ),
-                        }
-                    }
+                    Shove::Slide(sense) => (
+                        slide_plan(&box_, cell, params, &targets[i], sense),
+                        format!("sliding detection {d} along its axis from beside {what}"),
+                    ),
                 };
                 if let Some(plan) = plan {
                     record = push_along(
@@ -1416,43 +1397,6 @@ pub fn run_once(
                         options,
                         plan,
                         format!("{why}: {how}"),
-                        attempts.len(),
-                        targets.len(),
-                    )?;
-                }
-            }
-            // No detection to nudge: steel that the surface shows along a wall and no
-            // detection explains (a spring the detector does not see there) is drawn off the
-            // wall, where no stir reaches.
-            if !shoved
-                && record.is_none()
-                && options.collision_check
-                && options.nudge
-                && !too_many_failures
-                && let Some((middle, top)) = wall_steel(cell, &params.spring, &surface)
-                    .into_iter()
-                    .find(|(m, _)| {
-                        !nudged
-                            .iter()
-                            .any(|p| (p.xy() - m.xy()).norm() < options.retry_radius_mm)
-                    })
-            {
-                nudged.push(middle);
-                let away = nearest_wall(cell, &middle).1;
-                if let Some(plan) =
-                    nudge_plan_at(&box_, cell, params, &middle, top, &[away.x, away.y, 0.0])
-                {
-                    record = push_along(
-                        &mut box_,
-                        &robot,
-                        cell,
-                        params,
-                        options,
-                        plan,
-                        format!(
-                            "{why}: nudging undetected steel at ({:.0}, {:.0}) mm off the box wall",
-                            middle.x, middle.y
-                        ),
                         attempts.len(),
                         targets.len(),
                     )?;
@@ -1763,30 +1707,11 @@ fn nudge_plan(
     target: &Target,
     away: &[f64; 3],
 ) -> Option<StirPlan> {
-    let r = 0.5 * params.spring.outer_diameter_mm;
-    nudge_plan_at(
-        box_,
-        cell,
-        params,
-        &target.center,
-        target.center.z + r,
-        away,
-    )
-}
-
-/// A nudge of whatever lies at `center_mm` with its top at `top_mm` (cell frame) along
-/// `away`, as [`nudge_plan`].
-fn nudge_plan_at(
-    box_: &SimPickCell,
-    cell: &Cell,
-    params: &Params,
-    center_mm: &Point3<f64>,
-    top_mm: f64,
-    away: &[f64; 3],
-) -> Option<StirPlan> {
     let g = &params.gripper;
     let margin = g.min_clearance_mm.max(1.0) + 2.0;
-    let mut plan = plan_nudge(cell, &params.spring, g, center_mm, top_mm, away, margin)?;
+    let r = 0.5 * params.spring.outer_diameter_mm;
+    let top = target.center.z + r;
+    let mut plan = plan_nudge(cell, &params.spring, g, &target.center, top, away, margin)?;
     plan.entry_tip_mm = box_.stir_entry_mm(&plan);
     if plan.entry_tip_mm <= plan.tip_height_mm + 0.1 {
         return None;
@@ -1930,71 +1855,6 @@ fn nearest_wall(cell: &Cell, c: &Point3<f64>) -> (f64, Vector3<f64>) {
     .min_by(|a, b| a.0.total_cmp(&b.0))
     .unwrap_or((f64::INFINITY, Vector3::zeros()))
 }
-
-/// Steel of the dense surface that no detection explains, lying along a wall: where a spring
-/// the detector does not see (against the wall, half hidden by it in one camera) keeps the
-/// box from emptying, and where no stir reaches. Clusters of `surface_mm` (cell frame, the
-/// planner's surface obstacles) whose points lie within [`WALL_STEEL_LINK_MM`] of each
-/// other, of at least [`WALL_STEEL_MIN_POINTS`] points, whose middle lies within a coil
-/// diameter and [`WALL_STEEL_REACH_MM`] of a wall; each as its middle (x, y, and its top
-/// less a coil radius) and its top, largest first.
-fn wall_steel(
-    cell: &Cell,
-    spec: &SpringSpec,
-    surface_mm: &[Point3<f64>],
-) -> Vec<(Point3<f64>, f64)> {
-    let n = surface_mm.len();
-    // Single-link clusters (a few hundred points at most: quadratic is fine).
-    let mut label: Vec<usize> = (0..n).collect();
-    fn root(label: &mut [usize], mut i: usize) -> usize {
-        while label[i] != i {
-            label[i] = label[label[i]];
-            i = label[i];
-        }
-        i
-    }
-    for i in 0..n {
-        for j in (i + 1)..n {
-            if (surface_mm[i] - surface_mm[j]).norm() <= WALL_STEEL_LINK_MM {
-                let (a, b) = (root(&mut label, i), root(&mut label, j));
-                if a != b {
-                    label[a] = b;
-                }
-            }
-        }
-    }
-    let mut clusters: std::collections::BTreeMap<usize, Vec<Point3<f64>>> =
-        std::collections::BTreeMap::new();
-    for (i, p) in surface_mm.iter().enumerate() {
-        let r = root(&mut label, i);
-        clusters.entry(r).or_default().push(*p);
-    }
-    let r = 0.5 * spec.outer_diameter_mm;
-    let mut out: Vec<(usize, Point3<f64>, f64)> = clusters
-        .into_values()
-        .filter(|c| c.len() >= WALL_STEEL_MIN_POINTS)
-        .filter_map(|c| {
-            let k = c.len() as f64;
-            let (sx, sy) = c.iter().fold((0.0, 0.0), |(x, y), p| (x + p.x, y + p.y));
-            let top = c.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
-            let middle = Point3::new(sx / k, sy / k, (top - r).max(r));
-            (nearest_wall(cell, &middle).0 <= spec.outer_diameter_mm + WALL_STEEL_REACH_MM)
-                .then_some((c.len(), middle, top))
-        })
-        .collect();
-    out.sort_by_key(|c| std::cmp::Reverse(c.0));
-    out.into_iter().map(|(_, m, t)| (m, t)).collect()
-}
-
-/// Surface points this close belong to one piece of steel ([`wall_steel`]), mm: a little
-/// over the diagonal of the surface's voxels.
-const WALL_STEEL_LINK_MM: f64 = 6.0;
-/// The fewest surface points a piece of steel by a wall needs ([`wall_steel`]): the top of
-/// a spring seen along a wall gives dozens, a stray mismatch one or two.
-const WALL_STEEL_MIN_POINTS: usize = 12;
-/// A piece of steel counts as lying along a wall when its middle is within a coil diameter
-/// and this much of it, mm ([`wall_steel`]).
-const WALL_STEEL_REACH_MM: f64 = 6.0;
 
 /// How far a nudge presses the closed fingers into the spring under them, mm: the arm's
 /// force control then holds them down on it with a few newtons.
@@ -2642,49 +2502,6 @@ mod tests {
         assert!(again.plan(0).is_ok(), "{:?}", again.plan(0));
     }
 
-    #[test]
-    fn steel_along_a_wall_that_no_detection_explains_is_found_and_strays_are_not() {
-        let cell = Cell::paper();
-        let spec = SpringSpec::paper();
-        let hy = 0.5 * cell.part_box.inner_size_mm[1];
-        // The top of a spring lying along the +y wall: a 30 x 9 mm patch, 15-18 mm up, on a
-        // 3 mm grid; the same in the middle of the box; and a few stray points by a wall.
-        let patch = |x0: f64, y0: f64| -> Vec<Point3<f64>> {
-            (0..10)
-                .flat_map(|i| {
-                    (0..3).map(move |j| {
-                        let y = y0 + 3.0 * f64::from(j);
-                        Point3::new(x0 + 3.0 * f64::from(i), y, 18.0 - (y - y0 - 3.0).abs())
-                    })
-                })
-                .collect()
-        };
-        let mut surface = patch(-10.0, hy - 12.0);
-        surface.extend(patch(-20.0, -5.0));
-        surface.extend((0..4).map(|i| Point3::new(60.0 + 3.0 * f64::from(i), -hy + 4.0, 8.0)));
-        let found = wall_steel(&cell, &spec, &surface);
-        assert_eq!(found.len(), 1, "{found:?}");
-        let (middle, top) = found[0];
-        assert!((middle.x - 3.5).abs() < 1e-9 && (middle.y - (hy - 9.0)).abs() < 1e-9);
-        assert!((top - 18.0).abs() < 1e-9 && (middle.z - 9.0).abs() < 1e-9);
-        let (distance, inward) = nearest_wall(&cell, &middle);
-        assert!((distance - 9.0).abs() < 1e-9);
-        assert_eq!(inward, Vector3::new(0.0, -1.0, 0.0));
-        // Drawn off that wall, the nudge starts on the steel.
-        let plan = plan_nudge(
-            &cell,
-            &spec,
-            &GripperConfig::default(),
-            &middle,
-            top,
-            &[0.0, -1.0, 0.0],
-            3.0,
-        )
-        .expect("a nudge off the wall");
-        assert!((plan.start_mm[0] - middle.x).abs() < 1e-9);
-        assert!(plan.end_mm[1] < plan.start_mm[1] - 9.0);
-    }
-
     /// A lying spring at `c` (cell frame) along `axis`, as a detection that knows it exactly.
     fn lying_target(c: Point3<f64>, axis: Vector3<f64>, detection: usize) -> Target {
         Target {
@@ -2715,28 +2532,20 @@ mod tests {
     }
 
     #[test]
-    fn a_pair_too_near_a_wall_to_slide_is_nudged_apart_sideways() {
+    fn a_touching_pair_is_nudged_apart_sideways() {
         let cell = Cell::paper();
         let spec = SpringSpec::paper();
         let g = GripperConfig::default();
         let r = 0.5 * spec.outer_diameter_mm;
         let hy = 0.5 * cell.part_box.inner_size_mm[1];
         // Side by side along y, 0.5 mm of air between the coils, their -y ends 14 mm from
-        // the wall (the end of run 1 of the trial's pile 6): the fingers do not fit down
-        // beyond those ends, and pushed from the other end they would meet the wall at once.
+        // the wall (the end of run 1 of the trial's pile 6): no finger fits between them.
         let axis = Vector3::y();
         let y = -hy + 14.0 + 0.5 * spec.free_length_mm;
         let centers = [
             Point3::new(29.0, y, r),
             Point3::new(29.0 + 2.0 * r + 0.5, y, r),
         ];
-        for sense in [1.0, -1.0] {
-            assert_eq!(
-                plan_slide(&cell, &spec, &g, &centers[0], &axis, sense, 3.0, 3.0),
-                None,
-                "no slide {sense}"
-            );
-        }
         let (mut box_, targets) = lying_pair(&centers, axis);
         let target = |c: Point3<f64>, detection| lying_target(c, axis, detection);
         let planner = Planner::new(&cell, &spec, &g, targets.clone());
