@@ -465,16 +465,9 @@ pub fn plan_slide(
     }
     let full = SLIDE_FREE_LENGTHS * spec.free_length_mm + gap_mm;
     // The longest push along `d` that keeps the tool inside the limits.
-    let room = |p: f64, v: f64, l: f64| {
-        if v > 1e-9 {
-            (l - p) / v
-        } else if v < -1e-9 {
-            (-l - p) / v
-        } else {
-            f64::INFINITY
-        }
-    };
-    let length = full.min(room(start.x, d.x, lx)).min(room(start.y, d.y, ly));
+    let length = full
+        .min(room_along_mm(start.x, d.x, lx))
+        .min(room_along_mm(start.y, d.y, ly));
     if length < gap_mm + 0.5 * (full - gap_mm) {
         return None;
     }
@@ -482,6 +475,17 @@ pub fn plan_slide(
     plan.start_mm = [start.x, start.y, tip];
     plan.end_mm = [end.x, end.y, tip];
     Some(plan)
+}
+
+/// How far a point at `p` (one coordinate, mm) can move at `v` per unit of travel before it
+/// leaves `-limit_mm..=limit_mm`, in units of travel; infinite when `v` is about 0.
+#[must_use]
+pub fn room_along_mm(p: f64, v: f64, limit_mm: f64) -> f64 {
+    if v.abs() < 1e-9 {
+        f64::INFINITY
+    } else {
+        (limit_mm * v.signum() - p) / v
+    }
 }
 
 impl StirPlan {

@@ -20,7 +20,7 @@ use super::plan::{
     DenseSurface, GraspPlan, NoGrasp, Planner, SurfaceEvidence, highlight_points, resting,
     targets_in_cell,
 };
-use super::stir::{StirPlan, SweepLine, plan_nudge, plan_slide, plan_stir};
+use super::stir::{StirPlan, SweepLine, plan_nudge, plan_slide, plan_stir, room_along_mm};
 use crate::calib::StereoRig;
 use crate::params::{Params, SpringSpec};
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
@@ -1767,14 +1767,7 @@ fn slide_sense(
     let (hx, hy) = (0.5 * bx.inner_size_mm[0], 0.5 * bx.inner_size_mm[1]);
     let room = |s: f64| {
         let v = ai * s;
-        let to = |p: f64, v: f64, h: f64| {
-            if v.abs() < 1e-9 {
-                f64::INFINITY
-            } else {
-                ((h * v.signum()) - p) / v
-            }
-        };
-        to(a.center.x, v.x, hx).min(to(a.center.y, v.y, hy))
+        room_along_mm(a.center.x, v.x, hx).min(room_along_mm(a.center.y, v.y, hy))
     };
     Some(if room(1.0) >= room(-1.0) { 1.0 } else { -1.0 })
 }

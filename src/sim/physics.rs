@@ -496,21 +496,16 @@ pub fn stir(
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, cell);
     let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
-    let turn = Rotation3::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
+    // The tool's turn about the vertical (exactly the identity for yaw 0).
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
+    let rot = Rotation::from_xyzw(turn.i as f32, turn.j as f32, turn.k as f32, turn.w as f32);
     let parts: Vec<(Pose, SharedShape)> = stir
         .boxes_mm
         .iter()
         .map(|(c, h)| {
-            let pose = if stir.yaw_rad == 0.0 {
-                Pose::from_translation(v(c[0], c[1], c[2]))
-            } else {
-                let t = turn * Vector3::new(c[0], c[1], c[2]);
-                let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
-                let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32);
-                Pose::from_parts(v(t.x, t.y, t.z), rot)
-            };
+            let t = turn * Vector3::new(c[0], c[1], c[2]);
             (
-                pose,
+                Pose::from_parts(v(t.x, t.y, t.z), rot),
                 SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
             )
         })
