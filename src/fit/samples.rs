@@ -16,7 +16,8 @@ use std::path::Path;
 /// One measured sample, a row of the samples file.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MeasuredSample {
-    /// Measured parallax of the group's corresponding point, px, uncorrected.
+    /// Measured parallax of the group's corresponding point, px, before equation (8) (with
+    /// `pose.specular_parallax` on, plus the optics' parallax error: what equation (8) corrects).
     pub disparity_px: f64,
     /// Direction of the group, degrees in [-90, 90].
     pub phi_deg: f64,
@@ -42,9 +43,11 @@ impl MeasuredSample {
         true_height_mm: f64,
     ) -> Self {
         let ft = focal_baseline_px_mm;
-        let depth_shift_mm = ft / spring.disparity_px - ft / spring.corrected_disparity_px;
+        // With the optics' parallax model on, equation (8) corrects the modelled parallax.
+        let base_px = spring.disparity_px + spring.specular_parallax_px.unwrap_or(0.0);
+        let depth_shift_mm = ft / base_px - ft / spring.corrected_disparity_px;
         Self {
-            disparity_px: spring.disparity_px,
+            disparity_px: base_px,
             phi_deg: spring.phi_deg,
             height_mm: spring.height_mm - depth_shift_mm,
             true_height_mm,
@@ -160,9 +163,15 @@ mod tests {
     #[test]
     fn a_corrected_detection_gives_back_its_uncorrected_measurement() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let params =
+        let mut params =
             crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
         assert!(params.pose.apply_parallax_correction);
+        // Equation (8) alone, with the paper's coefficients (the preset models the optics).
+        params.pose.specular_parallax = false;
+        let paper = crate::vision::pose::PoseConfig::default();
+        params.pose.parallax_a_px_per_deg = paper.parallax_a_px_per_deg;
+        params.pose.parallax_b = paper.parallax_b;
+        params.pose.parallax_c_px = paper.parallax_c_px;
         let rig = crate::calib::StereoRig::paper_env_a();
         let (l, r) = crate::camera::load_pair(
             &root.join("assets/scenes/single-inclined/left.png"),
@@ -193,6 +202,41 @@ mod tests {
         let target = sample.parallax_sample().target_disparity_px;
         assert!(
             (target - corrected.corrected_disparity_px).abs() < 1e-6,
+            "{target}"
+        );
+    }
+
+    /// With the optics model on, equation (8) corrects the measured parallax plus the optics'
+    /// error: a sample must start from that sum, so that fitting `a, b, c` to it fits what the
+    /// model leaves.
+    #[test]
+    fn with_the_optics_model_a_sample_starts_from_the_modelled_parallax() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut params =
+            crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
+        assert!(params.pose.specular_parallax);
+        params.pose.parallax_c_px = 0.7;
+        let rig = crate::calib::StereoRig::paper_env_a();
+        let (l, r) = crate::camera::load_pair(
+            &root.join("assets/scenes/single-inclined/left.png"),
+            &root.join("assets/scenes/single-inclined/right.png"),
+        )
+        .unwrap();
+        let pipeline = crate::vision::Pipeline::new(&rig, params).unwrap();
+        let ft = pipeline.rig().focal_px * pipeline.rig().baseline_mm;
+        let spring = &pipeline.run(&l.image, &r.image).unwrap().springs[0];
+        let bias = spring.specular_parallax_px.expect("the optics model ran");
+        assert!(bias.abs() > 0.05, "bias {bias}");
+        // Equation (8) added exactly c to the modelled parallax.
+        assert!(
+            (spring.corrected_disparity_px - (spring.disparity_px + bias + 0.7)).abs() < 1e-9,
+            "{spring:?}"
+        );
+        let sample = MeasuredSample::from_spring(spring, ft, spring.height_mm);
+        assert!((sample.disparity_px - (spring.disparity_px + bias)).abs() < 1e-9);
+        let target = sample.parallax_sample().target_disparity_px;
+        assert!(
+            (target - spring.corrected_disparity_px).abs() < 1e-6,
             "{target}"
         );
     }

@@ -573,10 +573,17 @@ pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Sectio
                 " (which end is higher is not known)"
             }
         ),
-        format!(
-            "parallax {:.2} px, after eq. (8) {:.2} px, surface depth {:.1} mm",
-            s.disparity_px, s.corrected_disparity_px, s.surface_depth_mm
-        ),
+        match s.specular_parallax_px {
+            Some(optics) => format!(
+                "parallax {:.2} px, {optics:+.2} px from the optics model, after eq. (8) {:.2} \
+                 px, surface depth {:.1} mm",
+                s.disparity_px, s.corrected_disparity_px, s.surface_depth_mm
+            ),
+            None => format!(
+                "parallax {:.2} px, after eq. (8) {:.2} px, surface depth {:.1} mm",
+                s.disparity_px, s.corrected_disparity_px, s.surface_depth_mm
+            ),
+        },
         format!(
             "theta from the image {}, from stereo {}",
             s.theta_acos_deg

@@ -14,6 +14,7 @@ pub mod grouping;
 pub mod highlights;
 pub mod output;
 pub mod pose;
+pub mod specular;
 pub mod stereo;
 
 pub use output::{Detections, ImageRef, Spring, SpringKind, Timings};

@@ -135,6 +135,10 @@ pub struct Spring {
     /// (`pose.refine_ends`); `null` when they were not used.
     #[serde(default)]
     pub ends_shift_mm: Option<f64>,
+    /// The optics' parallax error added to `disparity_px` before equation (8), px
+    /// (`pose.specular_parallax`); absent when not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub specular_parallax_px: Option<f64>,
     /// The spring in the left image.
     pub left: ImageRef,
     /// The spring in the right image.
@@ -194,6 +198,7 @@ fn spring_from(
         theta_stereo_deg: pose.theta_stereo_deg,
         axis_sign_known: pose.axis_sign_known,
         ends_shift_mm: pose.ends_shift_mm,
+        specular_parallax_px: pose.specular_parallax_px,
         left,
         right,
     }
@@ -508,6 +513,7 @@ mod tests {
             theta_stereo_deg: None,
             axis_sign_known: true,
             ends_shift_mm: None,
+            specular_parallax_px: None,
             left: image_ref(),
             right: image_ref(),
         };

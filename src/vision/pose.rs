@@ -73,6 +73,11 @@ pub struct PoseConfig {
     /// the surface normal halves the directions to the camera and to the light. `null`: at the
     /// cameras (the paper's assumption; a light 70 mm beside them moves highlights about 0.4 mm).
     pub light_mm: Option<[f64; 3]>,
+    /// Beyond the paper: work out each side highlight's parallax error from the optics (the
+    /// two cameras' mirror points on its turn, for the light at `light_mm`, or halfway
+    /// between the cameras when that is `null`) and add it before equation (8), whose
+    /// coefficients then fit only what is left (`vision::specular`).
+    pub specular_parallax: bool,
     /// Beyond the paper: move a side spring along its axis to where its silhouette's two ends
     /// are, when both stand out against a uniform background (`vision::ends`). The highlights
     /// alone place the centre only to about half a pitch along the axis.
@@ -116,6 +121,7 @@ impl Default for PoseConfig {
             inner_wall_min_curvature: 0.02,
             inner_wall_min_theta_deg: 20.0,
             light_mm: None,
+            specular_parallax: false,
             refine_ends: true,
             ends_min_contrast: 12.0,
             ends_tolerance_mm: 0.8,
@@ -230,6 +236,9 @@ pub struct Pose {
     /// How far the silhouette's ends moved the centre along `axis`, mm (`vision::ends`);
     /// `None` when they were not used.
     pub ends_shift_mm: Option<f64>,
+    /// The optics' parallax error added to `disparity_px` before equation (8), px
+    /// (`PoseConfig::specular_parallax`); `None` when not used.
+    pub specular_parallax_px: Option<f64>,
 }
 
 /// A horizontal unit vector in the reference plane for an image direction `angle_rad`, and the
@@ -309,7 +318,11 @@ fn robust_line(
     None
 }
 
-/// Estimates the pose of a spring seen as a pair of corresponding side-highlight groups.
+/// Estimates the pose of a spring seen as a pair of corresponding side-highlight groups. With
+/// `config.specular_parallax` the first estimate is refined twice: each corresponding
+/// highlight's parallax error is worked out from the optics for the pose found so far
+/// ([`super::specular::disparity_bias_px`]) and added before equation (8), which then corrects
+/// only what the optics model leaves.
 #[must_use]
 #[allow(clippy::too_many_arguments)]
 pub fn side_pose(
@@ -321,13 +334,84 @@ pub fn side_pose(
     right_highlights: &[Highlight],
     found: &GroupMatch,
 ) -> Option<Pose> {
+    let solve = |biases: Option<&SpecularBiases>| {
+        solve_side_pose(
+            rig,
+            spring,
+            config,
+            left_group,
+            left_highlights,
+            right_highlights,
+            found,
+            biases,
+        )
+    };
+    let mut pose = solve(None)?;
+    if !config.specular_parallax {
+        return Some(pose);
+    }
+    let light = config
+        .light_mm
+        .map_or(Point3::new(0.5 * rig.baseline_mm, 0.0, 0.0), Point3::from);
+    for _ in 0..2 {
+        let bias_at = |left_px: [f64; 2]| {
+            super::specular::disparity_bias_px(
+                rig,
+                spring,
+                &pose.center,
+                &pose.axis,
+                &Point2::from(left_px),
+                &light,
+            )
+        };
+        let per_pair: Vec<Option<f64>> = found
+            .pairs
+            .iter()
+            .map(|&(l, _)| bias_at(left_highlights[l].centroid_px))
+            .collect();
+        let known: Vec<f64> = per_pair.iter().flatten().copied().collect();
+        let mean_px = if known.is_empty() {
+            bias_at(found.left_point_px)
+        } else {
+            Some(known.iter().sum::<f64>() / known.len() as f64)
+        };
+        let Some(mean_px) = mean_px else {
+            return Some(pose);
+        };
+        let biases = SpecularBiases { per_pair, mean_px };
+        pose = solve(Some(&biases))?;
+    }
+    Some(pose)
+}
+
+/// The optics' parallax errors of a group's corresponding highlights, px: one per pair
+/// (`None` where the model found no mirror point) and their mean, for the corresponding point.
+struct SpecularBiases {
+    per_pair: Vec<Option<f64>>,
+    mean_px: f64,
+}
+
+/// [`side_pose`] with the optics' parallax errors given (`None`: the paper's equation (8) alone).
+#[allow(clippy::too_many_arguments)]
+fn solve_side_pose(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    config: &PoseConfig,
+    left_group: &HighlightGroup,
+    left_highlights: &[Highlight],
+    right_highlights: &[Highlight],
+    found: &GroupMatch,
+    biases: Option<&SpecularBiases>,
+) -> Option<Pose> {
     let n = rig.reference_plane.normal_vector();
     let (h_image, x_axis) = plane_direction(rig, left_group.direction_rad);
     let phi_deg = phi_of(&h_image, &x_axis, &n);
     let disparity_px = found.disparity_px();
+    let mean_bias_px = biases.map_or(0.0, |b| b.mean_px);
+    // The parallax equation (8) corrects: the measured one, plus the optics' error if known.
+    let base_px = disparity_px + mean_bias_px;
     // The depth before the tilt terms, which need theta: for the length of equation (11).
-    let depth = rig.depth_mm(config.corrected_disparity_px(disparity_px, phi_deg))?;
-
+    let depth = rig.depth_mm(config.corrected_disparity_px(base_px, phi_deg))?;
     // Equations (10)-(11): theta = acos(d_plane / d_real). `d_real`, the true length of the
     // part of the spring the group spans, is the number of pitches it spans times the pitch,
     // so a group that lost its end highlights to occlusion still gives the right angle.
@@ -348,12 +432,16 @@ pub fn side_pose(
     let points: Vec<Point3<f64>> = found
         .pairs
         .iter()
-        .filter_map(|&(l, r)| {
+        .enumerate()
+        .filter_map(|(k, &(l, r))| {
             let (pl, pr) = (
                 left_highlights[l].centroid_px,
                 right_highlights[r].centroid_px,
             );
-            let d = config.corrected_disparity_px(pl[0] - pr[0], phi_deg);
+            let bias = biases
+                .and_then(|b| b.per_pair.get(k).copied().flatten())
+                .unwrap_or(mean_bias_px);
+            let d = config.corrected_disparity_px(pl[0] - pr[0] + bias, phi_deg);
             let z = rig.depth_mm(d)?;
             Some(rig.back_project(Point2::new(pl[0], 0.5 * (pl[1] + pr[1])), z))
         })
@@ -381,7 +469,7 @@ pub fn side_pose(
     let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2);
     let axis = (h_image * (sign * theta.cos()) - n * theta.sin()).normalize();
     // The tilt terms of the correction, now that theta is known.
-    let corrected = config.corrected_disparity_tilted_px(disparity_px, phi_deg, theta.to_degrees());
+    let corrected = config.corrected_disparity_tilted_px(base_px, phi_deg, theta.to_degrees());
     let depth = rig.depth_mm(corrected)?;
     let surface = rig.back_project(Point2::from(found.left_point_px), depth);
     let light = config.light_mm.map(Point3::from);
@@ -399,6 +487,7 @@ pub fn side_pose(
         theta_stereo_deg: theta_stereo,
         axis_sign_known,
         ends_shift_mm: None,
+        specular_parallax_px: biases.map(|b| b.mean_px),
     })
 }
 
@@ -610,6 +699,7 @@ pub fn end_face_pose(
         theta_stereo_deg: theta_stereo,
         axis_sign_known: theta_stereo.is_some(),
         ends_shift_mm: None,
+        specular_parallax_px: None,
     })
 }
 
@@ -753,6 +843,64 @@ mod tests {
                 if theta_deg >= 45.0 {
                     assert!(plain_mm > 0.5, "{hand:?} theta {theta_deg}: {plain_mm:.3}");
                 }
+            }
+        }
+    }
+
+    /// The optics model of `vision::specular` against the simulator's own wire: for each
+    /// camera, its mirror point found on the sampled centreline of `sim::spring` (the right
+    /// camera's by moving the scene so that camera sits at the origin) must be where
+    /// `mirror_points` puts it, given only the left highlight's pixel and the pose; and the
+    /// parallax error it gives must be the difference of the two views.
+    #[test]
+    fn the_specular_model_finds_the_simulated_wires_mirror_points() {
+        let rig = RectifiedRig::new(&StereoRig::paper_env_a()).unwrap();
+        let light = Point3::new(25.5, -70.0, 0.0);
+        let shift = Vector3::new(rig.baseline_mm, 0.0, 0.0);
+        let center = Point3::new(30.0, 10.0, 760.0);
+        for hand in [
+            crate::params::CoilHand::Right,
+            crate::params::CoilHand::Left,
+        ] {
+            let spec = SpringSpec {
+                hand,
+                ..SpringSpec::paper()
+            };
+            for (theta_deg, heading_deg) in
+                [(0.0_f64, 0.0_f64), (0.0, 90.0), (25.0, 40.0), (50.0, -60.0)]
+            {
+                let (t, h) = (theta_deg.to_radians(), heading_deg.to_radians());
+                let tilt = nalgebra::Rotation3::rotation_between(
+                    &Vector3::z(),
+                    &Vector3::new(t.cos() * h.cos(), t.cos() * h.sin(), -t.sin()),
+                )
+                .unwrap();
+                let rotation = tilt * nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.7);
+                let axis = rotation * Vector3::z();
+                let left = true_highlight(&spec, &center, &rotation, Some(&light));
+                let right =
+                    true_highlight(&spec, &(center - shift), &rotation, Some(&(light - shift)))
+                        + shift;
+                let left_px = rig.project_left(&left);
+                let (l, r) = crate::vision::specular::mirror_points(
+                    &rig, &spec, &center, &axis, &left_px, &light,
+                )
+                .unwrap();
+                let what = format!("{hand:?} theta {theta_deg} heading {heading_deg}");
+                assert!((l - left).norm() < 0.02, "{what}: left {l:?} vs {left:?}");
+                assert!(
+                    (r - right).norm() < 0.02,
+                    "{what}: right {r:?} vs {right:?}"
+                );
+                let bias = crate::vision::specular::disparity_bias_px(
+                    &rig, &spec, &center, &axis, &left_px, &light,
+                )
+                .unwrap();
+                let expected = rig.project_right(&right).x - rig.project_right(&left).x;
+                assert!(
+                    (bias - expected).abs() < 0.05,
+                    "{what}: bias {bias} vs {expected}"
+                );
             }
         }
     }
