@@ -67,7 +67,20 @@ pub struct EndFace {
     pub area_px: f64,
 }
 
+/// Widest gap, degrees around the fitted centre, that a ring broken open may have between the
+/// ends of its outer rim (see [`fit_one`]).
+const MAX_RIM_GAP_DEG: f64 = 120.0;
+/// Largest share of its ellipse that a ring broken open may fill with lit pixels: a ground end
+/// face is an annulus about a wire wide, a blob of other highlights fills far more.
+const MAX_RING_FILL: f64 = 0.5;
+
 /// Fits one ellipse to the rim of an end-face highlight. `None` when the fit is rejected.
+///
+/// A ground end face lit from one side can be broken open where its face turns from the light:
+/// the highlight is then a C whose boundary runs round both the outer and the inner rim, and no
+/// ellipse fits it. When the whole boundary is rejected, the outer rim alone is tried: the
+/// boundary's convex hull, accepted only for a thin ring (lit pixels at most
+/// `MAX_RING_FILL` of the ellipse) open by at most `MAX_RIM_GAP_DEG`.
 ///
 /// # Errors
 /// [`VisionError::OpenCv`] when OpenCV's `fitEllipse` fails.
@@ -83,8 +96,51 @@ pub fn fit_one(
         .iter()
         .map(|p| Point2f::new(p[0], p[1]))
         .collect();
+    if let Some(face) = fit_points(&points, highlight, config)? {
+        return Ok(Some(face));
+    }
+    let mut hull: Vector<Point2f> = Vector::new();
+    opencv::imgproc::convex_hull(&points, &mut hull, false, true)
+        .map_err(VisionError::opencv("the convex hull of an end face"))?;
+    if hull.len() < config.min_points.min(12) {
+        return Ok(None);
+    }
+    let Some(face) = fit_points(&hull, highlight, config)? else {
+        return Ok(None);
+    };
+    let fill = highlight.lit_area_px
+        / (std::f64::consts::PI * face.semi_major_px * face.semi_minor_px).max(1e-9);
+    let ring = fill <= MAX_RING_FILL && largest_gap_deg(&hull, face.center_px) <= MAX_RIM_GAP_DEG;
+    Ok(ring.then_some(face))
+}
+
+/// The widest angle, degrees, between neighbouring `points` seen from `center`.
+fn largest_gap_deg(points: &Vector<Point2f>, center: [f64; 2]) -> f64 {
+    let mut angles: Vec<f64> = points
+        .iter()
+        .map(|p| (f64::from(p.y) - center[1]).atan2(f64::from(p.x) - center[0]))
+        .collect();
+    angles.sort_by(f64::total_cmp);
+    let (Some(first), Some(last)) = (angles.first(), angles.last()) else {
+        return 360.0;
+    };
+    let wrap = first + std::f64::consts::TAU - last;
+    angles
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(wrap, f64::max)
+        .to_degrees()
+}
+
+/// Fits an ellipse to `points` on the rim of `highlight` and judges it by their distances from
+/// it. `None` when the fit is rejected.
+fn fit_points(
+    points: &Vector<Point2f>,
+    highlight: &Highlight,
+    config: &EllipseConfig,
+) -> Result<Option<EndFace>, VisionError> {
     let rect =
-        opencv::imgproc::fit_ellipse(&points).map_err(VisionError::opencv("fitting an ellipse"))?;
+        opencv::imgproc::fit_ellipse(points).map_err(VisionError::opencv("fitting an ellipse"))?;
     // OpenCV's RotatedRect: size.width is the axis along `angle` (degrees, clockwise in image).
     let (w, h) = (f64::from(rect.size.width), f64::from(rect.size.height));
     let angle = f64::from(rect.angle).to_radians();
@@ -103,14 +159,14 @@ pub fn fit_one(
     let center = [f64::from(rect.center.x), f64::from(rect.center.y)];
     let (s, c) = major_axis.sin_cos();
     let mut residual = 0.0;
-    for p in &highlight.boundary_px {
-        let (dx, dy) = (f64::from(p[0]) - center[0], f64::from(p[1]) - center[1]);
+    for p in points {
+        let (dx, dy) = (f64::from(p.x) - center[0], f64::from(p.y) - center[1]);
         let (x, y) = (c * dx + s * dy, -s * dx + c * dy);
         let r = ((x / semi_major).powi(2) + (y / semi_minor).powi(2)).sqrt();
         // Distance along the ray, scaled back to pixels.
         residual += ((r - 1.0) * (x * x + y * y).sqrt() / r.max(1e-9)).abs();
     }
-    residual /= highlight.boundary_px.len() as f64;
+    residual /= points.len().max(1) as f64;
     let residual = (residual - 0.5).max(0.0);
     if semi_minor / semi_major < config.min_axis_ratio || residual > config.max_residual_px {
         return Ok(None);
@@ -196,6 +252,58 @@ mod tests {
             f.major_axis_rad
         );
         assert!(f.residual_px < 0.5, "{}", f.residual_px);
+    }
+
+    /// A ring broken open (a ground end face dim where it turns from the light) is fitted on
+    /// its outer rim; a solid blob of the same outline, or a ring open by half a turn, is not
+    /// taken for an end face.
+    #[test]
+    fn fits_a_ring_broken_open_by_its_outer_rim() {
+        let (cx, cy, a, b, angle) = (160.3_f64, 118.7_f64, 58.0_f64, 50.0_f64, 0.3_f64);
+        let shape = |gap_deg: f64, solid: bool| {
+            let (s, c) = angle.sin_cos();
+            GrayImage::from_fn(320, 240, |x, y| {
+                let (dx, dy) = (f64::from(x) - cx, f64::from(y) - cy);
+                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                let r_out = (u / a).powi(2) + (v / b).powi(2);
+                let r_in = (u / (a - 9.0)).powi(2) + (v / (b - 9.0)).powi(2);
+                let in_gap = v.atan2(u).to_degrees().abs() < 0.5 * gap_deg;
+                let lit = r_out <= 1.0 && (solid || r_in > 1.0) && !in_gap;
+                image::Luma([if lit { 255 } else { 0 }])
+            })
+        };
+        let faces = |image: &GrayImage| {
+            let hs = extract(image, &HighlightConfig::default()).unwrap();
+            fit_end_faces(&hs, &EllipseConfig::default()).unwrap()
+        };
+        let open = faces(&shape(60.0, false));
+        assert_eq!(open.len(), 1, "{open:?}");
+        let f = &open[0];
+        assert!((f.center_px[0] - cx).abs() < 0.7, "{:?}", f.center_px);
+        assert!((f.center_px[1] - cy).abs() < 0.7, "{:?}", f.center_px);
+        assert!((f.semi_major_px - a).abs() < 1.0, "{}", f.semi_major_px);
+        assert!((f.semi_minor_px - b).abs() < 1.0, "{}", f.semi_minor_px);
+        // The whole boundary of the C does not fit: only the fallback finds it.
+        let hs = extract(&shape(60.0, false), &HighlightConfig::default()).unwrap();
+        let c_shape = hs
+            .items
+            .iter()
+            .find(|h| h.class == HighlightClass::EndFace)
+            .unwrap();
+        let all: Vector<Point2f> = c_shape
+            .boundary_px
+            .iter()
+            .map(|p| Point2f::new(p[0], p[1]))
+            .collect();
+        assert!(
+            fit_points(&all, c_shape, &EllipseConfig::default())
+                .unwrap()
+                .is_none()
+        );
+        // A solid blob with the same gap fills its ellipse; a ring open by 180 deg is a C too
+        // wide to be sure of.
+        assert!(faces(&shape(60.0, true)).is_empty());
+        assert!(faces(&shape(180.0, false)).is_empty());
     }
 
     #[test]
