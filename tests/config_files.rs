@@ -29,12 +29,16 @@ fn committed_paper_cell_is_the_builtin_one() {
 }
 
 #[test]
-fn the_simulation_preset_loads_and_models_the_optics() {
+fn the_fitted_simulation_preset_loads_and_corrects() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring-sim.json");
     let params = Params::load(&path).unwrap();
     assert_eq!(params.spring, Params::paper().spring);
     assert!(params.pose.apply_parallax_correction);
-    // The parallax error comes from the optics model, which needs the cell's light.
-    assert!(params.pose.specular_parallax);
+    assert!(
+        params.pose.parallax_e_px > 0.5,
+        "the convex-mirror term should be fitted"
+    );
+    // The optics model is there to try; the trial does better with the fitted terms.
+    assert!(!params.pose.specular_parallax);
     assert_eq!(params.pose.light_mm, Some([25.5, -70.0, 0.0]));
 }

@@ -163,15 +163,11 @@ mod tests {
     #[test]
     fn a_corrected_detection_gives_back_its_uncorrected_measurement() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let mut params =
+        let params =
             crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
         assert!(params.pose.apply_parallax_correction);
-        // Equation (8) alone, with the paper's coefficients (the preset models the optics).
-        params.pose.specular_parallax = false;
-        let paper = crate::vision::pose::PoseConfig::default();
-        params.pose.parallax_a_px_per_deg = paper.parallax_a_px_per_deg;
-        params.pose.parallax_b = paper.parallax_b;
-        params.pose.parallax_c_px = paper.parallax_c_px;
+        // Equation (8) alone.
+        assert!(!params.pose.specular_parallax);
         let rig = crate::calib::StereoRig::paper_env_a();
         let (l, r) = crate::camera::load_pair(
             &root.join("assets/scenes/single-inclined/left.png"),
@@ -214,8 +210,14 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut params =
             crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
-        assert!(params.pose.specular_parallax);
+        // The optics model with equation (8) adding a constant only.
+        params.pose.specular_parallax = true;
+        params.pose.parallax_a_px_per_deg = 0.0;
+        params.pose.parallax_b = 0.0;
         params.pose.parallax_c_px = 0.7;
+        params.pose.parallax_e_px = 0.0;
+        params.pose.parallax_g_px = 0.0;
+        params.pose.parallax_h_px = 0.0;
         let rig = crate::calib::StereoRig::paper_env_a();
         let (l, r) = crate::camera::load_pair(
             &root.join("assets/scenes/single-inclined/left.png"),

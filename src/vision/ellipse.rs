@@ -16,6 +16,9 @@ pub struct EllipseConfig {
     pub min_axis_ratio: f64,
     /// Largest accepted mean distance of the boundary points from the fitted ellipse, px.
     pub max_residual_px: f64,
+    /// Beyond the paper: when the whole boundary does not fit, fit a thin ring broken open (a
+    /// ground end face dim where it turns from the light) on its outer rim ([`fit_one`]).
+    pub outer_rim_fallback: bool,
 }
 
 impl Default for EllipseConfig {
@@ -24,6 +27,7 @@ impl Default for EllipseConfig {
             min_points: 20,
             min_axis_ratio: 0.2,
             max_residual_px: 2.0,
+            outer_rim_fallback: true,
         }
     }
 }
@@ -98,6 +102,9 @@ pub fn fit_one(
         .collect();
     if let Some(face) = fit_points(&points, highlight, config)? {
         return Ok(Some(face));
+    }
+    if !config.outer_rim_fallback {
+        return Ok(None);
     }
     let mut hull: Vector<Point2f> = Vector::new();
     opencv::imgproc::convex_hull(&points, &mut hull, false, true)
