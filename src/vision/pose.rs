@@ -802,18 +802,24 @@ mod tests {
         best.expect("a highlight on the wire").1
     }
 
+    /// The paper's spring wound right- and left-handed.
+    fn both_hands() -> [SpringSpec; 2] {
+        [
+            crate::params::CoilHand::Right,
+            crate::params::CoilHand::Left,
+        ]
+        .map(|hand| SpringSpec {
+            hand,
+            ..SpringSpec::paper()
+        })
+    }
+
     #[test]
     fn axis_center_follows_the_helix_lead_on_inclined_springs() {
         let light = Point3::new(25.5, -70.0, 0.0);
         let center = Point3::new(30.0, 10.0, 760.0);
-        for hand in [
-            crate::params::CoilHand::Right,
-            crate::params::CoilHand::Left,
-        ] {
-            let spec = SpringSpec {
-                hand,
-                ..SpringSpec::paper()
-            };
+        for spec in both_hands() {
+            let hand = spec.hand;
             for theta_deg in [0.0_f64, 20.0, 45.0, 60.0] {
                 // Axis (local z) inclined by theta from the floor (camera z is depth), toward
                 // the cameras; the spring turned about its axis by an odd angle.
@@ -858,14 +864,8 @@ mod tests {
         let light = Point3::new(25.5, -70.0, 0.0);
         let shift = Vector3::new(rig.baseline_mm, 0.0, 0.0);
         let center = Point3::new(30.0, 10.0, 760.0);
-        for hand in [
-            crate::params::CoilHand::Right,
-            crate::params::CoilHand::Left,
-        ] {
-            let spec = SpringSpec {
-                hand,
-                ..SpringSpec::paper()
-            };
+        for spec in both_hands() {
+            let hand = spec.hand;
             for (theta_deg, heading_deg) in
                 [(0.0_f64, 0.0_f64), (0.0, 90.0), (25.0, 40.0), (50.0, -60.0)]
             {
