@@ -17,7 +17,8 @@ pub struct EllipseConfig {
     /// Largest accepted mean distance of the boundary points from the fitted ellipse, px.
     pub max_residual_px: f64,
     /// Beyond the paper: when the whole boundary does not fit, fit a thin ring broken open (a
-    /// ground end face dim where it turns from the light) on its outer rim ([`fit_one`]).
+    /// ground end face dim where it turns from the light) on its outer rim ([`fit_one`]). Off
+    /// by default: it finds upright springs by the walls, but placed a few mm off.
     pub outer_rim_fallback: bool,
 }
 
@@ -27,7 +28,7 @@ impl Default for EllipseConfig {
             min_points: 20,
             min_axis_ratio: 0.2,
             max_residual_px: 2.0,
-            outer_rim_fallback: true,
+            outer_rim_fallback: false,
         }
     }
 }
@@ -279,9 +280,13 @@ mod tests {
                 image::Luma([if lit { 255 } else { 0 }])
             })
         };
+        let config = EllipseConfig {
+            outer_rim_fallback: true,
+            ..EllipseConfig::default()
+        };
         let faces = |image: &GrayImage| {
             let hs = extract(image, &HighlightConfig::default()).unwrap();
-            fit_end_faces(&hs, &EllipseConfig::default()).unwrap()
+            fit_end_faces(&hs, &config).unwrap()
         };
         let open = faces(&shape(60.0, false));
         assert_eq!(open.len(), 1, "{open:?}");
