@@ -75,6 +75,9 @@ pub struct EndFace {
 /// Widest gap, degrees around the fitted centre, that a ring broken open may have between the
 /// ends of its outer rim (see [`fit_one`]).
 const MAX_RIM_GAP_DEG: f64 = 120.0;
+/// Fewest vertices of a ring's convex hull to fit its outer rim to: a hull keeps far fewer
+/// points than the boundary it wraps (`min_points` counts those), and five fix an ellipse.
+const MIN_HULL_POINTS: usize = 12;
 /// Largest share of its ellipse that a ring broken open may fill with lit pixels: a ground end
 /// face is an annulus about a wire wide, a blob of other highlights fills far more.
 const MAX_RING_FILL: f64 = 0.5;
@@ -110,7 +113,7 @@ pub fn fit_one(
     let mut hull: Vector<Point2f> = Vector::new();
     opencv::imgproc::convex_hull(&points, &mut hull, false, true)
         .map_err(VisionError::opencv("the convex hull of an end face"))?;
-    if hull.len() < config.min_points.min(12) {
+    if hull.len() < MIN_HULL_POINTS {
         return Ok(None);
     }
     let Some(face) = fit_points(&hull, highlight, config)? else {

@@ -511,12 +511,21 @@ pub fn across_axis(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
 /// camera (the origin) and to the light (`None`: at the camera, the normal faces the camera).
 fn highlight_normal(surface: &Point3<f64>, light_mm: Option<&Point3<f64>>) -> Vector3<f64> {
     let to_camera = -surface.coords.normalize();
-    match light_mm.and_then(|l| (l - surface).try_normalize(1e-9)) {
-        Some(to_light) => (to_camera + to_light)
-            .try_normalize(1e-9)
-            .unwrap_or(to_camera),
-        None => to_camera,
-    }
+    light_mm
+        .and_then(|l| half_vector(surface, &Point3::origin(), l))
+        .unwrap_or(to_camera)
+}
+
+/// The mirror normal at `surface` for `camera` and `light`: the unit vector halving the
+/// directions to them. `None` where one of them is at the point or they are opposite.
+pub(super) fn half_vector(
+    surface: &Point3<f64>,
+    camera: &Point3<f64>,
+    light: &Point3<f64>,
+) -> Option<Vector3<f64>> {
+    let to_camera = (camera - surface).try_normalize(1e-9)?;
+    let to_light = (light - surface).try_normalize(1e-9)?;
+    (to_camera + to_light).try_normalize(1e-9)
 }
 
 /// The axis point under a side highlight. A highlight lies where the wire's surface normal `n`

@@ -67,9 +67,7 @@ impl Turn {
         let mut surface = centre + self.radial(s) * self.wire_radius_mm;
         let mut h = Vector3::zeros();
         for _ in 0..2 {
-            let to_camera = (camera - surface).try_normalize(1e-9)?;
-            let to_light = (light - surface).try_normalize(1e-9)?;
-            h = (to_camera + to_light).try_normalize(1e-9)?;
+            h = super::pose::half_vector(&surface, camera, light)?;
             surface = centre + h * self.wire_radius_mm;
         }
         Some((h, surface))
@@ -184,8 +182,8 @@ impl Turn {
 }
 
 /// The left and right cameras' mirror points on the turn of a spring (axis through `center`
-/// along `axis`) that the left image's ray through `left_px` (a side highlight, rectified px)
-/// passes nearest; `None` when either camera has none on that turn's near side. The turn is
+/// along `axis`) where the left image's ray through `left_px` (a side highlight, rectified px)
+/// meets the coil; `None` when either camera has none on that turn's near side. The turn is
 /// found from the ray, not from a triangulated point, since a point's depth carries exactly the
 /// parallax error being worked out (on an inclined spring, some along the axis too).
 #[must_use]
