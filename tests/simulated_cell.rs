@@ -271,14 +271,14 @@ fn no_two_settled_springs_interpenetrate() {
 
 #[test]
 fn the_inside_of_a_steep_spring_is_not_taken_for_a_spring() {
-    // Pile 16 (as `coilpick sim --seed 16` pours it): a spring 73 deg from the floor shows the
-    // inside of its far wall down its open end, a row of highlights parallel to its axis. Those
-    // highlights are hollow toward the spring's lower end, where the outside's are hollow toward
-    // the higher end, and that is what tells them apart.
+    // Pile 23 (as `coilpick sim --seed 23` pours it): an inclined spring shows the inside of its far
+    // wall down its open end, a row of highlights parallel to its axis. Those highlights are
+    // hollow toward the spring's lower end, where the outside's are hollow toward the higher end,
+    // and that is what tells them apart.
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
     let params = Params::simulated_cell().unwrap();
-    let (scene, _) = scene::render_pile(&rig, &cell, &params.spring, 45, 16).unwrap();
+    let (scene, _) = scene::render_pile(&rig, &cell, &params.spring, 45, 23).unwrap();
     let judge = |params: &Params| {
         let pipeline = Pipeline::new(&rig, params.clone()).unwrap();
         let detections = pipeline.run(&scene.left, &scene.right).unwrap();

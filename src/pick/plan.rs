@@ -819,7 +819,7 @@ impl Planner {
 
     /// Whether a target is upright enough to be grasped around its end (any turn about the
     /// vertical closes across it).
-    fn upright(t: &Target) -> bool {
+    pub fn upright(t: &Target) -> bool {
         t.mode == GraspMode::EndFace || t.theta_deg >= 60.0
     }
 

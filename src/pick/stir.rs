@@ -125,9 +125,20 @@ impl StirPlan {
     /// mm (its boxes turned by [`Self::tool_yaw_rad`]).
     #[must_use]
     pub fn tool_reach_mm(&self, gripper: &GripperConfig) -> [f64; 2] {
+        self.tool_reach_below_mm(gripper, f64::INFINITY)
+    }
+
+    /// [`Self::tool_reach_mm`] of the parts of the tool that come lower than `above_tips_mm`
+    /// over the fingertips: what must stay inside walls whose tops are that far above them
+    /// (the palm passes over the walls when the fingertips work high enough).
+    #[must_use]
+    pub fn tool_reach_below_mm(&self, gripper: &GripperConfig, above_tips_mm: f64) -> [f64; 2] {
         let (s, c) = self.tool_yaw_rad().sin_cos();
         let (mut rx, mut ry) = (0.0_f64, 0.0_f64);
         for (m, h) in self.tool_boxes_mm(gripper) {
+            if m[2] - h[2] >= above_tips_mm {
+                continue;
+            }
             let (mx, my) = (c * m[0] - s * m[1], s * m[0] + c * m[1]);
             rx = rx.max(mx.abs() + c.abs() * h[0] + s.abs() * h[1]);
             ry = ry.max(my.abs() + s.abs() * h[0] + c.abs() * h[1]);
@@ -336,20 +347,25 @@ pub fn plan_stir(
 
 /// Plans a nudge of a spring whose grasp is blocked: the closed fingers, closing across
 /// `away` (a horizontal unit vector along a box axis), come down on top of the spring at
-/// `center_mm` (cell frame) and are drawn `1.5` spring diameters along `away`, rolling the
-/// spring off the wall or the neighbour behind it. The fingers and the palm keep `margin_mm`
-/// from the walls; the press point moves off the spring's centre for that by at most a coil
-/// radius. The descent onto it is guarded and goes no lower than a spring diameter under
-/// `top_mm` (the spring's estimated top); the sweep's height is set from where it stopped
-/// ([`StirPlan::press_below_entry`]). `None` when the fingers cannot reach the spring's top,
-/// or `away` is not along a box axis.
+/// `center_mm` (cell frame: a lying spring's centre, a point of an upright one's top ring,
+/// which the closed fingers would pass through at its centre) and are drawn `1.5` spring diameters along `away`, rolling the
+/// spring off the wall or the neighbour behind it. The fingers, and the palm where it comes
+/// lower than `margin_mm` over the walls' tops, keep `margin_mm` from the walls; the press
+/// point moves off the spring's centre for that by at most a coil radius. The descent onto it
+/// is guarded and goes no lower than `depth_mm` under `top_mm` (the spring's estimated top:
+/// a spring diameter for a lying spring, less for an upright one whose top face was measured,
+/// so that the palm stays over the walls and the fingers reach into a corner); the sweep's
+/// height is set from where it stopped ([`StirPlan::press_below_entry`]). `None` when the
+/// fingers cannot reach the spring's top, or `away` is not along a box axis.
 #[must_use]
+#[allow(clippy::too_many_arguments)]
 pub fn plan_nudge(
     cell: &Cell,
     spec: &SpringSpec,
     gripper: &GripperConfig,
     center_mm: &Point3<f64>,
     top_mm: f64,
+    depth_mm: f64,
     away: &[f64; 3],
     margin_mm: f64,
 ) -> Option<StirPlan> {
@@ -365,7 +381,7 @@ pub fn plan_nudge(
     } else {
         [1.0, 0.0, 0.0]
     };
-    let lowest = (top_mm - spec.outer_diameter_mm).max(1.0);
+    let lowest = (top_mm - depth_mm).max(1.0);
     let mut plan = StirPlan {
         kind: StirKind::Nudge,
         start_mm: [center_mm.x, center_mm.y, lowest],
@@ -376,8 +392,10 @@ pub fn plan_nudge(
         crowd: 1,
         entry_tip_mm: lowest,
     };
-    // How far the tool reaches from its fingertips' centre along x and y.
-    let [rx, ry] = plan.tool_reach_mm(gripper);
+    // How far the tool reaches from its fingertips' centre along x and y, below the walls'
+    // tops (and the margin over them) when the fingertips press up to a margin lower still.
+    let over_walls_mm = b.wall_height_mm + 2.0 * margin_mm - lowest;
+    let [rx, ry] = plan.tool_reach_below_mm(gripper, over_walls_mm);
     let (lx, ly) = (hx - rx - margin_mm, hy - ry - margin_mm);
     if lx <= 0.0 || ly <= 0.0 {
         return None;

@@ -1346,7 +1346,9 @@ pub fn run_once(
                 why
             };
             // A detected spring blocked by a wall or a neighbour is nudged away from it,
-            // once per place until a pick holds, before the whole pile is stirred.
+            // once per place until a pick holds, before the whole pile is stirred: the first
+            // blocked detection, highest first, for which a nudge can be planned (one that
+            // cannot, such as an upright spring in a corner, does not hold up the others).
             let nudge = if options.collision_check && options.nudge && !too_many_failures {
                 blocked_by.iter().find_map(|&(i, kind)| {
                     let t = &targets[i];
@@ -1355,52 +1357,45 @@ pub fn run_once(
                     }) {
                         return None;
                     }
+                    let what = match kind {
+                        ObstacleKind::Wall => "the box wall".to_owned(),
+                        ObstacleKind::Spring(j) => format!("detection {}", targets[j].detection),
+                        _ => "what blocks it".to_owned(),
+                    };
+                    let d = t.detection;
                     // Lying alongside a neighbour it touches: slid lengthwise out from
                     // beside it, where drawing it sideways only rolls it back.
                     if let ObstacleKind::Spring(j) = kind
                         && let Some(sense) = slide_sense(cell, &params.spring, &targets, i, j)
                     {
-                        return Some((i, Shove::Slide(sense)));
+                        let plan = slide_plan(&box_, cell, params, t, sense)?;
+                        return Some((
+                            i,
+                            plan,
+                            format!("sliding detection {d} along its axis from beside {what}"),
+                        ));
                     }
-                    nudge_direction(cell, &targets, i, kind).map(|away| (i, Shove::Nudge(away)))
+                    let away = nudge_direction(cell, &targets, i, kind)?;
+                    let plan = nudge_plan(&box_, cell, params, t, &away)?;
+                    Some((i, plan, format!("nudging detection {d} away from {what}")))
                 })
             } else {
                 None
             };
             let mut record = None;
-            if let Some((i, shove)) = nudge {
+            if let Some((i, plan, how)) = nudge {
                 nudged.push(targets[i].center);
-                let what = match blocked_by.iter().find(|(j, _)| *j == i) {
-                    Some((_, ObstacleKind::Wall)) => "the box wall".to_owned(),
-                    Some((_, ObstacleKind::Spring(j))) => {
-                        format!("detection {}", targets[*j].detection)
-                    }
-                    _ => "what blocks it".to_owned(),
-                };
-                let d = targets[i].detection;
-                let (plan, how) = match shove {
-                    Shove::Nudge(away) => (
-                        nudge_plan(&box_, cell, params, &targets[i], &away),
-                        format!("nudging detection {d} away from {what}"),
-                    ),
-                    Shove::Slide(sense) => (
-                        slide_plan(&box_, cell, params, &targets[i], sense),
-                        format!("sliding detection {d} along its axis from beside {what}"),
-                    ),
-                };
-                if let Some(plan) = plan {
-                    record = push_along(
-                        &mut box_,
-                        &robot,
-                        cell,
-                        params,
-                        options,
-                        plan,
-                        format!("{why}: {how}"),
-                        attempts.len(),
-                        targets.len(),
-                    )?;
-                }
+                record = push_along(
+                    &mut box_,
+                    &robot,
+                    cell,
+                    params,
+                    options,
+                    plan,
+                    format!("{why}: {how}"),
+                    attempts.len(),
+                    targets.len(),
+                )?;
             }
             // Nothing nudged: the whole pile is stirred.
             let record = match record {
@@ -1708,24 +1703,28 @@ fn nudge_plan(
     away: &[f64; 3],
 ) -> Option<StirPlan> {
     let g = &params.gripper;
+    let spec = &params.spring;
     let margin = g.min_clearance_mm.max(1.0) + 2.0;
-    let r = 0.5 * params.spring.outer_diameter_mm;
-    let top = target.center.z + r;
-    let mut plan = plan_nudge(cell, &params.spring, g, &target.center, top, away, margin)?;
+    let r = 0.5 * spec.outer_diameter_mm;
+    // The top of the coil's cylinder along the detected axis.
+    let up = target.axis.z.abs().min(1.0);
+    let top = target.center.z + 0.5 * spec.free_length_mm * up + r * (1.0 - up * up).sqrt();
+    // An upright spring's top face is measured: the fingers need not search far below it,
+    // and press on its ring (the closed fingers fit inside the coil), on the side it is
+    // drawn toward.
+    let (press, depth) = if Planner::upright(target) {
+        let toward = Vector3::new(away[0], away[1], 0.0) * spec.coil_radius_mm();
+        (target.center + toward, UPRIGHT_NUDGE_DEPTH_MM)
+    } else {
+        (target.center, spec.outer_diameter_mm)
+    };
+    let mut plan = plan_nudge(cell, spec, g, &press, top, depth, away, margin)?;
     plan.entry_tip_mm = box_.stir_entry_mm(&plan);
     if plan.entry_tip_mm <= plan.tip_height_mm + 0.1 {
         return None;
     }
     plan.press_below_entry(NUDGE_PRESS_MM);
     Some(plan)
-}
-
-/// How a blocked detection is moved before the whole pile is stirred.
-enum Shove {
-    /// Drawn sideways along this direction ([`plan_nudge`]).
-    Nudge([f64; 3]),
-    /// Pushed along its axis, in this sense of it ([`plan_slide`]).
-    Slide(f64),
 }
 
 /// Springs lying this close to parallel (deg, between their axes) and side by side count as
@@ -1848,6 +1847,10 @@ fn nearest_wall(cell: &Cell, c: &Point3<f64>) -> (f64, Vector3<f64>) {
     .min_by(|a, b| a.0.total_cmp(&b.0))
     .unwrap_or((f64::INFINITY, Vector3::zeros()))
 }
+
+/// How far below an upright spring's measured top the guarded descent of a nudge may go, mm:
+/// more than the face's height error and the press.
+const UPRIGHT_NUDGE_DEPTH_MM: f64 = 6.0;
 
 /// How far a nudge presses the closed fingers into the spring under them, mm: the arm's
 /// force control then holds them down on it with a few newtons.
@@ -2429,11 +2432,14 @@ mod tests {
                 .iter()
                 .all(|c| c.x.abs() < hx && c.y.abs() < hy && c.z > 0.0 && c.z < 3.0 * r)
         };
-        // As hard as it takes: the tool forces the springs through each other or the wall.
+        // Both still lying side by side on the floor.
+        let on_floor = |b: &SimPickCell| b.centers_in_cell().iter().all(|c| c.z < 1.5 * r);
+        // As hard as it takes: the tool forces the springs through each other or the wall,
+        // or squeezes one out of the jam on top of the other.
         let mut hard = SimPickCell::new(&rig, &cell, &spec, &g, poses.clone());
         hard.stir(&path(None)).expect("springs in the box");
         assert!(
-            !in_box(&hard) || gap(&hard) < -0.2,
+            !in_box(&hard) || gap(&hard) < -0.2 || !on_floor(&hard),
             "the jam is real: {:?}, gap {} mm",
             hard.centers_in_cell(),
             gap(&hard)
@@ -2450,6 +2456,11 @@ mod tests {
         );
         assert!(gap(&soft) > -0.05, "pressed together: {}", gap(&soft));
         assert!(in_box(&soft), "in the box: {:?}", soft.centers_in_cell());
+        assert!(
+            on_floor(&soft),
+            "on the floor: {:?}",
+            soft.centers_in_cell()
+        );
     }
 
     #[test]
@@ -2469,8 +2480,17 @@ mod tests {
         let away =
             nudge_direction(&cell, planner.targets(), 0, ObstacleKind::Wall).expect("off the wall");
         assert_eq!(away, [0.0, -1.0, 0.0]);
-        let mut plan = plan_nudge(&cell, &spec, &g, &target.center, 2.0 * r, &away, 3.0)
-            .expect("the fingers reach its top");
+        let mut plan = plan_nudge(
+            &cell,
+            &spec,
+            &g,
+            &target.center,
+            2.0 * r,
+            2.0 * r,
+            &away,
+            3.0,
+        )
+        .expect("the fingers reach its top");
         // The closed fingers come down on the spring's top and press on it.
         plan.entry_tip_mm = box_.stir_entry_mm(&plan);
         assert!(
@@ -2493,6 +2513,68 @@ mod tests {
         };
         let again = Planner::new(&cell, &spec, &g, vec![moved]);
         assert!(again.plan(0).is_ok(), "{:?}", again.plan(0));
+    }
+
+    /// An upright spring standing in a corner, touching both walls, leaves no room for a
+    /// finger on any side; the palm keeps off the walls only above their tops, so the
+    /// closed fingers can still reach its top ring, press on it and draw it out along one
+    /// wall, toppling it.
+    #[test]
+    fn a_nudge_draws_an_upright_spring_out_of_a_corner() {
+        let rig = StereoRig::paper_env_a();
+        let cell = Cell::paper();
+        let spec = SpringSpec::paper();
+        let g = GripperConfig::default();
+        let r = 0.5 * spec.outer_diameter_mm;
+        let half = 0.5 * spec.free_length_mm;
+        let (hx, hy) = (
+            0.5 * cell.part_box.inner_size_mm[0],
+            0.5 * cell.part_box.inner_size_mm[1],
+        );
+        let frame = CellFrame::new(&rig, &cell);
+        let center = Point3::new(hx - r - 0.3, -(hy - r - 0.3), half);
+        let pose = physics::to_camera_pose(&frame, &center, &UnitQuaternion::identity());
+        let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, vec![pose]);
+        let upright = |c: Point3<f64>| Target {
+            detection: 0,
+            center: c,
+            axis: Vector3::z(),
+            grasp: c + Vector3::z() * (half - 8.0),
+            mode: GraspMode::EndFace,
+            theta_deg: 90.0,
+        };
+        let target = upright(center);
+        let planner = Planner::new(&cell, &spec, &g, vec![target.clone()]);
+        match planner.plan(0) {
+            Err(NoGrasp::Blocked { kind, .. }) => assert_eq!(kind, Some(ObstacleKind::Wall)),
+            other => panic!("blocked by a wall expected: {other:?}"),
+        }
+        let params = Params {
+            spring: spec.clone(),
+            gripper: g.clone(),
+            ..Params::paper()
+        };
+        let away = nudge_direction(&cell, planner.targets(), 0, ObstacleKind::Wall).unwrap();
+        // With the palm's reach below the walls' tops, no press point fits.
+        assert!(plan_nudge(&cell, &spec, &g, &center, 2.0 * half, 2.0 * r, &away, 3.0).is_none());
+        let plan = nudge_plan(&box_, &cell, &params, &target, &away).expect("a nudge fits");
+        assert!(
+            (plan.entry_tip_mm - 2.0 * half).abs() < 1.0,
+            "stopped on the top face: {plan:?}"
+        );
+        // It presses on the ring on the side it is drawn toward, the palm over the wall.
+        assert!((plan.start_mm[0] - (center.x - spec.coil_radius_mm())).abs() < 1e-9);
+        let stats = box_
+            .stir(&plan.path(&g, &cell, 100.0, Some(STIR_MAX_FORCE_N)))
+            .expect("a spring in the box");
+        assert!(!stats.stalled, "{stats:?}");
+        let c = box_.centers_in_cell()[0];
+        assert!(
+            hx - c.x > 20.0,
+            "drawn out of the corner along the wall: {c} ({stats:?})"
+        );
+        // Toppled, it lies on the floor, where nudges and grasps of lying springs take over.
+        assert!((c.z - r).abs() < 1.0, "lying on the floor: {c}");
     }
 
     /// A lying spring at `c` (cell frame) along `axis`, as a detection that knows it exactly.
@@ -2545,7 +2627,7 @@ mod tests {
         assert!(planner.plan(0).is_err() && planner.plan(1).is_err());
         let away = nudge_direction(&cell, &targets, 0, ObstacleKind::Spring(1)).expect("away");
         assert_eq!(away, [-1.0, 0.0, 0.0]);
-        let mut plan = plan_nudge(&cell, &spec, &g, &centers[0], 2.0 * r, &away, 3.0)
+        let mut plan = plan_nudge(&cell, &spec, &g, &centers[0], 2.0 * r, 2.0 * r, &away, 3.0)
             .expect("the fingers reach its top");
         plan.entry_tip_mm = box_.stir_entry_mm(&plan);
         plan.press_below_entry(NUDGE_PRESS_MM);

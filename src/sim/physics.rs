@@ -152,34 +152,57 @@ fn new_world(cell: &Cell, spec: &SpringSpec, settings: &PourSettings) -> Physics
     let b = &cell.part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let t = b.wall_thickness_mm;
-    let wall_h = b.wall_height_mm.max(250.0);
-    let fixed: [(Vector, [f64; 3]); 5] = [
-        (v(0.0, 0.0, -0.5 * t), [hx + t, hy + t, 0.5 * t]),
-        (
-            v(-hx - 0.5 * t, 0.0, 0.5 * wall_h),
-            [0.5 * t, hy + t, 0.5 * wall_h],
-        ),
-        (
-            v(hx + 0.5 * t, 0.0, 0.5 * wall_h),
-            [0.5 * t, hy + t, 0.5 * wall_h],
-        ),
-        (
-            v(0.0, -hy - 0.5 * t, 0.5 * wall_h),
-            [hx, 0.5 * t, 0.5 * wall_h],
-        ),
-        (
-            v(0.0, hy + 0.5 * t, 0.5 * wall_h),
-            [hx, 0.5 * t, 0.5 * wall_h],
-        ),
-    ];
-    for (at, half) in fixed {
+    // The walls as built, and above them, up to POUR_GUARD_HEIGHT_MM, a guard that keeps
+    // poured and stirred springs in the box; the tool passes through the guard (its palm may
+    // move over the walls' tops).
+    let wall_h = b.wall_height_mm;
+    let guard_h = (POUR_GUARD_HEIGHT_MM - wall_h).max(0.0);
+    let walls = |z0: f64, h: f64| -> [(Vector, [f64; 3]); 4] {
+        let zc = z0 + 0.5 * h;
+        [
+            (v(-hx - 0.5 * t, 0.0, zc), [0.5 * t, hy + t, 0.5 * h]),
+            (v(hx + 0.5 * t, 0.0, zc), [0.5 * t, hy + t, 0.5 * h]),
+            (v(0.0, -hy - 0.5 * t, zc), [hx, 0.5 * t, 0.5 * h]),
+            (v(0.0, hy + 0.5 * t, zc), [hx, 0.5 * t, 0.5 * h]),
+        ]
+    };
+    let floor = (v(0.0, 0.0, -0.5 * t), [hx + t, hy + t, 0.5 * t]);
+    let solid = std::iter::once(floor).chain(walls(0.0, wall_h));
+    let guard = walls(wall_h, guard_h);
+    let parts = solid.map(|p| (p, InteractionGroups::all())).chain(
+        guard.into_iter().filter(|_| guard_h > 0.0).map(|p| {
+            (
+                p,
+                InteractionGroups::new(POUR_GUARD_GROUP, Group::ALL, InteractionTestMode::And),
+            )
+        }),
+    );
+    for ((at, half), groups) in parts {
         let h = v(half[0], half[1], half[2]);
         world.insert(
             RigidBodyBuilder::fixed().translation(at),
-            ColliderBuilder::cuboid(h.x, h.y, h.z).friction(settings.friction as f32),
+            ColliderBuilder::cuboid(h.x, h.y, h.z)
+                .friction(settings.friction as f32)
+                .collision_groups(groups),
         );
     }
     world
+}
+
+/// How high the guard over the walls reaches, mm above the floor: a poured spring does not
+/// bounce out of the box.
+const POUR_GUARD_HEIGHT_MM: f64 = 250.0;
+
+/// The collision group of the guard over the walls; the stirring tool does not collide with it.
+const POUR_GUARD_GROUP: Group = Group::GROUP_2;
+
+/// The collision groups of the stirring tool: everything but the guard over the walls.
+fn tool_groups() -> InteractionGroups {
+    InteractionGroups::new(
+        Group::GROUP_1,
+        Group::ALL.difference(POUR_GUARD_GROUP),
+        InteractionTestMode::And,
+    )
 }
 
 /// A world (as [`new_world`]) holding springs at `poses` (left camera frame), and their
@@ -534,7 +557,8 @@ pub fn stir(
         body.translation(v(first.x, first.y, first.z)),
         ColliderBuilder::new(SharedShape::compound(parts))
             .density(0.0)
-            .friction(settings.friction as f32),
+            .friction(settings.friction as f32)
+            .collision_groups(tool_groups()),
     );
     let length = stir.length_mm();
     let speed = stir.speed_mm_s.max(1.0);

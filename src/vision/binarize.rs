@@ -38,6 +38,10 @@ pub struct BinarizeConfig {
     /// whose brightness straddles the threshold (an end-face ring) stays in one piece while dim
     /// pixels on their own stay dark; 0 turns it off.
     pub hysteresis_levels: u8,
+    /// Hysteresis grows only components that reach this area, px (an end-face ring): a
+    /// smaller one (a side highlight) keeps the shape the threshold gave it, so its centroid
+    /// and size, and the parallax correction fitted to them, do not change; 0 grows every one.
+    pub hysteresis_min_area_px: f64,
 }
 
 impl Default for BinarizeConfig {
@@ -49,6 +53,7 @@ impl Default for BinarizeConfig {
             auto_fraction: 0.75,
             auto_min_threshold: 80,
             hysteresis_levels: 0,
+            hysteresis_min_area_px: 0.0,
         }
     }
 }
@@ -61,6 +66,12 @@ impl BinarizeConfig {
     pub fn validate(&self) -> Result<(), FieldError> {
         Check::range("auto_percentile", self.auto_percentile, 50.0, 100.0)?;
         Check::range("auto_fraction", self.auto_fraction, 0.05, 1.0)?;
+        Check::range(
+            "hysteresis_min_area_px",
+            self.hysteresis_min_area_px,
+            0.0,
+            1.0e7,
+        )?;
         Ok(())
     }
 
@@ -127,17 +138,24 @@ pub fn binarize(
     let mut binary =
         crate::cv::mat_to_gray(&dst).map_err(VisionError::opencv("reading the binary image"))?;
     if low < threshold {
-        keep_seeded(&dst, image, threshold, &mut binary)?;
+        keep_seeded(
+            &dst,
+            image,
+            threshold,
+            config.hysteresis_min_area_px,
+            &mut binary,
+        )?;
     }
     Ok((binary, threshold))
 }
 
 /// Clears the components of `low_mask` (also held as `binary`) that have no pixel of `image`
-/// above `threshold`.
+/// above `threshold`, and in those smaller than `min_area_px` the pixels not above it.
 fn keep_seeded(
     low_mask: &Mat,
     image: &GrayImage,
     threshold: u8,
+    min_area_px: f64,
     binary: &mut GrayImage,
 ) -> Result<(), VisionError> {
     let mut labels = Mat::default();
@@ -147,20 +165,25 @@ fn keep_seeded(
     let labels = labels
         .data_typed::<i32>()
         .map_err(VisionError::opencv("reading the hysteresis labels"))?;
-    let mut seeded = vec![false; usize::try_from(count).unwrap_or(0).max(1)];
+    let count = usize::try_from(count).unwrap_or(0).max(1);
+    let mut seeded = vec![false; count];
+    let mut area = vec![0usize; count];
     for (&label, &gray) in labels.iter().zip(image.as_raw()) {
-        if gray > threshold
-            && let Some(s) = usize::try_from(label).ok().and_then(|l| seeded.get_mut(l))
-        {
-            *s = true;
+        let Some(l) = usize::try_from(label).ok().filter(|&l| l < count) else {
+            continue;
+        };
+        area[l] += 1;
+        if gray > threshold {
+            seeded[l] = true;
         }
     }
-    for (pixel, &label) in binary.iter_mut().zip(labels) {
-        let keep = usize::try_from(label)
-            .ok()
-            .and_then(|l| seeded.get(l).copied())
-            .unwrap_or(false);
-        if !keep {
+    for ((pixel, &label), &gray) in binary.iter_mut().zip(labels).zip(image.as_raw()) {
+        let Some(l) = usize::try_from(label).ok().filter(|&l| l < count) else {
+            *pixel = 0;
+            continue;
+        };
+        let grown = area[l] as f64 >= min_area_px;
+        if !seeded[l] || (!grown && gray <= threshold) {
             *pixel = 0;
         }
     }
@@ -265,5 +288,17 @@ mod tests {
             ..BinarizeConfig::default()
         };
         assert_eq!(components(&binarize(&image, &narrow).unwrap().0), 4);
+        // Growth kept only for components of an end face's size: the bar grown covers 160 px,
+        // so it joins under a 150 px floor and keeps the threshold's shape under 200 px.
+        let floor = |min_area_px: f64| BinarizeConfig {
+            hysteresis_min_area_px: min_area_px,
+            ..config.clone()
+        };
+        assert_eq!(components(&binarize(&image, &floor(150.0)).unwrap().0), 1);
+        let small = binarize(&image, &floor(200.0)).unwrap().0;
+        assert_eq!(
+            small, plain,
+            "a small highlight is as the threshold made it"
+        );
     }
 }

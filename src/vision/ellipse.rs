@@ -17,8 +17,9 @@ pub struct EllipseConfig {
     /// Largest accepted mean distance of the boundary points from the fitted ellipse, px.
     pub max_residual_px: f64,
     /// Beyond the paper: when the whole boundary does not fit, fit a thin ring broken open (a
-    /// ground end face dim where it turns from the light) on its outer rim ([`fit_one`]). Off
-    /// by default: it finds upright springs by the walls, but placed a few mm off.
+    /// ground end face dim where it turns from the light) on its outer rim ([`fit_one`]). It
+    /// finds upright springs by the walls, some of them placed a few mm off (the rim plane of
+    /// such a fit tilts); off by default, on in the simulation preset.
     pub outer_rim_fallback: bool,
 }
 
@@ -116,12 +117,15 @@ pub fn fit_one(
     if hull.len() < MIN_HULL_POINTS {
         return Ok(None);
     }
-    let Some(face) = fit_points(&hull, highlight, config)? else {
+    let Some(mut face) = fit_points(&hull, highlight, config)? else {
         return Ok(None);
     };
-    let fill = highlight.lit_area_px
-        / (std::f64::consts::PI * face.semi_major_px * face.semi_minor_px).max(1e-9);
+    let ellipse_area_px = std::f64::consts::PI * face.semi_major_px * face.semi_minor_px;
+    let fill = highlight.lit_area_px / ellipse_area_px.max(1e-9);
     let ring = fill <= MAX_RING_FILL && largest_gap_deg(&hull, face.center_px) <= MAX_RIM_GAP_DEG;
+    // The C could not be filled, so its area is that of the ring it would close to: the same
+    // measure as a whole face's, so the two images' faces compare whichever way each was fit.
+    face.area_px = ellipse_area_px;
     Ok(ring.then_some(face))
 }
 
@@ -298,6 +302,16 @@ mod tests {
         assert!((f.center_px[1] - cy).abs() < 0.7, "{:?}", f.center_px);
         assert!((f.semi_major_px - a).abs() < 1.0, "{}", f.semi_major_px);
         assert!((f.semi_minor_px - b).abs() < 1.0, "{}", f.semi_minor_px);
+        // Its area is the closed ring's, as a whole face's is in the other image.
+        let closed = faces(&shape(0.0, false));
+        assert_eq!(closed.len(), 1, "{closed:?}");
+        let ratio = f.area_px / closed[0].area_px;
+        assert!(
+            (ratio - 1.0).abs() < 0.05,
+            "{} vs {}",
+            f.area_px,
+            closed[0].area_px
+        );
         // The whole boundary of the C does not fit: only the fallback finds it.
         let hs = extract(&shape(60.0, false), &HighlightConfig::default()).unwrap();
         let c_shape = hs
