@@ -348,8 +348,8 @@ pub fn plan_stir(
 /// Plans a nudge of a spring whose grasp is blocked: the closed fingers, closing across
 /// `away` (a horizontal unit vector along a box axis), come down on top of the spring at
 /// `center_mm` (cell frame: a lying spring's centre, a point of an upright one's top ring,
-/// which the closed fingers would pass through at its centre) and are drawn `1.5` spring diameters along `away`, rolling the
-/// spring off the wall or the neighbour behind it. The fingers, and the palm where it comes
+/// which the closed fingers would pass through at its centre) and are drawn `1.5` spring
+/// diameters along `away`, rolling the spring off the wall or the neighbour behind it. The fingers, and the palm where it comes
 /// lower than `margin_mm` over the walls' tops, keep `margin_mm` from the walls; the press
 /// point moves off the spring's centre for that by at most a coil radius. The descent onto it
 /// is guarded and goes no lower than `depth_mm` under `top_mm` (the spring's estimated top:

@@ -1357,34 +1357,35 @@ pub fn run_once(
                     }) {
                         return None;
                     }
-                    let what = match kind {
-                        ObstacleKind::Wall => "the box wall".to_owned(),
-                        ObstacleKind::Spring(j) => format!("detection {}", targets[j].detection),
-                        _ => "what blocks it".to_owned(),
-                    };
-                    let d = t.detection;
                     // Lying alongside a neighbour it touches: slid lengthwise out from
                     // beside it, where drawing it sideways only rolls it back.
                     if let ObstacleKind::Spring(j) = kind
                         && let Some(sense) = slide_sense(cell, &params.spring, &targets, i, j)
                     {
                         let plan = slide_plan(&box_, cell, params, t, sense)?;
-                        return Some((
-                            i,
-                            plan,
-                            format!("sliding detection {d} along its axis from beside {what}"),
-                        ));
+                        return Some((i, kind, plan, true));
                     }
                     let away = nudge_direction(cell, &targets, i, kind)?;
                     let plan = nudge_plan(&box_, cell, params, t, &away)?;
-                    Some((i, plan, format!("nudging detection {d} away from {what}")))
+                    Some((i, kind, plan, false))
                 })
             } else {
                 None
             };
             let mut record = None;
-            if let Some((i, plan, how)) = nudge {
+            if let Some((i, kind, plan, slide)) = nudge {
                 nudged.push(targets[i].center);
+                let what = match kind {
+                    ObstacleKind::Wall => "the box wall".to_owned(),
+                    ObstacleKind::Spring(j) => format!("detection {}", targets[j].detection),
+                    _ => "what blocks it".to_owned(),
+                };
+                let d = targets[i].detection;
+                let how = if slide {
+                    format!("sliding detection {d} along its axis from beside {what}")
+                } else {
+                    format!("nudging detection {d} away from {what}")
+                };
                 record = push_along(
                     &mut box_,
                     &robot,
@@ -2535,15 +2536,14 @@ mod tests {
         let center = Point3::new(hx - r - 0.3, -(hy - r - 0.3), half);
         let pose = physics::to_camera_pose(&frame, &center, &UnitQuaternion::identity());
         let mut box_ = SimPickCell::new(&rig, &cell, &spec, &g, vec![pose]);
-        let upright = |c: Point3<f64>| Target {
+        let target = Target {
             detection: 0,
-            center: c,
+            center,
             axis: Vector3::z(),
-            grasp: c + Vector3::z() * (half - 8.0),
+            grasp: center + Vector3::z() * (half - 8.0),
             mode: GraspMode::EndFace,
             theta_deg: 90.0,
         };
-        let target = upright(center);
         let planner = Planner::new(&cell, &spec, &g, vec![target.clone()]);
         match planner.plan(0) {
             Err(NoGrasp::Blocked { kind, .. }) => assert_eq!(kind, Some(ObstacleKind::Wall)),

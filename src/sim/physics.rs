@@ -167,24 +167,22 @@ fn new_world(cell: &Cell, spec: &SpringSpec, settings: &PourSettings) -> Physics
         ]
     };
     let floor = (v(0.0, 0.0, -0.5 * t), [hx + t, hy + t, 0.5 * t]);
-    let solid = std::iter::once(floor).chain(walls(0.0, wall_h));
-    let guard = walls(wall_h, guard_h);
-    let parts = solid.map(|p| (p, InteractionGroups::all())).chain(
-        guard.into_iter().filter(|_| guard_h > 0.0).map(|p| {
-            (
-                p,
-                InteractionGroups::new(POUR_GUARD_GROUP, Group::ALL, InteractionTestMode::And),
-            )
-        }),
-    );
-    for ((at, half), groups) in parts {
-        let h = v(half[0], half[1], half[2]);
+    let mut insert = |(at, half): (Vector, [f64; 3]), groups: InteractionGroups| {
         world.insert(
             RigidBodyBuilder::fixed().translation(at),
-            ColliderBuilder::cuboid(h.x, h.y, h.z)
+            ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
                 .friction(settings.friction as f32)
                 .collision_groups(groups),
         );
+    };
+    for part in std::iter::once(floor).chain(walls(0.0, wall_h)) {
+        insert(part, InteractionGroups::all());
+    }
+    if guard_h > 0.0 {
+        let guard = InteractionGroups::new(POUR_GUARD_GROUP, Group::ALL, InteractionTestMode::And);
+        for part in walls(wall_h, guard_h) {
+            insert(part, guard);
+        }
     }
     world
 }
