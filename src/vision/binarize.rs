@@ -168,22 +168,25 @@ fn keep_seeded(
     let count = usize::try_from(count).unwrap_or(0).max(1);
     let mut seeded = vec![false; count];
     let mut area = vec![0usize; count];
-    for (&label, &gray) in labels.iter().zip(image.as_raw()) {
-        let Some(l) = usize::try_from(label).ok().filter(|&l| l < count) else {
-            continue;
-        };
-        area[l] += 1;
-        if gray > threshold {
-            seeded[l] = true;
+    // Highlights cover well under 1 % of the image: the dark pixels (label 0) are skipped.
+    let lit = |(&pixel, &label): (&u8, &i32)| (pixel != 0).then(|| usize::try_from(label).ok())?;
+    for (l, &gray) in binary.iter().zip(labels).map(lit).zip(image.as_raw()) {
+        if let Some(l) = l.filter(|&l| l < count) {
+            area[l] += 1;
+            seeded[l] |= gray > threshold;
         }
     }
+    // Per component: cleared, kept where above the threshold, or kept whole (grown).
+    let grown: Vec<bool> = area.iter().map(|&a| a as f64 >= min_area_px).collect();
     for ((pixel, &label), &gray) in binary.iter_mut().zip(labels).zip(image.as_raw()) {
-        let Some(l) = usize::try_from(label).ok().filter(|&l| l < count) else {
-            *pixel = 0;
+        if *pixel == 0 {
             continue;
-        };
-        let grown = area[l] as f64 >= min_area_px;
-        if !seeded[l] || (!grown && gray <= threshold) {
+        }
+        let keep = usize::try_from(label)
+            .ok()
+            .filter(|&l| l < count)
+            .is_some_and(|l| seeded[l] && (grown[l] || gray > threshold));
+        if !keep {
             *pixel = 0;
         }
     }
