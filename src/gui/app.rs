@@ -206,6 +206,8 @@ pub struct WorkbenchApp {
     stable: bool,
     ctx: egui::Context,
     measure: Option<MeasureState>,
+    /// Whether the window is cleared to the panels' colour, so that they need not paint it.
+    clear_paints_panels: bool,
     focal_baseline_px_mm: f64,
     /// The reference plane's normal of the last result (for the fit's truth heights).
     plane_normal: [f64; 3],
@@ -290,6 +292,7 @@ impl WorkbenchApp {
             stable: false,
             ctx: ctx.clone(),
             measure: None,
+            clear_paints_panels: false,
             focal_baseline_px_mm: 0.0,
             plane_normal: [0.0, 0.0, 1.0],
             fit_panel: FitPanel::default(),
@@ -377,6 +380,23 @@ impl WorkbenchApp {
             });
         }
         ctx.request_repaint();
+    }
+
+    /// Leaves the panels' background to the window's clear colour ([`eframe::App::clear_color`]
+    /// is the panels' fill). A software rasteriser clears for free but fills a full-window
+    /// panel at about 9 ms a frame (1600 x 900, llvmpipe); on a GPU either is free. Only
+    /// where the window really is cleared that way: egui_kittest clears to transparent.
+    pub fn let_clear_paint_panels(&mut self) {
+        self.clear_paints_panels = true;
+    }
+
+    /// A panel's frame: without its fill where the clear colour paints it.
+    fn panel_frame(&self, frame: egui::Frame) -> egui::Frame {
+        if self.clear_paints_panels {
+            frame.fill(Color32::TRANSPARENT)
+        } else {
+            frame
+        }
     }
 
     /// Measures frame time (all layers on) and slider-to-overlay latency once the first result
@@ -1816,6 +1836,11 @@ fn load_truth_beside(left: &Path) -> Option<Vec<crate::sim::scene::SpringTruth>>
 }
 
 impl eframe::App for WorkbenchApp {
+    /// The panels' colour: see [`WorkbenchApp::let_clear_paint_panels`].
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let now = Instant::now();
         if let Some(last) = self.last_frame {
@@ -1846,17 +1871,25 @@ impl eframe::App for WorkbenchApp {
         if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::Y)) {
             self.redo();
         }
-        egui::Panel::top("top-bar").show(ui, |ui| self.top_bar_ui(ui));
-        egui::Panel::bottom("status").show(ui, |ui| self.status_ui(ui));
+        let side = self.panel_frame(egui::Frame::side_top_panel(ui.style()));
+        let central = self.panel_frame(egui::Frame::central_panel(ui.style()));
+        egui::Panel::top("top-bar")
+            .frame(side)
+            .show(ui, |ui| self.top_bar_ui(ui));
+        egui::Panel::bottom("status")
+            .frame(side)
+            .show(ui, |ui| self.status_ui(ui));
         egui::Panel::left("tuning")
+            .frame(side)
             .resizable(true)
             .default_size(330.0)
             .show(ui, |ui| self.tuning_ui(ui));
         egui::Panel::right("details")
+            .frame(side)
             .resizable(true)
             .default_size(380.0)
             .show(ui, |ui| self.right_panel_ui(ui));
-        egui::CentralPanel::default().show(ui, |ui| {
+        egui::CentralPanel::default().frame(central).show(ui, |ui| {
             self.layers_ui(ui);
             let resp = stereo_view_ui(
                 ui,

@@ -74,6 +74,10 @@ pub fn run(
             .with_drag_and_drop(true),
         ..Default::default()
     };
+    // egui's dithering adds a noise term to every pixel painted, to hide banding in smooth
+    // gradients, which the workbench does not draw (its images are 8-bit already). On a
+    // software rasteriser it cost 15 % of a frame (docs/performance.md).
+    options.dithering = false;
     options.renderer = match renderer {
         Renderer::Glow => eframe::Renderer::Glow,
         Renderer::Wgpu => eframe::Renderer::Wgpu,
@@ -88,6 +92,7 @@ pub fn run(
         options,
         Box::new(move |cc| {
             let mut app = WorkbenchApp::new(&cc.egui_ctx, startup);
+            app.let_clear_paint_panels();
             if let Some(plan) = screenshot {
                 app.plan_screenshot(plan);
             }
