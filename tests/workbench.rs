@@ -279,6 +279,52 @@ fn live_cameras_from_video_files_feed_the_pipeline() {
     );
 }
 
+/// Bright pixels of the left image as shown (the binary layer's white), counted on a render.
+fn bright_pixels_in_left_image(h: &mut Harness<'static, WorkbenchApp>) -> usize {
+    let size = h
+        .state()
+        .result()
+        .map(|r| r.left.image.dimensions())
+        .unwrap();
+    let a = h.state().image_to_screen(0, [0.0, 0.0]).unwrap();
+    let b = h
+        .state()
+        .image_to_screen(0, [f64::from(size.0), f64::from(size.1)])
+        .unwrap();
+    let shot = h.render().unwrap();
+    let mut n = 0;
+    for y in a.y.max(0.0) as u32..(b.y as u32).min(shot.height()) {
+        for x in a.x.max(0.0) as u32..(b.x as u32).min(shot.width()) {
+            n += usize::from(shot.get_pixel(x, y).0[..3].iter().all(|&c| c > 200));
+        }
+    }
+    n
+}
+
+#[test]
+fn the_binary_layer_shows_the_newest_result_though_it_was_off_when_that_came() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.get_by_label("highlights").click();
+    h.get_by_label("binary").click();
+    h.run_steps(2);
+    let at_200 = bright_pixels_in_left_image(&mut h);
+    assert!(at_200 > 1000, "{at_200} white pixels at threshold 200");
+    // Off while the threshold moves: the new binary images are held back, not uploaded.
+    h.get_by_label("binary").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::SpinButton, "threshold")
+        .set_value_accesskit(252.0);
+    settle(&mut h);
+    h.get_by_label("binary").click();
+    h.run_steps(2);
+    let at_252 = bright_pixels_in_left_image(&mut h);
+    assert!(
+        at_252 * 10 < at_200 * 8,
+        "{at_252} white pixels at threshold 252 against {at_200} at 200"
+    );
+}
+
 #[test]
 fn snapshots_of_the_main_screen_and_the_detail_panel() {
     let mut h = harness(sample_startup());

@@ -208,6 +208,9 @@ pub struct WorkbenchApp {
     measure: Option<MeasureState>,
     /// Whether the window is cleared to the panels' colour, so that they need not paint it.
     clear_paints_panels: bool,
+    /// The newest binary images while the binary layer is off: uploaded when it is turned on,
+    /// not with every result (two full-size textures a slider step).
+    binary_pending: Option<[egui::ColorImage; 2]>,
     focal_baseline_px_mm: f64,
     /// The reference plane's normal of the last result (for the fit's truth heights).
     plane_normal: [f64; 3],
@@ -293,6 +296,7 @@ impl WorkbenchApp {
             ctx: ctx.clone(),
             measure: None,
             clear_paints_panels: false,
+            binary_pending: None,
             focal_baseline_px_mm: 0.0,
             plane_normal: [0.0, 0.0, 1.0],
             fit_panel: FitPanel::default(),
@@ -969,8 +973,13 @@ impl WorkbenchApp {
                         tex.set(img, opts);
                     }
                 }
-                for (tex, img) in t.binary.iter_mut().zip(binary) {
-                    tex.set(img, opts);
+                if self.layers.binary {
+                    for (tex, img) in t.binary.iter_mut().zip(binary) {
+                        tex.set(img, opts);
+                    }
+                    self.binary_pending = None;
+                } else {
+                    self.binary_pending = Some(binary);
                 }
                 for (tex, img) in t.classes.iter_mut().zip(classes) {
                     tex.set(img, opts);
@@ -996,6 +1005,18 @@ impl WorkbenchApp {
             }
             // Cannot happen: the worker sends source images with its first result.
             (None, None) => {}
+        }
+    }
+
+    /// Uploads the binary images held back while the binary layer was off, once it is on.
+    fn upload_pending_binary(&mut self) {
+        if !self.layers.binary {
+            return;
+        }
+        if let (Some(t), Some(binary)) = (&mut self.textures, self.binary_pending.take()) {
+            for (tex, img) in t.binary.iter_mut().zip(binary) {
+                tex.set(img, TextureOptions::NEAREST);
+            }
         }
     }
 
@@ -1891,6 +1912,7 @@ impl eframe::App for WorkbenchApp {
             .show(ui, |ui| self.right_panel_ui(ui));
         egui::CentralPanel::default().frame(central).show(ui, |ui| {
             self.layers_ui(ui);
+            self.upload_pending_binary();
             let resp = stereo_view_ui(
                 ui,
                 &mut self.view,
