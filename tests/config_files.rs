@@ -42,3 +42,22 @@ fn the_fitted_simulation_preset_loads_and_corrects() {
     assert!(!params.pose.specular_parallax);
     assert_eq!(params.pose.light_mm, Some([25.5, -70.0, 0.0]));
 }
+
+#[test]
+fn the_weighted_centroid_preset_differs_from_the_simulation_preset_only_where_it_must() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    let sim = Params::load(&dir.join("paper-spring-sim.json")).unwrap();
+    let mut weighted = Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap();
+    assert!(weighted.highlights.weighted_centroid && !sim.highlights.weighted_centroid);
+    // Refitted for the other centroids (docs/accuracy.md): the constant moved by px.
+    assert!((weighted.pose.parallax_c_px - sim.pose.parallax_c_px).abs() > 1.0);
+    weighted.highlights.weighted_centroid = false;
+    let p = &mut weighted.pose;
+    p.parallax_a_px_per_deg = sim.pose.parallax_a_px_per_deg;
+    p.parallax_b = sim.pose.parallax_b;
+    p.parallax_c_px = sim.pose.parallax_c_px;
+    p.parallax_e_px = sim.pose.parallax_e_px;
+    p.parallax_g_px = sim.pose.parallax_g_px;
+    p.parallax_h_px = sim.pose.parallax_h_px;
+    assert_eq!(weighted, sim, "the two presets drifted apart");
+}

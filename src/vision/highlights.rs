@@ -25,6 +25,13 @@ pub struct HighlightConfig {
     /// Fill the holes of end-face highlights (the paper "daubs their insides with white")
     /// before measuring and fitting them.
     pub fill_end_faces: bool,
+    /// Beyond the paper: place each side highlight at the centroid of its pixels weighted by
+    /// how far each is above the threshold (`gray - threshold + 1`, at least 1), not at the
+    /// binary region's. Pixels near the threshold flip in and out with sensor noise and move a
+    /// binary centroid by tenths of a pixel, which is a millimetre of depth at a metre;
+    /// weighting them least puts the centroid on the specular lobe. Area, axis and curvature
+    /// stay those of the binary region.
+    pub weighted_centroid: bool,
 }
 
 impl Default for HighlightConfig {
@@ -36,6 +43,7 @@ impl Default for HighlightConfig {
             max_end_face_area_px: 30_000.0,
             connectivity: 8,
             fill_end_faces: true,
+            weighted_centroid: false,
         }
     }
 }
@@ -292,6 +300,53 @@ fn classify(area: f64, config: &HighlightConfig) -> HighlightClass {
     } else {
         HighlightClass::TooLarge
     }
+}
+
+/// Moves every side highlight of `highlights` to the centroid of its pixels in `gray` (the
+/// image that `binary` was made from at `threshold`), each weighted by
+/// `max(gray - threshold + 1, 1)` (see [`HighlightConfig::weighted_centroid`]).
+///
+/// # Errors
+/// [`VisionError::OpenCv`] when the label image cannot be read.
+pub fn weight_centroids(
+    highlights: &mut Highlights,
+    gray: &GrayImage,
+    threshold: u8,
+) -> Result<(), VisionError> {
+    let labels = highlights
+        .labels
+        .data_typed::<i32>()
+        .map_err(VisionError::opencv("reading the label image"))?;
+    let width = gray.width() as usize;
+    let pixels = gray.as_raw();
+    for h in highlights
+        .items
+        .iter_mut()
+        .filter(|h| h.class == HighlightClass::Side)
+    {
+        let [x0, y0, w, hh] = h.bbox_px.map(|v| usize::try_from(v).unwrap_or(0));
+        let (mut sum, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for y in y0..y0 + hh {
+            for x in x0..x0 + w {
+                let i = y * width + x;
+                let (Some(&label), Some(&level)) = (labels.get(i), pixels.get(i)) else {
+                    continue;
+                };
+                if label != h.label {
+                    continue;
+                }
+                let above = f64::from(level) - f64::from(threshold) + 1.0;
+                let weight = above.max(1.0);
+                sum += weight;
+                sx += weight * x as f64;
+                sy += weight * y as f64;
+            }
+        }
+        if sum > 0.0 {
+            h.centroid_px = [sx / sum, sy / sum];
+        }
+    }
+    Ok(())
 }
 
 /// Extracts the highlights of a binary image (255 = lit).
@@ -557,5 +612,51 @@ mod tests {
     fn empty_image_has_no_highlights() {
         let hs = extract(&GrayImage::new(50, 50), &HighlightConfig::default()).unwrap();
         assert!(hs.items.is_empty());
+    }
+
+    /// A saturated specular spot with noise, thresholded as the pipeline does: the centroid
+    /// weighted by the level above the threshold lands nearer the spot's true centre than the
+    /// binary region's, whose edge pixels flip with the noise.
+    #[test]
+    fn weighted_centroids_find_a_noisy_spot_better_than_the_binary_region() {
+        let threshold = 200_u8;
+        let mut seed = 12345_u64;
+        let mut noise = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 33) % 17) as f64 - 8.0
+        };
+        let (mut binary_err, mut weighted_err) = (0.0, 0.0);
+        let trials = 40;
+        for k in 0..trials {
+            let (cx, cy) = (30.0 + 0.137 * f64::from(k), 20.0 + 0.071 * f64::from(k));
+            let gray = GrayImage::from_fn(64, 48, |x, y| {
+                let (dx, dy) = (f64::from(x) - cx, f64::from(y) - cy);
+                let level = 420.0 * (-(dx * dx / 18.0 + dy * dy / 4.5)).exp() + 60.0 + noise();
+                image::Luma([level.clamp(0.0, 255.0) as u8])
+            });
+            let binary = GrayImage::from_fn(64, 48, |x, y| {
+                image::Luma([if gray.get_pixel(x, y)[0] >= threshold {
+                    255
+                } else {
+                    0
+                }])
+            });
+            let mut hs = extract(&binary, &HighlightConfig::default()).unwrap();
+            assert_eq!(hs.items.len(), 1, "spot {k}");
+            let off = |c: [f64; 2]| ((c[0] - cx).powi(2) + (c[1] - cy).powi(2)).sqrt();
+            binary_err += off(hs.items[0].centroid_px);
+            let area = hs.items[0].area_px;
+            weight_centroids(&mut hs, &gray, threshold).unwrap();
+            weighted_err += off(hs.items[0].centroid_px);
+            assert_eq!(hs.items[0].area_px, area, "the region itself is unchanged");
+        }
+        let n = f64::from(trials);
+        let (binary_err, weighted_err) = (binary_err / n, weighted_err / n);
+        assert!(
+            weighted_err < 0.7 * binary_err && weighted_err < 0.1,
+            "mean error {weighted_err:.3} px weighted, {binary_err:.3} px binary"
+        );
     }
 }

@@ -175,7 +175,10 @@ impl Pipeline {
     fn one_side(&self, image: GrayImage) -> Result<(SideResult, f64), VisionError> {
         let t = Instant::now();
         let (binary, threshold) = binarize::binarize(&image, &self.params.binarize)?;
-        let highlights = highlights::extract(&binary, &self.params.highlights)?;
+        let mut highlights = highlights::extract(&binary, &self.params.highlights)?;
+        if self.params.highlights.weighted_centroid {
+            highlights::weight_centroids(&mut highlights, &image, threshold)?;
+        }
         Ok((
             SideResult {
                 image,
