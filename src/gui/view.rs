@@ -418,8 +418,8 @@ fn class_tiles(
     egui::Shape::mesh(mesh)
 }
 
-/// Texture pixels per point of a ring marker: linear filtering of a 4x finer ring draws it
-/// anti-aliased at any scale up to 4.
+/// Texture pixels per point of a ring marker: a 4x finer ring, mipmapped, is drawn
+/// anti-aliased at any scale up to 4 pixels per point.
 const RING_PX_PER_PT: f32 = 4.0;
 
 /// A ring of `radius_pt` and line `width_pt` as a white, anti-aliased RGBA image (alpha is the
@@ -452,7 +452,16 @@ fn ring_texture(ctx: &egui::Context, radius_pt: f32, width_pt: f32) -> (TextureH
     }
     let (image, half_pt) = ring_image(radius_pt, width_pt);
     let made = (
-        ctx.load_texture("ring-marker", image, egui::TextureOptions::LINEAR),
+        ctx.load_texture(
+            "ring-marker",
+            image,
+            // Mipmapped: drawn at a quarter of its size, plain bilinear filtering would skip
+            // texels and the ring's edge would stair.
+            egui::TextureOptions {
+                mipmap_mode: Some(egui::TextureFilter::Linear),
+                ..egui::TextureOptions::LINEAR
+            },
+        ),
         half_pt,
     );
     ctx.data_mut(|d| d.insert_temp(id, made.clone()));
