@@ -418,8 +418,8 @@ fn class_tiles(
     egui::Shape::mesh(mesh)
 }
 
-/// Texture pixels per point of a ring marker: a 4x finer ring, mipmapped, is drawn
-/// anti-aliased at any scale up to 4 pixels per point.
+/// Texture pixels per point of a ring marker: a 4x finer ring is drawn smooth at any scale up
+/// to 4 pixels per point.
 const RING_PX_PER_PT: f32 = 4.0;
 
 /// A ring of `radius_pt` and line `width_pt` as a white, anti-aliased RGBA image (alpha is the
@@ -452,16 +452,10 @@ fn ring_texture(ctx: &egui::Context, radius_pt: f32, width_pt: f32) -> (TextureH
     }
     let (image, half_pt) = ring_image(radius_pt, width_pt);
     let made = (
-        ctx.load_texture(
-            "ring-marker",
-            image,
-            // Mipmapped: drawn at a quarter of its size, plain bilinear filtering would skip
-            // texels and the ring's edge would stair.
-            egui::TextureOptions {
-                mipmap_mode: Some(egui::TextureFilter::Linear),
-                ..egui::TextureOptions::LINEAR
-            },
-        ),
+        // Not mipmapped, though drawn at a quarter of its size: on llvmpipe mipmapped
+        // filtering cost 6-7 ms a frame (`coilpick gui --measure`), and bilinear already
+        // softens the ring's edge enough at these sizes.
+        ctx.load_texture("ring-marker", image, egui::TextureOptions::LINEAR),
         half_pt,
     );
     ctx.data_mut(|d| d.insert_temp(id, made.clone()));
