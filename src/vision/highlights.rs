@@ -302,58 +302,27 @@ fn classify(area: f64, config: &HighlightConfig) -> HighlightClass {
     }
 }
 
-/// Moves every side highlight of `highlights` to the centroid of its pixels in `gray` (the
-/// image that `binary` was made from at `threshold`), each weighted by
-/// `max(gray - threshold + 1, 1)` (see [`HighlightConfig::weighted_centroid`]).
-///
-/// # Errors
-/// [`VisionError::OpenCv`] when the label image cannot be read.
-pub fn weight_centroids(
-    highlights: &mut Highlights,
-    gray: &GrayImage,
-    threshold: u8,
-) -> Result<(), VisionError> {
-    let labels = highlights
-        .labels
-        .data_typed::<i32>()
-        .map_err(VisionError::opencv("reading the label image"))?;
-    let width = gray.width() as usize;
-    let pixels = gray.as_raw();
-    for h in highlights
-        .items
-        .iter_mut()
-        .filter(|h| h.class == HighlightClass::Side)
-    {
-        let [x0, y0, w, hh] = h.bbox_px.map(|v| usize::try_from(v).unwrap_or(0));
-        let (mut sum, mut sx, mut sy) = (0.0, 0.0, 0.0);
-        for y in y0..y0 + hh {
-            for x in x0..x0 + w {
-                let i = y * width + x;
-                let (Some(&label), Some(&level)) = (labels.get(i), pixels.get(i)) else {
-                    continue;
-                };
-                if label != h.label {
-                    continue;
-                }
-                let above = f64::from(level) - f64::from(threshold) + 1.0;
-                let weight = above.max(1.0);
-                sum += weight;
-                sx += weight * x as f64;
-                sy += weight * y as f64;
-            }
-        }
-        if sum > 0.0 {
-            h.centroid_px = [sx / sum, sy / sum];
-        }
-    }
-    Ok(())
-}
-
 /// Extracts the highlights of a binary image (255 = lit).
 ///
 /// # Errors
 /// [`VisionError::OpenCv`] when OpenCV's connected components fail.
 pub fn extract(binary: &GrayImage, config: &HighlightConfig) -> Result<Highlights, VisionError> {
+    extract_with_levels(binary, None, config)
+}
+
+/// [`extract`], and with `levels` (the gray image `binary` was made from and its threshold)
+/// each side highlight placed at the centroid of its pixels weighted by
+/// `max(gray - threshold + 1, 1)` (see [`HighlightConfig::weighted_centroid`]). A `levels`
+/// image of another size than `binary` is ignored.
+///
+/// # Errors
+/// [`VisionError::OpenCv`] when OpenCV's connected components fail.
+pub fn extract_with_levels(
+    binary: &GrayImage,
+    levels: Option<(&GrayImage, u8)>,
+    config: &HighlightConfig,
+) -> Result<Highlights, VisionError> {
+    let levels = levels.filter(|(gray, _)| gray.dimensions() == binary.dimensions());
     let src =
         crate::cv::gray_as_mat(binary).map_err(VisionError::opencv("wrapping the binary image"))?;
     let mut labels = Mat::default();
@@ -396,6 +365,8 @@ pub fn extract(binary: &GrayImage, config: &HighlightConfig) -> Result<Highlight
             usize::try_from(h).unwrap_or(0),
         );
         let mut raw = RawMoments::default();
+        // Sum of level weights and the weighted sums of x and y (local), with `levels`.
+        let mut weighted = [0.0_f64; 3];
         let mut boundary_px = Vec::new();
         let mut filled_area = f64::from(area);
         if class == HighlightClass::EndFace {
@@ -431,17 +402,32 @@ pub fn extract(binary: &GrayImage, config: &HighlightConfig) -> Result<Highlight
             }
             filled_area = raw.m[0];
         } else if class != HighlightClass::TooSmall {
+            let weigh = levels.filter(|_| class == HighlightClass::Side);
             for r in 0..hu {
                 let start = (y0u + r) * cols + x0u;
                 for (c, &l) in label_data[start..start + wu].iter().enumerate() {
                     if l == label {
                         raw.add(c as f64, r as f64);
+                        if let Some((gray, threshold)) = weigh {
+                            let level = gray.as_raw()[start + c];
+                            let w = (f64::from(level) - f64::from(threshold) + 1.0).max(1.0);
+                            weighted = [
+                                weighted[0] + w,
+                                weighted[1] + w * c as f64,
+                                weighted[2] + w * r as f64,
+                            ];
+                        }
                     }
                 }
             }
         }
         let (local_centroid, moments) = raw.central();
-        let centroid_px = if raw.m[0] > 0.0 {
+        let centroid_px = if weighted[0] > 0.0 {
+            [
+                f64::from(x0) + weighted[1] / weighted[0],
+                f64::from(y0) + weighted[2] / weighted[0],
+            ]
+        } else if raw.m[0] > 0.0 {
             [
                 f64::from(x0) + local_centroid[0],
                 f64::from(y0) + local_centroid[1],
@@ -643,14 +629,19 @@ mod tests {
                     0
                 }])
             });
-            let mut hs = extract(&binary, &HighlightConfig::default()).unwrap();
-            assert_eq!(hs.items.len(), 1, "spot {k}");
+            let config = HighlightConfig::default();
+            let plain = extract(&binary, &config).unwrap();
+            let lv = extract_with_levels(&binary, Some((&gray, threshold)), &config).unwrap();
+            assert_eq!((plain.items.len(), lv.items.len()), (1, 1), "spot {k}");
             let off = |c: [f64; 2]| ((c[0] - cx).powi(2) + (c[1] - cy).powi(2)).sqrt();
-            binary_err += off(hs.items[0].centroid_px);
-            let area = hs.items[0].area_px;
-            weight_centroids(&mut hs, &gray, threshold).unwrap();
-            weighted_err += off(hs.items[0].centroid_px);
-            assert_eq!(hs.items[0].area_px, area, "the region itself is unchanged");
+            binary_err += off(plain.items[0].centroid_px);
+            weighted_err += off(lv.items[0].centroid_px);
+            let (p, w) = (&plain.items[0], &lv.items[0]);
+            assert_eq!(
+                (p.area_px, p.moments.mu20, p.curvature),
+                (w.area_px, w.moments.mu20, w.curvature),
+                "the region's shape is the binary one"
+            );
         }
         let n = f64::from(trials);
         let (binary_err, weighted_err) = (binary_err / n, weighted_err / n);

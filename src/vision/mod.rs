@@ -175,10 +175,12 @@ impl Pipeline {
     fn one_side(&self, image: GrayImage) -> Result<(SideResult, f64), VisionError> {
         let t = Instant::now();
         let (binary, threshold) = binarize::binarize(&image, &self.params.binarize)?;
-        let mut highlights = highlights::extract(&binary, &self.params.highlights)?;
-        if self.params.highlights.weighted_centroid {
-            highlights::weight_centroids(&mut highlights, &image, threshold)?;
-        }
+        let levels = self
+            .params
+            .highlights
+            .weighted_centroid
+            .then_some((&image, threshold));
+        let highlights = highlights::extract_with_levels(&binary, levels, &self.params.highlights)?;
         Ok((
             SideResult {
                 image,
