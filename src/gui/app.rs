@@ -208,8 +208,8 @@ pub struct WorkbenchApp {
     measure: Option<MeasureState>,
     /// Whether the window is cleared to the panels' colour, so that they need not paint it.
     clear_paints_panels: bool,
-    /// The newest binary images while the binary layer is off: uploaded when it is turned on,
-    /// not with every result (two full-size textures a slider step).
+    /// The newest binary images not yet uploaded: they are uploaded when the binary layer is
+    /// shown, not with every result (two full-size textures a slider step).
     binary_pending: Option<[egui::ColorImage; 2]>,
     focal_baseline_px_mm: f64,
     /// The reference plane's normal of the last result (for the fit's truth heights).
@@ -973,14 +973,8 @@ impl WorkbenchApp {
                         tex.set(img, opts);
                     }
                 }
-                if self.layers.binary {
-                    for (tex, img) in t.binary.iter_mut().zip(binary) {
-                        tex.set(img, opts);
-                    }
-                    self.binary_pending = None;
-                } else {
-                    self.binary_pending = Some(binary);
-                }
+                // Uploaded by `upload_pending_binary`, when the binary layer is shown.
+                self.binary_pending = Some(binary);
                 for (tex, img) in t.classes.iter_mut().zip(classes) {
                     tex.set(img, opts);
                 }
@@ -1008,7 +1002,7 @@ impl WorkbenchApp {
         }
     }
 
-    /// Uploads the binary images held back while the binary layer was off, once it is on.
+    /// Uploads the newest binary images, if not yet done, while the binary layer is shown.
     fn upload_pending_binary(&mut self) {
         if !self.layers.binary {
             return;
