@@ -964,6 +964,7 @@ impl WorkbenchApp {
         source: Option<[egui::ColorImage; 2]>,
         binary: [egui::ColorImage; 2],
         classes: [egui::ColorImage; 2],
+        class_tiles: [Vec<[u32; 4]>; 2],
     ) {
         let opts = TextureOptions::NEAREST;
         match (&mut self.textures, source) {
@@ -978,6 +979,7 @@ impl WorkbenchApp {
                 for (tex, img) in t.classes.iter_mut().zip(classes) {
                     tex.set(img, opts);
                 }
+                t.class_tiles = class_tiles;
             }
             (None, Some([l, r])) => {
                 let [bl, br] = binary;
@@ -995,6 +997,7 @@ impl WorkbenchApp {
                         ctx.load_texture("left-classes", cl, opts),
                         ctx.load_texture("right-classes", cr, opts),
                     ],
+                    class_tiles,
                 });
             }
             // Cannot happen: the worker sends source images with its first result.
@@ -1028,7 +1031,13 @@ impl WorkbenchApp {
             self.last_latency_ms = outcome.latency_ms;
             match outcome.result {
                 Ok(prepared) => {
-                    self.upload_textures(ctx, prepared.source, prepared.binary, prepared.classes);
+                    self.upload_textures(
+                        ctx,
+                        prepared.source,
+                        prepared.binary,
+                        prepared.classes,
+                        prepared.class_tiles,
+                    );
                     self.grasp_px = prepared.grasp_px;
                     self.focal_baseline_px_mm = prepared.focal_baseline_px_mm;
                     self.plane_normal = prepared.plane_normal;

@@ -53,6 +53,9 @@ pub struct ResultTextures {
     pub binary: [TextureHandle; 2],
     /// Highlights coloured by class (transparent elsewhere).
     pub classes: [TextureHandle; 2],
+    /// The tiles of `classes` that hold a highlight, image px `[x0, y0, x1, y1]`
+    /// ([`class_tile_rects`]): only they are drawn.
+    pub class_tiles: [Vec<[u32; 4]>; 2],
 }
 
 /// Something in the images that can be selected.
@@ -259,15 +262,13 @@ pub fn stereo_view_ui(
                     &t.image[i]
                 };
                 painter.image(base.id(), img_rect, uv, Color32::WHITE);
-                if layers.highlights
-                    && let Some(r) = result
-                {
-                    let items = if i == 0 {
-                        &r.left.highlights.items
-                    } else {
-                        &r.right.highlights.items
-                    };
-                    painter.add(class_tiles(t.classes[i].id(), pane, size, items));
+                if layers.highlights {
+                    painter.add(class_tiles(
+                        t.classes[i].id(),
+                        pane,
+                        size,
+                        &t.class_tiles[i],
+                    ));
                 }
             }
             None => {
@@ -349,8 +350,9 @@ fn ellipse_points(pane: &Pane, c: [f64; 2], a: f64, b: f64, angle: f64) -> Vec<P
 const CLASS_TILE_PX: u32 = 16;
 
 /// The `CLASS_TILE_PX` tiles of a `width_px` x `height_px` image that meet any of the boxes
-/// `[x, y, w, h]` (image px), each once, as `[x0, y0, x1, y1]` (x1, y1 exclusive).
-fn class_tile_rects(
+/// `[x, y, w, h]` (image px), each once, as `[x0, y0, x1, y1]` (x1, y1 exclusive). Worked out
+/// once per result, on the pipeline thread.
+pub(super) fn class_tile_rects(
     width_px: u32,
     height_px: u32,
     boxes_px: impl Iterator<Item = [i32; 4]>,
@@ -386,23 +388,18 @@ fn class_tile_rects(
         .collect()
 }
 
-/// The class layer (texture `classes`, transparent but for the highlights) as a mesh of the
-/// tiles that hold a highlight: the same pixels as one quad over the whole image, but a
+/// The class layer (texture `classes`, transparent but for the highlights) as a mesh of its
+/// `tiles` that hold a highlight: the same pixels as one quad over the whole image, but a
 /// software rasteriser blends only where there is something to show.
 fn class_tiles(
     classes: egui::TextureId,
     pane: &Pane,
     size: egui::Vec2,
-    items: &[crate::vision::highlights::Highlight],
+    tiles: &[[u32; 4]],
 ) -> egui::Shape {
     let mut mesh = egui::Mesh::with_texture(classes);
     let tint = Color32::from_white_alpha(200);
-    let tiles = class_tile_rects(
-        size.x as u32,
-        size.y as u32,
-        items.iter().map(|h| h.bbox_px),
-    );
-    for [x0, y0, x1, y1] in tiles {
+    for &[x0, y0, x1, y1] in tiles {
         let screen = Rect::from_min_max(
             pane.to_screen([f64::from(x0), f64::from(y0)]),
             pane.to_screen([f64::from(x1), f64::from(y1)]),
@@ -462,31 +459,41 @@ fn ring_texture(ctx: &egui::Context, radius_pt: f32, width_pt: f32) -> (TextureH
     made
 }
 
-/// Rings of `radius_pt` round those of `centres` inside `visible`, one textured square each.
-/// egui's own circle strokes are feathered 16-gons, 96 triangles a ring: with a ring on every
-/// grouped highlight of a pile they were most of a frame on a software rasteriser
-/// (`coilpick gui --measure`, docs/performance.md).
-fn rings(
-    ctx: &egui::Context,
-    centres: &[Pos2],
-    radius_pt: f32,
-    stroke: Stroke,
-    visible: Rect,
-) -> egui::Shape {
-    let (texture, half_pt) = ring_texture(ctx, radius_pt, stroke.width);
-    let mut mesh = egui::Mesh::with_texture(texture.id());
-    let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
-    for &c in centres
-        .iter()
-        .filter(|c| visible.expand(half_pt).contains(**c))
-    {
-        mesh.add_rect_with_uv(
-            Rect::from_center_size(c, vec2(2.0 * half_pt, 2.0 * half_pt)),
-            uv,
-            stroke.color,
-        );
+/// Ring markers of one size and line width, one textured square each, gathered into one mesh
+/// (one texture lookup and one draw for all of a pane's). egui's own circle strokes are
+/// feathered 16-gons, 96 triangles a ring: with a ring on every grouped highlight of a pile
+/// they were most of a frame on a software rasteriser (`coilpick gui --measure`,
+/// docs/performance.md).
+struct Rings {
+    mesh: egui::Mesh,
+    half_pt: f32,
+}
+
+impl Rings {
+    fn new(ctx: &egui::Context, radius_pt: f32, width_pt: f32) -> Self {
+        let (texture, half_pt) = ring_texture(ctx, radius_pt, width_pt);
+        Self {
+            mesh: egui::Mesh::with_texture(texture.id()),
+            half_pt,
+        }
     }
-    egui::Shape::mesh(mesh)
+
+    /// Rings in `colour` round those of `centres` inside `visible`.
+    fn add(&mut self, centres: &[Pos2], colour: Color32, visible: Rect) {
+        let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
+        let side = vec2(2.0 * self.half_pt, 2.0 * self.half_pt);
+        for &c in centres
+            .iter()
+            .filter(|c| visible.expand(self.half_pt).contains(**c))
+        {
+            self.mesh
+                .add_rect_with_uv(Rect::from_center_size(c, side), uv, colour);
+        }
+    }
+
+    fn into_shape(self) -> egui::Shape {
+        egui::Shape::mesh(self.mesh)
+    }
 }
 
 fn draw_side(
@@ -526,13 +533,14 @@ fn draw_side(
         _ => None,
     };
     if layers.groups || layers.axes {
+        let mut rings = [
+            Rings::new(painter.ctx(), 3.0, 1.5),
+            Rings::new(painter.ctx(), 3.0, 3.5),
+        ];
         for g in &side.groups {
             let colour = colour_of_group(g.id);
-            let width = if selected_group == Some(g.id) {
-                3.5
-            } else {
-                1.5
-            };
+            let selected = selected_group == Some(g.id);
+            let width = if selected { 3.5 } else { 1.5 };
             if layers.groups {
                 let pts: Vec<Pos2> = g
                     .members
@@ -540,13 +548,7 @@ fn draw_side(
                     .filter_map(|&m| items.get(m))
                     .map(|h| pane.to_screen(h.centroid_px))
                     .collect();
-                painter.add(rings(
-                    painter.ctx(),
-                    &pts,
-                    3.0,
-                    Stroke::new(width, colour),
-                    pane.rect,
-                ));
+                rings[usize::from(selected)].add(&pts, colour, pane.rect);
                 painter.add(egui::Shape::line(pts, Stroke::new(width * 0.6, colour)));
             }
             if layers.axes {
@@ -565,6 +567,9 @@ fn draw_side(
                     Stroke::new(1.0, colour.gamma_multiply(0.8)),
                 );
             }
+        }
+        for batch in rings {
+            painter.add(batch.into_shape());
         }
     }
     if layers.ellipses {

@@ -40,6 +40,8 @@ pub struct Prepared {
     pub binary: [egui::ColorImage; 2],
     /// Highlights coloured by class, left and right.
     pub classes: [egui::ColorImage; 2],
+    /// The tiles of each class image that hold a highlight (`view::class_tile_rects`).
+    pub class_tiles: [Vec<[u32; 4]>; 2],
     /// Each spring's grasp point in the left and right rectified images, px.
     pub grasp_px: Vec<[[f64; 2]; 2]>,
     /// `f T` of the rectified rig, px mm (depth = f T / parallax).
@@ -80,6 +82,14 @@ fn prepare(
             .map_err(|e| e.to_string())
     };
     let classes = [classes(&output.left)?, classes(&output.right)?];
+    let tiles = |side: &crate::vision::SideResult| {
+        super::view::class_tile_rects(
+            side.image.width(),
+            side.image.height(),
+            side.highlights.items.iter().map(|h| h.bbox_px),
+        )
+    };
+    let class_tiles = [tiles(&output.left), tiles(&output.right)];
     let source = with_source.then(|| {
         [
             gray_image(&output.left.image),
@@ -106,6 +116,7 @@ fn prepare(
         source,
         binary,
         classes,
+        class_tiles,
         grasp_px,
         focal_baseline_px_mm: rig.focal_px * rig.baseline_mm,
         plane_normal: rig.reference_plane.normal,
