@@ -113,6 +113,48 @@ fn known_disparity_gives_the_depth_of_equation_6() {
 }
 
 #[test]
+fn a_spring_higher_than_the_box_allows_is_dropped_with_the_reason() {
+    let rig = StereoRig::paper_env_a();
+    let mut params = Params::paper();
+    params.pose.apply_parallax_correction = false;
+    // Six bars 331 px apart between the images: the highlights of a lying spring 714.5 mm from
+    // the cameras, on its top 67.5 mm over the reference plane.
+    let bars = |x: u32, y: u32| {
+        let on_bar = (0..6).any(|i| {
+            let cx = 700 + 25 * i;
+            x.abs_diff(cx) <= 1 && y.abs_diff(480) <= 8
+        });
+        image::Luma([if on_bar { 255 } else { 30 }])
+    };
+    let left = image::GrayImage::from_fn(1296, 964, bars);
+    let right = image::GrayImage::from_fn(1296, 964, |x, y| bars(x + 331, y));
+    let run = |limit: Option<f64>| {
+        let mut params = params.clone();
+        params.pose.max_above_floor_mm = limit;
+        Pipeline::new(&rig, params)
+            .unwrap()
+            .run_full(&left, &right)
+            .unwrap()
+    };
+    for limit in [None, Some(75.0)] {
+        let out = run(limit);
+        assert_eq!(out.detections.springs.len(), 1, "limit {limit:?}");
+        assert!(out.rejected.is_empty(), "limit {limit:?}");
+        let s = &out.detections.springs[0];
+        let top = s.height_mm + 9.0 * s.theta_deg.to_radians().cos();
+        assert!((top - 67.5).abs() < 1.0, "{top}");
+    }
+    let out = run(Some(60.0));
+    assert!(out.detections.springs.is_empty());
+    assert_eq!(out.rejected.len(), 1);
+    let reason = &out.rejected[0].reason;
+    assert!(
+        reason.contains("above the box") && reason.contains("pose.max_above_floor_mm"),
+        "{reason}"
+    );
+}
+
+#[test]
 fn non_ideal_rig_is_rectified_before_detection() {
     let mut rig = StereoRig::paper_env_a();
     let angle: f64 = 0.004;

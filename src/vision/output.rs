@@ -339,6 +339,20 @@ pub fn springs(
         ),
         spring,
     }));
+    if let Some(limit) = params.pose.max_above_floor_mm {
+        let (kept, above): (Vec<_>, Vec<_>) = out
+            .into_iter()
+            .partition(|(_, s)| highest_point_mm(s, &params.spring) <= limit);
+        out = kept;
+        rejected.extend(above.into_iter().map(|(_, spring)| Rejected {
+            reason: format!(
+                "above the box: its body would reach {:.1} mm over the reference plane (limit \
+                 {limit:.1} mm, pose.max_above_floor_mm)",
+                highest_point_mm(&spring, &params.spring),
+            ),
+            spring,
+        }));
+    }
     out.sort_by(|a, b| {
         b.0.total_cmp(&a.0)
             .then(a.1.left.centroid_px[0].total_cmp(&b.1.left.centroid_px[0]))
@@ -398,6 +412,15 @@ fn lowest_point_mm(s: &Spring, spring: &crate::params::SpringSpec) -> f64 {
     s.height_mm
         - 0.5 * spring.free_length_mm * theta.sin()
         - 0.5 * spring.outer_diameter_mm * theta.cos()
+}
+
+/// The highest point of a spring's body above the reference plane, mm: the upper rim of its
+/// higher end.
+fn highest_point_mm(s: &Spring, spring: &crate::params::SpringSpec) -> f64 {
+    let theta = s.theta_deg.to_radians();
+    s.height_mm
+        + 0.5 * spring.free_length_mm * theta.sin()
+        + 0.5 * spring.outer_diameter_mm * theta.cos()
 }
 
 /// Drops side springs that are the inside of another one seen through it. Two views of one coil

@@ -55,6 +55,11 @@ pub struct PoseConfig {
     /// Keep it above the depth error before `a, b, c` are fitted: uncorrected highlights read up
     /// to about half the coil radius behind the surface. A large value keeps them all.
     pub max_below_floor_mm: f64,
+    /// Beyond the paper: drop a spring whose body would reach higher than this above the
+    /// reference plane, mm: a false correspondence, since nothing in the box is stacked that
+    /// high (set it from the box: its wall height plus a spring's outer diameter is a safe
+    /// bound for a pile that never overflows). `None` (the default) keeps them all.
+    pub max_above_floor_mm: Option<f64>,
     /// Beyond the paper: drop a side spring whose highlights curve the wrong way for an outer
     /// surface. Each turn seen from the cameras is an ellipse about the axis, and a highlight is
     /// a piece of it, hollow toward the axis: on the outside of an inclined spring (the side
@@ -117,6 +122,7 @@ impl Default for PoseConfig {
             suppress_see_through: true,
             see_through_lateral_mm: 3.0,
             max_below_floor_mm: 8.0,
+            max_above_floor_mm: None,
             reject_inner_wall: true,
             inner_wall_min_curvature: 0.02,
             inner_wall_min_theta_deg: 20.0,
@@ -153,6 +159,9 @@ impl PoseConfig {
             50.0,
         )?;
         Check::range("max_below_floor_mm", self.max_below_floor_mm, 0.0, 1e6)?;
+        if let Some(limit) = self.max_above_floor_mm {
+            Check::range("max_above_floor_mm", limit, 0.0, 1e6)?;
+        }
         Check::range(
             "inner_wall_min_curvature",
             self.inner_wall_min_curvature,
