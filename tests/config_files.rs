@@ -49,10 +49,16 @@ fn the_weighted_centroid_preset_differs_from_the_simulation_preset_only_where_it
     let sim = Params::load(&dir.join("paper-spring-sim.json")).unwrap();
     let mut weighted = Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap();
     assert!(weighted.highlights.weighted_centroid && !sim.highlights.weighted_centroid);
-    // Refitted for the other centroids (docs/accuracy.md): the constant moved by px.
-    assert!((weighted.pose.parallax_c_px - sim.pose.parallax_c_px).abs() > 1.0);
+    // The optics model works the parallax error out; a..h, fitted on top of it, are small
+    // (docs/accuracy.md), where the simulation preset's constant corrects pixels.
+    assert!(weighted.pose.specular_parallax && !sim.pose.specular_parallax);
+    assert!(weighted.pose.parallax_c_px.abs() < 1.0 && sim.pose.parallax_c_px.abs() > 2.0);
+    assert_eq!(weighted.name, "paper-spring-sim-weighted");
+    weighted.name.clone_from(&sim.name);
+    weighted.description.clone_from(&sim.description);
     weighted.highlights.weighted_centroid = false;
     let p = &mut weighted.pose;
+    p.specular_parallax = false;
     p.parallax_a_px_per_deg = sim.pose.parallax_a_px_per_deg;
     p.parallax_b = sim.pose.parallax_b;
     p.parallax_c_px = sim.pose.parallax_c_px;
