@@ -73,6 +73,19 @@ fn isolated_springs_are_localised() {
     }
 }
 
+/// A 1296 x 964 image with a row of six bright vertical bars 25 px apart, the first at
+/// x = 700 - `shift_px`: the left image of a lying spring's highlights, or the right one
+/// `shift_px` of parallax away.
+fn bars(shift_px: u32) -> image::GrayImage {
+    image::GrayImage::from_fn(1296, 964, |x, y| {
+        let on_bar = (0..6).any(|i| {
+            let cx = 700 + 25 * i;
+            (x + shift_px).abs_diff(cx) <= 1 && y.abs_diff(480) <= 8
+        });
+        image::Luma([if on_bar { 255 } else { 30 }])
+    })
+}
+
 #[test]
 fn known_disparity_gives_the_depth_of_equation_6() {
     let rig = StereoRig::paper_env_a();
@@ -82,16 +95,9 @@ fn known_disparity_gives_the_depth_of_equation_6() {
     // drop; this is about equation (6) alone.
     params.pose.max_below_floor_mm = 1e6;
     // A row of 6 highlights in the left image; the right image is the left shifted by d px.
-    let bars = |x: u32, y: u32| {
-        let on_bar = (0..6).any(|i| {
-            let cx = 700 + 25 * i;
-            x.abs_diff(cx) <= 1 && y.abs_diff(480) <= 8
-        });
-        image::Luma([if on_bar { 255 } else { 30 }])
-    };
-    let left = image::GrayImage::from_fn(1296, 964, bars);
+    let left = bars(0);
     for d in [296_u32, 310, 331] {
-        let right = image::GrayImage::from_fn(1296, 964, |x, y| bars(x + d, y));
+        let right = bars(d);
         let out = Pipeline::new(&rig, params.clone())
             .unwrap()
             .run_full(&left, &right)
@@ -119,15 +125,7 @@ fn a_spring_higher_than_the_box_allows_is_dropped_with_the_reason() {
     params.pose.apply_parallax_correction = false;
     // Six bars 331 px apart between the images: the highlights of a lying spring 714.5 mm from
     // the cameras, on its top 67.5 mm over the reference plane.
-    let bars = |x: u32, y: u32| {
-        let on_bar = (0..6).any(|i| {
-            let cx = 700 + 25 * i;
-            x.abs_diff(cx) <= 1 && y.abs_diff(480) <= 8
-        });
-        image::Luma([if on_bar { 255 } else { 30 }])
-    };
-    let left = image::GrayImage::from_fn(1296, 964, bars);
-    let right = image::GrayImage::from_fn(1296, 964, |x, y| bars(x + 331, y));
+    let (left, right) = (bars(0), bars(331));
     let run = |limit: Option<f64>| {
         let mut params = params.clone();
         params.pose.max_above_floor_mm = limit;
