@@ -326,33 +326,17 @@ pub fn springs(
             spring,
         ));
     }
-    let (kept, below): (Vec<_>, Vec<_>) = out
+    let (kept, implausible): (Vec<_>, Vec<_>) = out
         .into_iter()
-        .partition(|(_, s)| lowest_point_mm(s, &params.spring) >= -params.pose.max_below_floor_mm);
-    out = kept;
-    rejected.extend(below.into_iter().map(|(_, spring)| Rejected {
-        reason: format!(
-            "below the floor: its body would reach {:.1} mm under the reference plane (limit \
-             {:.1} mm, pose.max_below_floor_mm)",
-            -lowest_point_mm(&spring, &params.spring),
-            params.pose.max_below_floor_mm
-        ),
-        spring,
-    }));
-    if let Some(limit) = params.pose.max_above_floor_mm {
-        let (kept, above): (Vec<_>, Vec<_>) = out
-            .into_iter()
-            .partition(|(_, s)| highest_point_mm(s, &params.spring) <= limit);
-        out = kept;
-        rejected.extend(above.into_iter().map(|(_, spring)| Rejected {
-            reason: format!(
-                "above the box: its body would reach {:.1} mm over the reference plane (limit \
-                 {limit:.1} mm, pose.max_above_floor_mm)",
-                highest_point_mm(&spring, &params.spring),
-            ),
+        .map(|(h, s)| (implausible_reason(&s, params), (h, s)))
+        .partition(|(reason, _)| reason.is_none());
+    out = kept.into_iter().map(|(_, hs)| hs).collect();
+    rejected.extend(implausible.into_iter().filter_map(|(reason, (_, spring))| {
+        Some(Rejected {
+            reason: reason?,
             spring,
-        }));
-    }
+        })
+    }));
     out.sort_by(|a, b| {
         b.0.total_cmp(&a.0)
             .then(a.1.left.centroid_px[0].total_cmp(&b.1.left.centroid_px[0]))
@@ -404,23 +388,35 @@ pub fn hollow_toward_higher_end(
     if n > 0.0 { sum / n } else { 0.0 }
 }
 
-/// Height of the lowest point of a detected spring's body above the reference plane, mm: the
-/// centre's height less half the length times the sine of the inclination and the outer radius
-/// times its cosine.
-fn lowest_point_mm(s: &Spring, spring: &crate::params::SpringSpec) -> f64 {
+/// Heights of the lowest and the highest point of a detected spring's body above the reference
+/// plane, mm: the centre's height less and plus half the length times the sine of the
+/// inclination and the outer radius times its cosine.
+fn body_heights_mm(s: &Spring, spring: &crate::params::SpringSpec) -> (f64, f64) {
     let theta = s.theta_deg.to_radians();
-    s.height_mm
-        - 0.5 * spring.free_length_mm * theta.sin()
-        - 0.5 * spring.outer_diameter_mm * theta.cos()
+    let reach =
+        0.5 * spring.free_length_mm * theta.sin() + 0.5 * spring.outer_diameter_mm * theta.cos();
+    (s.height_mm - reach, s.height_mm + reach)
 }
 
-/// The highest point of a spring's body above the reference plane, mm: the upper rim of its
-/// higher end.
-fn highest_point_mm(s: &Spring, spring: &crate::params::SpringSpec) -> f64 {
-    let theta = s.theta_deg.to_radians();
-    s.height_mm
-        + 0.5 * spring.free_length_mm * theta.sin()
-        + 0.5 * spring.outer_diameter_mm * theta.cos()
+/// Why a detected spring cannot be one, if it cannot: its body would reach into the floor
+/// (`pose.max_below_floor_mm`) or higher than the box allows (`pose.max_above_floor_mm`).
+fn implausible_reason(s: &Spring, params: &Params) -> Option<String> {
+    let (lowest, highest) = body_heights_mm(s, &params.spring);
+    let below = params.pose.max_below_floor_mm;
+    if lowest < -below {
+        return Some(format!(
+            "below the floor: its body would reach {:.1} mm under the reference plane (limit \
+             {below:.1} mm, pose.max_below_floor_mm)",
+            -lowest
+        ));
+    }
+    match params.pose.max_above_floor_mm {
+        Some(limit) if highest > limit => Some(format!(
+            "above the box: its body would reach {highest:.1} mm over the reference plane (limit \
+             {limit:.1} mm, pose.max_above_floor_mm)"
+        )),
+        _ => None,
+    }
 }
 
 /// Drops side springs that are the inside of another one seen through it. Two views of one coil
@@ -600,11 +596,19 @@ mod tests {
         let spec = crate::params::Params::paper().spring;
         // Lying on the floor: the centre one outer radius up, the lowest point at 0.
         let (_, lying) = side([0.0, 0.0, 782.0 - 9.0], Vector3::x());
-        assert!(lowest_point_mm(&lying, &spec).abs() < 1e-9);
+        let (low, high) = body_heights_mm(&lying, &spec);
+        assert!(
+            low.abs() < 1e-9 && (high - 18.0).abs() < 1e-9,
+            "{low} {high}"
+        );
         let (_, sunk) = side([0.0, 0.0, 782.0 - 4.0], Vector3::x());
-        assert!((lowest_point_mm(&sunk, &spec) + 5.0).abs() < 1e-9);
-        // Upright: half the length under the centre.
+        assert!((body_heights_mm(&sunk, &spec).0 + 5.0).abs() < 1e-9);
+        // Upright: half the length under and over the centre.
         let (_, upright) = side([0.0, 0.0, 782.0 - 17.0], -Vector3::z());
-        assert!(lowest_point_mm(&upright, &spec).abs() < 1e-9);
+        let (low, high) = body_heights_mm(&upright, &spec);
+        assert!(
+            low.abs() < 1e-9 && (high - 34.0).abs() < 1e-9,
+            "{low} {high}"
+        );
     }
 }
