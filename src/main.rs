@@ -248,6 +248,11 @@ struct EvalArgs {
     /// Print one line per scene on stderr.
     #[arg(long)]
     verbose: bool,
+    /// Also write each generated scene to a folder under this one (`single-000`, `pile-000`,
+    /// ...: left.png, right.png, truth.json, as `coilpick sim` writes them), to look at a bad
+    /// case in the workbench or run `eval` on it again.
+    #[arg(long, value_name = "DIR")]
+    save_scenes: Option<PathBuf>,
     #[command(flatten)]
     rig: RigArgs,
     /// Cell file for generated scenes; default: the paper's cell.
@@ -502,6 +507,31 @@ fn sketch_scene(args: &SketchArgs) -> Result<()> {
     ))
 }
 
+/// Writes a rendered scene as `coilpick sim` does: `dir/left.png`, `dir/right.png` and
+/// `dir/truth.json`, creating `dir`.
+fn write_scene(dir: &Path, rendered: &coilpick::sim::scene::Rendered) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create folder", dir.display()))?;
+    for (name, image) in [("left.png", &rendered.left), ("right.png", &rendered.right)] {
+        let path = dir.join(name);
+        let mut bytes = Vec::new();
+        image
+            .write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
+            .with_context(|| format!("{}: cannot encode", path.display()))?;
+        coilpick::fsutil::write_atomically(&path, &bytes)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    let path = dir.join("truth.json");
+    coilpick::fsutil::write_atomically(
+        &path,
+        coilpick::fsutil::pretty_json(&rendered.truth)?.as_bytes(),
+    )
+    .with_context(|| format!("{}: cannot write", path.display()))
+}
+
 fn simulate(args: &SimArgs) -> Result<()> {
     use coilpick::sim::{Cell, scene};
     let (rig, params) = load_rig_and_params(&args.rig)?;
@@ -557,26 +587,7 @@ fn simulate(args: &SimArgs) -> Result<()> {
         kind,
         args.seed,
     )?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
-    for (name, image) in [("left.png", &rendered.left), ("right.png", &rendered.right)] {
-        let path = args.out.join(name);
-        let mut bytes = Vec::new();
-        image
-            .write_to(
-                &mut std::io::Cursor::new(&mut bytes),
-                image::ImageFormat::Png,
-            )
-            .with_context(|| format!("{}: cannot encode", path.display()))?;
-        coilpick::fsutil::write_atomically(&path, &bytes)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
-    }
-    let path = args.out.join("truth.json");
-    coilpick::fsutil::write_atomically(
-        &path,
-        coilpick::fsutil::pretty_json(&rendered.truth)?.as_bytes(),
-    )
-    .with_context(|| format!("{}: cannot write", path.display()))?;
+    write_scene(&args.out, &rendered)?;
     write_stdout(&format!(
         "wrote {} ({} springs): rendered in {:.2} s, truth in {:.2} s{settle_note}",
         args.out.display(),
@@ -590,6 +601,9 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
     use coilpick::eval::{Summary, score};
     use coilpick::sim::{Cell, scene};
     use rand::{Rng, SeedableRng};
+    if args.save_scenes.is_some() && args.singles.is_none() && args.generate.is_none() {
+        bail!("--save-scenes writes generated scenes: give --singles K or --generate K");
+    }
     let (default_rig, params) = load_rig_and_params(&args.rig)?;
     let cell = match &args.cell {
         Some(path) => Cell::load(path)?,
@@ -702,6 +716,9 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                 "single",
                 seed,
             )?;
+            if let Some(root) = &args.save_scenes {
+                write_scene(&root.join(format!("single-{k:03}")), &r)?;
+            }
             scores.push(judge(&default_rig, &r.left, &r.right, &r.truth.springs)?);
         }
     } else if let Some(count) = args.generate {
@@ -725,6 +742,9 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                 "pile",
                 seed,
             )?;
+            if let Some(root) = &args.save_scenes {
+                write_scene(&root.join(format!("pile-{k:03}")), &r)?;
+            }
             scores.push(judge(&default_rig, &r.left, &r.right, &r.truth.springs)?);
         }
     } else {

@@ -377,6 +377,80 @@ fn sim_writes_a_scene_that_eval_judges() {
     assert!(stderr(&o).contains("cell.json"));
 }
 
+/// Whether two JSON values have the same shape and numbers equal to 1e-9.
+fn same_numbers(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            (x.as_f64().unwrap() - y.as_f64().unwrap()).abs() <= 1e-9
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same_numbers(p, q))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, v)| y.get(k).is_some_and(|w| same_numbers(v, w)))
+        }
+        _ => a == b,
+    }
+}
+
+#[test]
+fn eval_saves_the_scenes_it_generates_and_judges_them_the_same_when_read_back() {
+    let dir = scratch("eval-save");
+    let saved = dir.join("scenes");
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring-sim.json");
+    let preset = preset.to_str().unwrap();
+    let o = coilpick(&[
+        "eval",
+        "--singles",
+        "2",
+        "--seed",
+        "5",
+        "--json",
+        "--preset",
+        preset,
+        "--save-scenes",
+        saved.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let generated: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let folders: Vec<PathBuf> = ["single-000", "single-001"]
+        .iter()
+        .map(|name| saved.join(name))
+        .collect();
+    for folder in &folders {
+        for name in ["left.png", "right.png", "truth.json"] {
+            assert!(
+                folder.join(name).is_file(),
+                "{}/{name} missing",
+                folder.display()
+            );
+        }
+    }
+    let mut args = vec!["eval", "--json", "--preset", preset];
+    args.extend(folders.iter().map(|f| f.to_str().unwrap()));
+    let o = coilpick(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read_back: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The same figures (the truth's numbers pass through JSON text: equal to 1e-9).
+    assert!(
+        same_numbers(&generated, &read_back),
+        "{generated}\n{read_back}"
+    );
+    assert_eq!(read_back["scenes"], 2);
+
+    // Saving needs generated scenes.
+    let o = coilpick(&[
+        "eval",
+        folders[0].to_str().unwrap(),
+        "--save-scenes",
+        saved.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, "--save-scenes");
+}
+
 #[test]
 fn eval_judges_the_committed_sample_scenes() {
     let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
