@@ -53,12 +53,15 @@ fn the_weighted_centroid_preset_differs_from_the_simulation_preset_only_where_it
     // (docs/accuracy.md), where the simulation preset's constant corrects pixels.
     assert!(weighted.pose.specular_parallax && !sim.pose.specular_parallax);
     assert!(weighted.pose.parallax_c_px.abs() < 1.0 && sim.pose.parallax_c_px.abs() > 2.0);
+    // And the pose is fitted to the model's mirror points.
+    assert!(weighted.pose.fit_mirror_points && !sim.pose.fit_mirror_points);
     assert_eq!(weighted.name, "paper-spring-sim-weighted");
     weighted.name.clone_from(&sim.name);
     weighted.description.clone_from(&sim.description);
     weighted.highlights.weighted_centroid = false;
     let p = &mut weighted.pose;
     p.specular_parallax = false;
+    p.fit_mirror_points = false;
     p.parallax_a_px_per_deg = sim.pose.parallax_a_px_per_deg;
     p.parallax_b = sim.pose.parallax_b;
     p.parallax_c_px = sim.pose.parallax_c_px;

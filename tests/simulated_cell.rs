@@ -485,3 +485,94 @@ fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_mea
     assert!(worst_free_deg > 0.5, "{worst_free_deg}");
     assert!(sums[0] < sums[1], "{sums:?}");
 }
+
+/// Azimuth difference between two axes' horizontal directions, degrees in [0, 90] (an axis and
+/// its reverse are the same line).
+fn azimuth_error_deg(a: &Vector3<f64>, b: &Vector3<f64>, up: &Vector3<f64>) -> f64 {
+    let flat = |v: &Vector3<f64>| (v - up * v.dot(up)).normalize();
+    let c = flat(a).dot(&flat(b)).abs().min(1.0);
+    c.acos().to_degrees()
+}
+
+#[test]
+fn fitting_the_mirror_points_finds_a_steep_springs_axis() {
+    // On a steep spring each turn's mirror point sits where the view meets the coil, which
+    // perspective moves from turn to turn: the highlights' image line is not the axis' image,
+    // and off the middle of the view its direction is several degrees off. Moving the pose until
+    // the modelled mirror points land on the highlights in both images finds it.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    let fitted = Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap();
+    let mut unfitted = fitted.clone();
+    unfitted.pose.fit_mirror_points = false;
+    assert!(fitted.pose.fit_mirror_points);
+    let (with, without) = (
+        Pipeline::new(&rig, fitted.clone()).unwrap(),
+        Pipeline::new(&rig, unfitted).unwrap(),
+    );
+    let up = RectifiedRig::new(&rig)
+        .unwrap()
+        .reference_plane
+        .normal_vector();
+    let mut worst_without: f64 = 0.0;
+    for (dx, dy, theta, phi, spin) in [
+        (32.0, 13.0, 67.0, -65.0, 2.0),
+        (-30.0, 20.0, 70.0, 50.0, 4.5),
+        (25.0, -25.0, 62.0, 20.0, 0.7),
+    ] {
+        let at = [
+            cell.part_box.center_mm[0] + dx,
+            cell.part_box.center_mm[1] + dy,
+        ];
+        let (pose, blocks) = scene::single(&rig, &cell, &fitted.spring, at, theta, phi, spin);
+        let r = scene::render_scene(&rig, &cell, &fitted.spring, &[pose], &blocks, "single", 11)
+            .unwrap();
+        let truth = &r.truth.springs[0];
+        let t_axis = Vector3::from(truth.axis);
+        let t_center = Vector3::from(truth.center_mm);
+        let errors = |pipeline: &Pipeline| {
+            let d = pipeline.run(&r.left, &r.right).unwrap();
+            let s = d
+                .springs
+                .iter()
+                .min_by(|a, b| {
+                    let da = (Vector3::from(a.center_mm) - t_center).norm();
+                    let db = (Vector3::from(b.center_mm) - t_center).norm();
+                    da.total_cmp(&db)
+                })
+                .expect("found");
+            let e = Vector3::from(s.center_mm) - t_center;
+            let across = (e - t_axis * e.dot(&t_axis)).norm();
+            (
+                azimuth_error_deg(&Vector3::from(s.axis), &t_axis, &up),
+                across,
+                s.mirror_fit_rms_px,
+            )
+        };
+        let (azimuth, across, rms) = errors(&with);
+        let (azimuth_plain, across_plain, none) = errors(&without);
+        println!(
+            "theta {theta} phi {phi}: azimuth {azimuth:.2} (without {azimuth_plain:.2}) deg, \
+             across {across:.2} (without {across_plain:.2}) mm, rms {rms:?} px"
+        );
+        assert!(
+            rms.is_some_and(|px| px < 0.5),
+            "theta {theta}: fit rms {rms:?}"
+        );
+        assert!(none.is_none());
+        assert!(
+            azimuth < 2.0,
+            "theta {theta} phi {phi}: azimuth off by {azimuth:.2} deg"
+        );
+        assert!(
+            across < 0.6,
+            "theta {theta} phi {phi}: {across:.2} mm off the axis"
+        );
+        worst_without = worst_without.max(azimuth_plain);
+    }
+    assert!(
+        worst_without > 4.0,
+        "without the fit every azimuth was within {worst_without:.2} deg"
+    );
+}

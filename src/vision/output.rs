@@ -139,6 +139,10 @@ pub struct Spring {
     /// (`pose.specular_parallax`); absent when not used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub specular_parallax_px: Option<f64>,
+    /// RMS distance of the optics model's mirror points from the corresponding highlights after
+    /// the pose was fitted to them, px (`pose.fit_mirror_points`); absent when not fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mirror_fit_rms_px: Option<f64>,
     /// The spring in the left image.
     pub left: ImageRef,
     /// The spring in the right image.
@@ -199,6 +203,7 @@ fn spring_from(
         axis_sign_known: pose.axis_sign_known,
         ends_shift_mm: pose.ends_shift_mm,
         specular_parallax_px: pose.specular_parallax_px,
+        mirror_fit_rms_px: pose.mirror_fit_rms_px,
         left,
         right,
     }
@@ -533,6 +538,7 @@ mod tests {
             axis_sign_known: true,
             ends_shift_mm: None,
             specular_parallax_px: None,
+            mirror_fit_rms_px: None,
             left: image_ref(),
             right: image_ref(),
         };
