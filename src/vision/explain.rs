@@ -608,6 +608,20 @@ pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Sectio
                 .to_owned(),
             None => "along the axis: the highlights' centre (pose.refine_ends is off)".to_owned(),
         });
+        match s.mirror_fit_rms_px {
+            Some(rms) => pose.notes.push(format!(
+                "axis and position across it fitted to the optics model's mirror points: \
+                 {rms:.2} px RMS from the corresponding highlights"
+            )),
+            None if params.pose.fit_mirror_points => pose.notes.push(format!(
+                "not fitted to the mirror points (the fit did not explain the highlights \
+                 better, to {} px RMS, within {} mm and {} deg of the first pose)",
+                super::pose::MIRROR_FIT_MAX_RMS_PX,
+                super::pose::MIRROR_FIT_MAX_SHIFT_MM,
+                super::pose::MIRROR_FIT_MAX_TURN_DEG
+            )),
+            None => {}
+        }
     }
     let mut sections = vec![pose];
     if s.kind == super::SpringKind::Side {

@@ -522,11 +522,11 @@ fn least_squares_4(
 }
 
 /// Largest RMS distance, px, of the kept pairs from their mirror points for the fit to be used.
-const MIRROR_FIT_MAX_RMS_PX: f64 = 1.0;
+pub(crate) const MIRROR_FIT_MAX_RMS_PX: f64 = 1.0;
 /// Farthest, mm, the fit may move the centre across the axis.
-const MIRROR_FIT_MAX_SHIFT_MM: f64 = 3.0;
+pub(crate) const MIRROR_FIT_MAX_SHIFT_MM: f64 = 3.0;
 /// Most, degrees, the fit may turn the axis.
-const MIRROR_FIT_MAX_TURN_DEG: f64 = 8.0;
+pub(crate) const MIRROR_FIT_MAX_TURN_DEG: f64 = 8.0;
 /// Rounds of [`least_squares_4`].
 const MIRROR_FIT_ROUNDS: usize = 8;
 /// A pair whose mirror points stay farther than this from it, px (and three times the median
