@@ -55,6 +55,7 @@ fn the_weighted_centroid_preset_differs_from_the_simulation_preset_only_where_it
     assert!(weighted.pose.parallax_c_px.abs() < 1.0 && sim.pose.parallax_c_px.abs() > 2.0);
     // And the pose is fitted to the model's mirror points.
     assert!(weighted.pose.fit_mirror_points && !sim.pose.fit_mirror_points);
+    assert!(weighted.pose.refine_end_turns && !sim.pose.refine_end_turns);
     assert_eq!(weighted.name, "paper-spring-sim-weighted");
     weighted.name.clone_from(&sim.name);
     weighted.description.clone_from(&sim.description);
@@ -62,6 +63,7 @@ fn the_weighted_centroid_preset_differs_from_the_simulation_preset_only_where_it
     let p = &mut weighted.pose;
     p.specular_parallax = false;
     p.fit_mirror_points = false;
+    p.refine_end_turns = false;
     p.parallax_a_px_per_deg = sim.pose.parallax_a_px_per_deg;
     p.parallax_b = sim.pose.parallax_b;
     p.parallax_c_px = sim.pose.parallax_c_px;

@@ -576,3 +576,61 @@ fn fitting_the_mirror_points_finds_a_steep_springs_axis() {
         "without the fit every azimuth was within {worst_without:.2} deg"
     );
 }
+
+#[test]
+fn the_end_turns_place_a_steep_spring_along_its_axis() {
+    // A steep spring's silhouette ends overlap its body, and its highlights place it along the
+    // axis only to half a pitch (which turns they are on depends on how it is turned). The
+    // closed end turns' highlights, closer together and farther round the coil, tell which.
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    let params = Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap();
+    assert!(params.pose.refine_end_turns);
+    let mut plain = params.clone();
+    plain.pose.refine_end_turns = false;
+    let (with, without) = (
+        Pipeline::new(&rig, params.clone()).unwrap(),
+        Pipeline::new(&rig, plain).unwrap(),
+    );
+    let (mut sum_with, mut sum_without, mut used) = (0.0, 0.0, 0);
+    let spins = [0.4, 1.6, 2.8, 4.0, 5.2];
+    for spin in spins {
+        let at = [
+            cell.part_box.center_mm[0] + 15.0,
+            cell.part_box.center_mm[1] - 10.0,
+        ];
+        let (pose, blocks) = scene::single(&rig, &cell, &params.spring, at, 66.0, 40.0, spin);
+        let r = scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 12)
+            .unwrap();
+        let truth = &r.truth.springs[0];
+        let d = with.run(&r.left, &r.right).unwrap();
+        let (err, _) = along_axis_error_mm(&d, truth).expect("found");
+        let shifted = d.springs.iter().any(|s| s.end_turns_shift_mm.is_some());
+        let (plain_err, _) =
+            along_axis_error_mm(&without.run(&r.left, &r.right).unwrap(), truth).expect("found");
+        println!(
+            "spin {spin}: {err:+.2} mm (without {plain_err:+.2} mm), end turns used: {shifted}"
+        );
+        used += usize::from(shifted);
+        sum_with += err.abs();
+        sum_without += plain_err.abs();
+    }
+    let n = spins.len() as f64;
+    println!(
+        "mean {:.2} mm, without {:.2} mm",
+        sum_with / n,
+        sum_without / n
+    );
+    assert!(
+        used >= 3,
+        "the end turns were used for {used} of {} spins",
+        spins.len()
+    );
+    assert!(
+        sum_with < 0.6 * sum_without,
+        "mean {:.2} mm along the axis, {:.2} mm without the end turns",
+        sum_with / n,
+        sum_without / n
+    );
+}

@@ -8,11 +8,6 @@
 use crate::params::{EndType, SpringSpec};
 use nalgebra::{Point3, Vector3};
 
-/// Turns of closed (pitch = wire diameter) coil at each end before the pitch ramps up.
-const DEAD_TURNS: f64 = 0.75;
-/// Turns over which the pitch ramps from the wire diameter to the pitch.
-const RAMP_TURNS: f64 = 0.5;
-
 /// The wire centreline as a polyline, with its tangents, in the spring's local frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Centreline {
@@ -30,23 +25,6 @@ pub struct Centreline {
     pub turns: f64,
 }
 
-/// Pitch (mm per turn) at turn `u` of `total` turns.
-fn pitch_at(spec: &SpringSpec, u: f64, total: f64) -> f64 {
-    let d = spec.wire_diameter_mm;
-    let p = spec.pitch_mm;
-    if spec.end_type == EndType::Open {
-        return p;
-    }
-    let from_end = u.min(total - u);
-    if from_end < DEAD_TURNS {
-        d
-    } else if from_end < DEAD_TURNS + RAMP_TURNS {
-        d + (p - d) * (from_end - DEAD_TURNS) / RAMP_TURNS
-    } else {
-        p
-    }
-}
-
 impl Centreline {
     /// Builds the centreline of `spec` with `segments_per_turn` straight pieces per turn.
     #[must_use]
@@ -54,42 +32,22 @@ impl Centreline {
         let d = spec.wire_diameter_mm;
         let half = 0.5 * spec.free_length_mm;
         let ground = spec.end_type == EndType::ClosedGround;
-        // Ground ends: the end turn is ground flat over about three quarters of a turn, down
-        // to a sliver at its tip, so its centreline starts a quarter wire beyond the end plane
-        // (the tube is clipped there). Unground ends rest on the wire.
-        let inset = if ground { -0.25 * d } else { 0.5 * d };
-        let height = spec.free_length_mm - 2.0 * inset;
-        let turns = if spec.end_type == EndType::Open {
-            height / spec.pitch_mm
-        } else {
-            let ends = DEAD_TURNS * d + RAMP_TURNS * 0.5 * (d + spec.pitch_mm);
-            let middle = ((height - 2.0 * ends) / spec.pitch_mm).max(0.0);
-            middle + 2.0 * (DEAD_TURNS + RAMP_TURNS)
-        };
-        let n = ((turns * segments_per_turn as f64).ceil() as usize).max(2);
+        let profile = spec.wire_profile(segments_per_turn);
+        let turns = profile.turns;
+        let n = profile.heights_mm.len() - 1;
         let du = turns / n as f64;
         let radius = spec.coil_radius_mm();
         // A left-hand helix is the right-hand one mirrored in the x-z plane.
         let hand = spec.hand.sign();
-        // Integrate the pitch profile for z(u), then scale to the exact height.
-        let mut z = vec![0.0; n + 1];
-        for i in 1..=n {
-            let u_mid = (i as f64 - 0.5) * du;
-            z[i] = z[i - 1] + pitch_at(spec, u_mid, turns) * du;
-        }
-        let scale = if z[n] > 0.0 { height / z[n] } else { 1.0 };
+        let scale = profile.pitch_scale;
         let mut points = Vec::with_capacity(n + 1);
         let mut tangents = Vec::with_capacity(n + 1);
-        for (i, zi) in z.iter().enumerate() {
+        for (i, zi) in profile.heights_mm.iter().enumerate() {
             let angle = std::f64::consts::TAU * i as f64 * du;
             let (s, c) = angle.sin_cos();
-            points.push(Point3::new(
-                radius * c,
-                hand * radius * s,
-                -0.5 * height + zi * scale,
-            ));
+            points.push(Point3::new(radius * c, hand * radius * s, *zi));
             let u_here = (i as f64 * du).clamp(0.0, turns);
-            let dz = pitch_at(spec, u_here, turns) * scale / std::f64::consts::TAU;
+            let dz = spec.pitch_at_mm(u_here, turns) * scale / std::f64::consts::TAU;
             tangents.push(Vector3::new(-radius * s, hand * radius * c, dz).normalize());
         }
         Self {

@@ -608,6 +608,21 @@ pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Sectio
                 .to_owned(),
             None => "along the axis: the highlights' centre (pose.refine_ends is off)".to_owned(),
         });
+        match s.end_turns_shift_mm {
+            Some(shift) => pose.notes.push(format!(
+                "placed along the axis by its end turns: the turns its highlights are on, the \
+                 closed end turns included, moved it {shift:+.2} mm"
+            )),
+            None if params.pose.refine_end_turns && s.ends_shift_mm.is_none() => {
+                pose.notes.push(
+                    "the end turns did not say where along the axis (too few highlights near \
+                     its line, none on an end turn, or another turn of the spring explained \
+                     them as well: pose.end_turns_min_margin_mm2)"
+                        .to_owned(),
+                );
+            }
+            None => {}
+        }
         match s.mirror_fit_rms_px {
             Some(rms) => pose.notes.push(format!(
                 "axis and position across it fitted to the optics model's mirror points: \

@@ -7,6 +7,7 @@
 pub mod binarize;
 pub mod dense;
 pub mod ellipse;
+pub mod end_turns;
 pub mod ends;
 pub mod explain;
 pub mod grasp;

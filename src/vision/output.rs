@@ -143,6 +143,10 @@ pub struct Spring {
     /// the pose was fitted to them, px (`pose.fit_mirror_points`); absent when not fitted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mirror_fit_rms_px: Option<f64>,
+    /// How far the pattern of the highlights' turns, the closed end turns included, moved the
+    /// centre along `axis`, mm (`pose.refine_end_turns`); absent when not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_turns_shift_mm: Option<f64>,
     /// The spring in the left image.
     pub left: ImageRef,
     /// The spring in the right image.
@@ -204,6 +208,7 @@ fn spring_from(
         ends_shift_mm: pose.ends_shift_mm,
         specular_parallax_px: pose.specular_parallax_px,
         mirror_fit_rms_px: pose.mirror_fit_rms_px,
+        end_turns_shift_mm: pose.end_turns_shift_mm,
         left,
         right,
     }
@@ -253,6 +258,14 @@ pub fn springs(
             (&left.image, &right.image),
             &mut pose,
         );
+        pose.end_turns_shift_mm = super::end_turns::refine_along_axis(
+            rig,
+            &params.spring,
+            &params.pose,
+            &left.highlights.items,
+            &mut pose,
+        )
+        .map(|fit| fit.shift_mm);
         // Judged only where it applies: an inclined spring whose higher end stereo told.
         let hollow = (params.pose.reject_inner_wall
             && pose.axis_sign_known
@@ -539,6 +552,7 @@ mod tests {
             ends_shift_mm: None,
             specular_parallax_px: None,
             mirror_fit_rms_px: None,
+            end_turns_shift_mm: None,
             left: image_ref(),
             right: image_ref(),
         };

@@ -109,6 +109,16 @@ pub struct PoseConfig {
     /// highlights in both images. On steep springs the highlights' image line gives the axis'
     /// direction only to several degrees.
     pub fit_mirror_points: bool,
+    /// Beyond the paper: place a side spring along its axis by the pattern of its highlights'
+    /// turns, the closed end turns included (`vision::end_turns`), where the silhouette's ends
+    /// were not used.
+    pub refine_end_turns: bool,
+    /// Inclination from which the end turns are used, degrees.
+    pub end_turns_min_theta_deg: f64,
+    /// How much better, mm^2 (summed squared station distances), the best phase of the
+    /// spring's turn must explain the stations than any phase that puts the centre 1 mm or
+    /// more elsewhere.
+    pub end_turns_min_margin_mm2: f64,
 }
 
 impl Default for PoseConfig {
@@ -140,6 +150,9 @@ impl Default for PoseConfig {
             stand_max_tilt_deg: 6.0,
             stand_tolerance_mm: 2.0,
             fit_mirror_points: false,
+            refine_end_turns: false,
+            end_turns_min_theta_deg: 30.0,
+            end_turns_min_margin_mm2: 0.1,
         }
     }
 }
@@ -179,6 +192,18 @@ impl PoseConfig {
         Check::range("ends_clear_mm", self.ends_clear_mm, 0.5, 50.0)?;
         Check::range("stand_max_tilt_deg", self.stand_max_tilt_deg, 0.0, 45.0)?;
         Check::range("stand_tolerance_mm", self.stand_tolerance_mm, 0.0, 50.0)?;
+        Check::range(
+            "end_turns_min_theta_deg",
+            self.end_turns_min_theta_deg,
+            0.0,
+            90.0,
+        )?;
+        Check::range(
+            "end_turns_min_margin_mm2",
+            self.end_turns_min_margin_mm2,
+            0.0,
+            1e3,
+        )?;
         Check::range(
             "inner_wall_min_theta_deg",
             self.inner_wall_min_theta_deg,
@@ -257,6 +282,9 @@ pub struct Pose {
     /// RMS distance of the optics model's mirror points from the corresponding highlights after
     /// [`PoseConfig::fit_mirror_points`], px; `None` when not used.
     pub mirror_fit_rms_px: Option<f64>,
+    /// How far the end turns' pattern moved the centre along `axis`, mm
+    /// (`vision::end_turns`); `None` when it was not used.
+    pub end_turns_shift_mm: Option<f64>,
 }
 
 /// A horizontal unit vector in the reference plane for an image direction `angle_rad`, and the
@@ -722,6 +750,7 @@ fn solve_side_pose(
         ends_shift_mm: None,
         specular_parallax_px: biases.map(|b| b.mean_px),
         mirror_fit_rms_px: None,
+        end_turns_shift_mm: None,
     })
 }
 
@@ -944,6 +973,7 @@ pub fn end_face_pose(
         ends_shift_mm: None,
         specular_parallax_px: None,
         mirror_fit_rms_px: None,
+        end_turns_shift_mm: None,
     })
 }
 
