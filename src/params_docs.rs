@@ -70,8 +70,9 @@ const SOURCES: [(&str, &str, &str); 9] = [
 /// The unit a field name ends in.
 #[must_use]
 pub fn unit_of(name: &str) -> &'static str {
-    const SUFFIXES: [(&str, &str); 9] = [
+    const SUFFIXES: [(&str, &str); 10] = [
         ("_px_per_deg", "px/deg"),
+        ("_mm2", "mm²"),
         ("_per_deg", "1/deg"),
         ("_px", "px"),
         ("_mm", "mm"),
@@ -215,6 +216,7 @@ mod tests {
         assert_eq!(docs["binarize.mode"].choices, ["fixed", "auto"]);
         assert_eq!(docs["grouping.max_spacing_px"].unit, "px");
         assert_eq!(docs["pose.parallax_a_px_per_deg"].unit, "px/deg");
+        assert_eq!(docs["pose.end_turns_min_margin_mm2"].unit, "mm²");
         assert!(docs["highlights.min_area_px"].doc.contains("noise"));
     }
 }
