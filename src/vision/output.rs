@@ -7,6 +7,7 @@ use super::pose::{Pose, end_face_pose, side_pose};
 use super::stereo::{EndFaceMatch, GroupMatch, MatchMethod};
 use crate::calib::RectifiedRig;
 use crate::params::Params;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Wall-clock time of each stage, milliseconds.
@@ -237,35 +238,43 @@ pub fn springs(
     let (left, right) = sides;
     let mut out: Vec<(f64, Spring)> = Vec::new();
     let mut rejected: Vec<Rejected> = Vec::new();
-    for m in group_matches {
+    // The side poses, in parallel: with the optics model each takes a few milliseconds.
+    let poses: Vec<Option<Pose>> = group_matches
+        .par_iter()
+        .map(|m| {
+            let mut pose = side_pose(
+                rig,
+                &params.spring,
+                &params.pose,
+                &left.groups[m.left_group],
+                &left.highlights.items,
+                &right.highlights.items,
+                m,
+            )?;
+            pose.ends_shift_mm = super::ends::refine_along_axis(
+                rig,
+                &params.spring,
+                &params.pose,
+                (&left.image, &right.image),
+                &mut pose,
+            );
+            pose.end_turns_shift_mm = super::end_turns::refine_along_axis(
+                rig,
+                &params.spring,
+                &params.pose,
+                &left.highlights.items,
+                &mut pose,
+            )
+            .map(|fit| fit.shift_mm);
+            Some(pose)
+        })
+        .collect();
+    for (m, pose) in group_matches.iter().zip(poses) {
         let lg = &left.groups[m.left_group];
         let rg = &right.groups[m.right_group];
-        let Some(mut pose) = side_pose(
-            rig,
-            &params.spring,
-            &params.pose,
-            lg,
-            &left.highlights.items,
-            &right.highlights.items,
-            m,
-        ) else {
+        let Some(pose) = pose else {
             continue;
         };
-        pose.ends_shift_mm = super::ends::refine_along_axis(
-            rig,
-            &params.spring,
-            &params.pose,
-            (&left.image, &right.image),
-            &mut pose,
-        );
-        pose.end_turns_shift_mm = super::end_turns::refine_along_axis(
-            rig,
-            &params.spring,
-            &params.pose,
-            &left.highlights.items,
-            &mut pose,
-        )
-        .map(|fit| fit.shift_mm);
         // Judged only where it applies: an inclined spring whose higher end stereo told.
         let hollow = (params.pose.reject_inner_wall
             && pose.axis_sign_known
