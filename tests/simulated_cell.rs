@@ -486,6 +486,12 @@ fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_mea
     assert!(sums[0] < sums[1], "{sums:?}");
 }
 
+/// `presets/paper-spring-sim-weighted.json`: the optics model and what builds on it.
+fn weighted_preset() -> Params {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap()
+}
+
 /// Azimuth difference between two axes' horizontal directions, degrees in [0, 90] (an axis and
 /// its reverse are the same line).
 fn azimuth_error_deg(a: &Vector3<f64>, b: &Vector3<f64>, up: &Vector3<f64>) -> f64 {
@@ -502,8 +508,7 @@ fn fitting_the_mirror_points_finds_a_steep_springs_axis() {
     // the modelled mirror points land on the highlights in both images finds it.
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
-    let fitted = Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap();
+    let fitted = weighted_preset();
     let mut unfitted = fitted.clone();
     unfitted.pose.fit_mirror_points = false;
     assert!(fitted.pose.fit_mirror_points);
@@ -584,8 +589,7 @@ fn the_end_turns_place_a_steep_spring_along_its_axis() {
     // closed end turns' highlights, closer together and farther round the coil, tell which.
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
-    let params = Params::load(&dir.join("paper-spring-sim-weighted.json")).unwrap();
+    let params = weighted_preset();
     assert!(params.pose.refine_end_turns);
     let mut plain = params.clone();
     plain.pose.refine_end_turns = false;
