@@ -597,16 +597,22 @@ pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Sectio
         ),
     ];
     if s.kind == super::SpringKind::Side {
+        // Where the end turns placed it, the highlights' centre no longer stands.
+        let fallback = if s.end_turns_shift_mm.is_some() {
+            "not by its silhouette"
+        } else {
+            "along the axis: the highlights' centre"
+        };
         pose.notes.push(match s.ends_shift_mm {
             Some(shift) => format!(
                 "placed along the axis by its silhouette's two ends: moved {shift:+.2} mm from \
                  the highlights' centre"
             ),
-            None if params.pose.refine_ends => "along the axis: the highlights' centre (the \
-                 silhouette's ends were not both clear against a uniform background, or \
-                 disagreed by more than pose.ends_tolerance_mm)"
-                .to_owned(),
-            None => "along the axis: the highlights' centre (pose.refine_ends is off)".to_owned(),
+            None if params.pose.refine_ends => format!(
+                "{fallback} (the silhouette's ends were not both clear against a uniform \
+                 background, or disagreed by more than pose.ends_tolerance_mm)"
+            ),
+            None => format!("{fallback} (pose.refine_ends is off)"),
         });
         match s.end_turns_shift_mm {
             Some(shift) => pose.notes.push(format!(
