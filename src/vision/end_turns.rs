@@ -18,7 +18,7 @@ use super::highlights::{Highlight, HighlightClass};
 use super::pose::{Pose, PoseConfig};
 use crate::calib::RectifiedRig;
 use crate::params::{EndType, SpringSpec, WireProfile};
-use nalgebra::{Point2, Point3};
+use nalgebra::{Point2, Point3, Vector2};
 
 /// Local pitches tried for each highlight, from the wire diameter to the pitch.
 const PITCH_STEPS: usize = 7;
@@ -38,29 +38,17 @@ const MIN_STATIONS: usize = 4;
 /// Another phase counts as a rival when it puts the centre this far from the best, mm.
 const RIVAL_MM: f64 = 1.0;
 
-/// What the end turns did to a side spring's pose.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EndTurnsFit {
-    /// How far the centre moved along the axis, mm.
-    pub shift_mm: f64,
-    /// The highlights' stations along the axis from the first centre, mm, lowest first.
-    pub stations_mm: Vec<f64>,
-    /// The best phase's cost and the best rival's, mm^2.
-    pub costs_mm2: (f64, f64),
-}
-
 /// One highlight's station: its wire's height along the axis from the pose's centre, mm, for
 /// the local pitch whose mirror point lands on it (across the axis, in the left image).
+/// `image_axis`: the axis' unit direction in the left image.
 fn station_mm(
     rig: &RectifiedRig,
     spring: &SpringSpec,
     pose: &Pose,
     light: &Point3<f64>,
+    image_axis: &Vector2<f64>,
     at_px: [f64; 2],
 ) -> Option<f64> {
-    let image_axis = (rig.project_left(&(pose.center + pose.axis))
-        - rig.project_left(&pose.center))
-    .try_normalize(1e-9)?;
     let observed = Point2::from(at_px);
     let mut best: Option<(f64, f64)> = None;
     for k in 0..PITCH_STEPS {
@@ -73,7 +61,7 @@ fn station_mm(
             continue;
         };
         let d = observed - rig.project_left(&mirror);
-        let across_px = (d.y * image_axis.x - d.x * image_axis.y).abs();
+        let across_px = super::pose::across_px(&d, image_axis).abs();
         let under = super::pose::axis_center(&mirror, &pose.axis, &local, Some(light));
         let station = (under - pose.center).dot(&pose.axis);
         if best.is_none_or(|(a, _)| across_px < a) {
@@ -176,14 +164,14 @@ fn best_phase(
 
 /// Moves a side spring's centre along its axis to where its highlights' turns, the closed end
 /// turns included, put it (see the module doc), when the silhouette's ends were not used.
-/// Returns the fit when it was applied.
+/// Returns the shift applied, mm along the axis.
 pub fn refine_along_axis(
     rig: &RectifiedRig,
     spring: &SpringSpec,
     config: &PoseConfig,
     left_highlights: &[Highlight],
     pose: &mut Pose,
-) -> Option<EndTurnsFit> {
+) -> Option<f64> {
     if !config.refine_end_turns
         || spring.end_type == EndType::Open
         || pose.ends_shift_mm.is_some()
@@ -191,9 +179,8 @@ pub fn refine_along_axis(
     {
         return None;
     }
-    let light = config
-        .light_mm
-        .map_or(Point3::new(0.5 * rig.baseline_mm, 0.0, 0.0), Point3::from);
+    let light = config.model_light_mm(rig);
+    let image_axis = super::pose::left_image_axis(rig, &pose.center, &pose.axis)?;
     let half = 0.5 * spring.free_length_mm;
     // Only highlights near the spring in the image are looked at.
     let centre_px = rig.project_left(&pose.center);
@@ -202,7 +189,7 @@ pub fn refine_along_axis(
         .iter()
         .filter(|h| h.class == HighlightClass::Side)
         .filter(|h| (Point2::from(h.centroid_px) - centre_px).norm() <= reach_px)
-        .filter_map(|h| station_mm(rig, spring, pose, &light, h.centroid_px))
+        .filter_map(|h| station_mm(rig, spring, pose, &light, &image_axis, h.centroid_px))
         .filter(|s| s.abs() <= half + spring.wire_diameter_mm)
         .collect();
     if stations.len() < MIN_STATIONS {
@@ -234,11 +221,7 @@ pub fn refine_along_axis(
     }
     pose.center += pose.axis * shift;
     pose.height_mm = rig.reference_plane.height_mm(&pose.center);
-    Some(EndTurnsFit {
-        shift_mm: shift,
-        stations_mm: stations,
-        costs_mm2: (cost, rival),
-    })
+    Some(shift)
 }
 
 #[cfg(test)]

@@ -264,8 +264,7 @@ pub fn springs(
                 &params.pose,
                 &left.highlights.items,
                 &mut pose,
-            )
-            .map(|fit| fit.shift_mm);
+            );
             Some(pose)
         })
         .collect();
@@ -353,17 +352,14 @@ pub fn springs(
             spring,
         ));
     }
-    let (kept, implausible): (Vec<_>, Vec<_>) = out
-        .into_iter()
-        .map(|(h, s)| (implausible_reason(&s, params), (h, s)))
-        .partition(|(reason, _)| reason.is_none());
-    out = kept.into_iter().map(|(_, hs)| hs).collect();
-    rejected.extend(implausible.into_iter().filter_map(|(reason, (_, spring))| {
-        Some(Rejected {
-            reason: reason?,
-            spring,
-        })
-    }));
+    let mut kept = Vec::with_capacity(out.len());
+    for (height, spring) in out {
+        match implausible_reason(&spring, params) {
+            Some(reason) => rejected.push(Rejected { reason, spring }),
+            None => kept.push((height, spring)),
+        }
+    }
+    out = kept;
     out.sort_by(|a, b| {
         b.0.total_cmp(&a.0)
             .then(a.1.left.centroid_px[0].total_cmp(&b.1.left.centroid_px[0]))

@@ -213,6 +213,14 @@ impl PoseConfig {
         Ok(())
     }
 
+    /// Where the optics model puts the light: `light_mm`, or halfway between the cameras when
+    /// that is `null`.
+    #[must_use]
+    pub fn model_light_mm(&self, rig: &RectifiedRig) -> Point3<f64> {
+        self.light_mm
+            .map_or(Point3::new(0.5 * rig.baseline_mm, 0.0, 0.0), Point3::from)
+    }
+
     /// Equation (8): the corrected parallax `d_p + (a phi + b d_p + c)`, plus `e sin^2 phi`.
     #[must_use]
     pub fn corrected_disparity_px(&self, disparity_px: f64, phi_deg: f64) -> f64 {
@@ -396,9 +404,7 @@ pub fn side_pose(
     if !config.specular_parallax {
         return Some(pose);
     }
-    let light = config
-        .light_mm
-        .map_or(Point3::new(0.5 * rig.baseline_mm, 0.0, 0.0), Point3::from);
+    let light = config.model_light_mm(rig);
     for _ in 0..2 {
         let bias_at = |left_px: [f64; 2]| {
             super::specular::disparity_bias_px(
@@ -463,6 +469,21 @@ pub fn side_pose(
     Some(pose)
 }
 
+/// The unit direction of `axis` (through `center`) in the left image, `None` when it points at
+/// the camera.
+pub(super) fn left_image_axis(
+    rig: &RectifiedRig,
+    center: &Point3<f64>,
+    axis: &Vector3<f64>,
+) -> Option<nalgebra::Vector2<f64>> {
+    (rig.project_left(&(center + axis)) - rig.project_left(center)).try_normalize(1e-9)
+}
+
+/// The part of the image offset `d` across the unit image direction `u`, px (signed).
+pub(super) fn across_px(d: &nalgebra::Vector2<f64>, u: &nalgebra::Vector2<f64>) -> f64 {
+    d.y * u.x - d.x * u.y
+}
+
 /// A side pose refined by [`fit_mirror_points`].
 struct MirrorFit {
     center: Point3<f64>,
@@ -482,15 +503,14 @@ fn mirror_residuals(
     observed: &[([f64; 2], [f64; 2])],
     light: &Point3<f64>,
 ) -> Option<(Vec<f64>, Vec<Point3<f64>>)> {
-    let seen = rig.project_left(center);
-    let along = (rig.project_left(&(center + axis)) - seen).try_normalize(1e-9);
+    let along = left_image_axis(rig, center, axis);
     let mut residuals = Vec::with_capacity(3 * observed.len());
     let mut mirrors = Vec::with_capacity(observed.len());
     for (left, right) in observed {
         let (ml, mr) =
             super::specular::mirror_points(rig, spring, center, axis, &Point2::from(*left), light)?;
         let dl = Point2::from(*left) - rig.project_left(&ml);
-        let across = along.map_or(dl.y, |u| dl.y * u.x - dl.x * u.y);
+        let across = along.map_or(dl.y, |u| across_px(&dl, &u));
         let dr = Point2::from(*right) - rig.project_right(&mr);
         residuals.extend([across, dr.x, dr.y]);
         mirrors.push(ml);
@@ -569,7 +589,9 @@ const MIRROR_OUTLIER_PX: f64 = 1.0;
 /// the mirror point sits where the view meets the coil, which perspective shifts from turn to
 /// turn. Along the axis the centre keeps what the highlights put there: the mean of all the
 /// left mirror points, taken to the axis. `None` when the model fails for some pair, there are
-/// fewer than three pairs, or the fit does not improve.
+/// fewer than three pairs, or the fit explains the highlights no better, or not to
+/// [`MIRROR_FIT_MAX_RMS_PX`], or only beyond [`MIRROR_FIT_MAX_SHIFT_MM`] or
+/// [`MIRROR_FIT_MAX_TURN_DEG`] of the first pose.
 fn fit_mirror_points(
     rig: &RectifiedRig,
     spring: &SpringSpec,
@@ -620,7 +642,7 @@ fn fit_mirror_points(
         dropped += 1;
     }
     let rms_after_px = rms(&current);
-    let (all, _) = residuals_of(&q, observed)?;
+    let (all, mirrors) = residuals_of(&q, observed)?;
     let (center, axis) = at(&q);
     // A fit that explains the highlights no better, or only far from where they put the
     // spring, has found something else (a wrong correspondence, another spring's highlights).
@@ -631,7 +653,6 @@ fn fit_mirror_points(
     {
         return None;
     }
-    let (_, mirrors) = residuals_of(&q, observed)?;
     let mean = mirrors
         .iter()
         .fold(Vector3::zeros(), |acc, p| acc + p.coords)
