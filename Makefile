@@ -3,7 +3,7 @@
 
 CARGO ?= cargo
 
-.PHONY: setup run test lint bench clean screenshot measure-gui
+.PHONY: setup run test lint bench clean screenshot measure-gui figures
 
 setup:
 	@bash scripts/setup.sh
@@ -33,6 +33,12 @@ lint:
 
 bench: setup
 	$(CARGO) bench --bench pipeline
+
+## Re-run the commands behind the figures of docs/accuracy.md and docs/performance.md into
+## docs/figures/ (scripts/figures.sh). QUICK=1 skips the five-run trials; NAMES="a b" runs only
+## those figures (scripts/figures.sh --list names them).
+figures: setup
+	CARGO="$(CARGO)" bash scripts/figures.sh $(if $(QUICK),--quick) $(NAMES)
 
 clean:
 	$(CARGO) clean
