@@ -18,7 +18,7 @@ use std::hint::black_box;
 fn pair(springs: usize, seed: u64) -> (GrayImage, GrayImage) {
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
-    let spec = Params::paper().spring;
+    let spec = Params::paper().vision.spring;
     let (poses, _) = physics::pour(
         &rig,
         &cell,
@@ -59,7 +59,7 @@ fn floor_one(image: &GrayImage, threshold: u8) -> i32 {
 fn benches(c: &mut Criterion) {
     let rig = StereoRig::paper_env_a();
     let params = Params::paper();
-    let pipeline = Pipeline::new(&rig, params.clone()).expect("pipeline");
+    let pipeline = Pipeline::new(&rig, params.clone().vision).expect("pipeline");
     let (left, right) = pair(40, 3);
 
     let mut g = c.benchmark_group("floor_40_springs");
@@ -76,31 +76,43 @@ fn benches(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("stages_40_springs");
     g.bench_function("binarize (left)", |b| {
-        b.iter(|| binarize::binarize(black_box(&left), &params.binarize).expect("binarize"));
+        b.iter(|| binarize::binarize(black_box(&left), &params.vision.binarize).expect("binarize"));
     });
-    let (binary, _) = binarize::binarize(&left, &params.binarize).expect("binarize");
+    let (binary, _) = binarize::binarize(&left, &params.vision.binarize).expect("binarize");
     g.bench_function("highlights (left)", |b| {
-        b.iter(|| highlights::extract(black_box(&binary), &params.highlights).expect("extract"));
+        b.iter(|| {
+            highlights::extract(black_box(&binary), &params.vision.highlights).expect("extract")
+        });
     });
     let out = pipeline.run_full(&left, &right).expect("run");
     g.bench_function("grouping (left)", |b| {
-        b.iter(|| grouping::group(black_box(&out.left.highlights), &params.grouping));
+        b.iter(|| grouping::group(black_box(&out.left.highlights), &params.vision.grouping));
     });
     g.bench_function("ellipse (left)", |b| {
         b.iter(|| {
-            ellipse::fit_end_faces(black_box(&out.left.highlights), &params.ellipse).expect("fit")
+            ellipse::fit_end_faces(black_box(&out.left.highlights), &params.vision.ellipse)
+                .expect("fit")
         });
     });
     let rect = RectifiedRig::new(&rig).expect("rig");
-    let expected = rect.disparity_px(params.stereo.median_depth_mm);
+    let expected = rect.disparity_px(params.vision.stereo.median_depth_mm);
     g.bench_function("stereo", |b| {
         b.iter(|| {
-            stereo::match_groups(out.left.view(), out.right.view(), expected, &params.stereo)
-                .expect("stereo")
+            stereo::match_groups(
+                out.left.view(),
+                out.right.view(),
+                expected,
+                &params.vision.stereo,
+            )
+            .expect("stereo")
         });
     });
     // Beyond the paper: the pile's surface by dense stereo, for the grasp planner.
-    let surface = coilpick::pick::plan::surface_config(&rect, &Cell::paper(), &params.spring);
+    let surface = coilpick::pick::surface::surface_config(
+        &rect,
+        &Cell::paper().part_box,
+        &params.vision.spring,
+    );
     g.bench_function("dense surface (StereoSGBM, both images)", |b| {
         b.iter(|| {
             coilpick::vision::dense::surface_points(
@@ -113,24 +125,24 @@ fn benches(c: &mut Criterion) {
         });
     });
     // What the surface says of each detection (points on it, points seen through it).
-    let frame = coilpick::sim::render::CellFrame::new(&rig, &Cell::paper());
-    let dense = coilpick::pick::plan::DenseSurface::measure(
+    let frame = coilpick::workcell::CellFrame::new(&rig, &Cell::paper().part_box);
+    let dense = coilpick::pick::surface::DenseSurface::measure(
         &out,
         &rect,
         &frame,
-        &Cell::paper(),
-        &params.spring,
+        &Cell::paper().part_box,
+        &params.vision.spring,
     )
     .expect("dense");
-    let targets = coilpick::pick::plan::targets_in_cell(&out.detections, &rect, &frame);
+    let targets = coilpick::pick::targets::targets_in_cell(&out.detections, &rect, &frame);
     g.bench_function("surface evidence (every detection)", |b| {
-        b.iter(|| black_box(dense.evidence(black_box(&targets), &params.spring)));
+        b.iter(|| black_box(dense.evidence(black_box(&targets), &params.vision.spring)));
     });
     g.bench_function("pose+grasp", |b| {
         b.iter(|| {
             output::springs(
                 &rect,
-                &params,
+                &params.vision,
                 (&out.left, &out.right),
                 &out.group_matches,
                 &out.end_face_matches,

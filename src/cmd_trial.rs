@@ -4,8 +4,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 use coilpick::calib::{self, StereoRig};
 use coilpick::params::Params;
+use coilpick::pick::report::{Decision, Outcome};
 use coilpick::pick::session::SessionWriter;
-use coilpick::pick::trial::{self, Decision, Outcome, Step, TrialOptions};
+use coilpick::pick::trial::{Step, TrialOptions};
 use coilpick::sim::Cell;
 use std::path::PathBuf;
 
@@ -151,7 +152,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         Some(dir) => Some(SessionWriter::create(dir)?),
         None => None,
     };
-    let report = trial::run(&rig, &cell, &params, &options, |run, c| {
+    let report = coilpick::sim::pick_cell::run_trial(&rig, &cell, &params, &options, |run, c| {
         if let Some(rec) = recorder.as_mut() {
             rec.record(run + 1, c.left, c.right, c.detections, &c.decision)?;
         }
@@ -169,9 +170,9 @@ pub fn run(args: &TrialArgs) -> Result<()> {
                     run + 1,
                     s.springs_in_box,
                     match p.kind {
-                        coilpick::pick::stir::StirKind::Sweep => "STIR",
-                        coilpick::pick::stir::StirKind::Nudge => "NUDGE",
-                        coilpick::pick::stir::StirKind::Slide => "SLIDE",
+                        coilpick::pick::push::StirKind::Sweep => "STIR",
+                        coilpick::pick::push::StirKind::Nudge => "NUDGE",
+                        coilpick::pick::push::StirKind::Slide => "SLIDE",
                     },
                     p.start_mm[0],
                     p.start_mm[1],

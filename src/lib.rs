@@ -6,11 +6,13 @@
 
 pub mod calib;
 pub mod camera;
+pub mod config;
 pub mod csvfile;
 pub mod cv;
 pub mod eval;
 pub mod fit;
 pub mod fsutil;
+pub mod geom;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod overlay;
@@ -19,7 +21,9 @@ pub mod params_docs;
 pub mod pick;
 pub mod robot;
 pub mod sim;
+pub mod spring;
 pub mod vision;
+pub mod workcell;
 
 pub use calib::StereoRig;
 pub use params::Params;

@@ -352,7 +352,7 @@ fn run_detection(left: &Path, right: &Path, rig_args: &RigArgs) -> Result<Pipeli
     for note in l.conversions.iter().chain(&r.conversions) {
         eprintln!("coilpick: note: {note}");
     }
-    let pipeline = Pipeline::new(&rig, params)?;
+    let pipeline = Pipeline::new(&rig, params.vision)?;
     let output = pipeline
         .run_full(&l.image, &r.image)
         .with_context(|| format!("{} / {}", left.display(), right.display()))?;
@@ -468,12 +468,12 @@ fn demo() -> Result<()> {
 
 fn sketch_scene(args: &SketchArgs) -> Result<()> {
     let (rig, params) = load_rig_and_params(&args.rig)?;
-    let springs = sketch::random_pile(&rig, &params.spring, args.springs, args.seed);
+    let springs = sketch::random_pile(&rig, &params.vision.spring, args.springs, args.seed);
     let style = sketch::SketchStyle {
         seed: args.seed,
         ..sketch::SketchStyle::default()
     };
-    let (l, r) = sketch::draw_pair(&rig, &params.spring, &springs, &style)?;
+    let (l, r) = sketch::draw_pair(&rig, &params.vision.spring, &springs, &style)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
     for (name, image) in [("left.png", &l), ("right.png", &r)] {
@@ -548,7 +548,7 @@ fn simulate(args: &SimArgs) -> Result<()> {
         let (pose, blocks) = scene::single(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             at,
             args.theta,
             args.phi,
@@ -560,7 +560,7 @@ fn simulate(args: &SimArgs) -> Result<()> {
         let (poses, stats) = coilpick::sim::physics::pour(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             args.springs,
             args.seed,
             &settings,
@@ -581,7 +581,7 @@ fn simulate(args: &SimArgs) -> Result<()> {
     let rendered = scene::render_scene(
         &rig,
         &cell,
-        &params.spring,
+        &params.vision.spring,
         &poses,
         &blocks,
         kind,
@@ -615,7 +615,7 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                  right: &image::GrayImage,
                  truth: &[scene::SpringTruth]|
      -> Result<coilpick::eval::SceneScore> {
-        let pipeline = Pipeline::new(rig, params.clone())?;
+        let pipeline = Pipeline::new(rig, params.vision.clone())?;
         let detections = pipeline.run(left, right)?;
         let judged = score(&detections, truth, pipeline.rig().reference_plane.normal);
         if args.verbose {
@@ -696,12 +696,12 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
                 _ => 90.0,
             };
             let phi: f64 = rng.random_range(-90.0..90.0);
-            let [x, y] = scene::random_position(&cell, &params.spring, &mut rng, 10.0);
+            let [x, y] = scene::random_position(&cell, &params.vision.spring, &mut rng, 10.0);
             let seed = args.seed.wrapping_add(k as u64);
             let (pose, blocks) = scene::single(
                 &default_rig,
                 &cell,
-                &params.spring,
+                &params.vision.spring,
                 [x, y],
                 theta,
                 phi,
@@ -710,7 +710,7 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
             let r = scene::render_scene(
                 &default_rig,
                 &cell,
-                &params.spring,
+                &params.vision.spring,
                 &[pose],
                 &blocks,
                 "single",
@@ -728,7 +728,7 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
             let (poses, _) = coilpick::sim::physics::pour(
                 &default_rig,
                 &cell,
-                &params.spring,
+                &params.vision.spring,
                 args.springs,
                 seed,
                 &settings,
@@ -736,7 +736,7 @@ fn evaluate(args: &EvalArgs) -> Result<()> {
             let r = scene::render_scene(
                 &default_rig,
                 &cell,
-                &params.spring,
+                &params.vision.spring,
                 &poses,
                 &[],
                 "pile",
@@ -785,8 +785,8 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         None => Cell::paper(),
     };
     let mut uncorrected = params.clone();
-    uncorrected.pose.apply_parallax_correction = false;
-    let pipeline = Pipeline::new(&rig, uncorrected)?;
+    uncorrected.vision.pose.apply_parallax_correction = false;
+    let pipeline = Pipeline::new(&rig, uncorrected.vision)?;
     let rect = pipeline.rig();
     let focal_baseline = rect.focal_px * rect.baseline_mm;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
@@ -795,7 +795,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         None => Vec::new(),
     };
     let sim_count = args.sim.unwrap_or(0);
-    let cell_frame = coilpick::sim::render::CellFrame::new(&rig, &cell);
+    let cell_frame = coilpick::workcell::CellFrame::new(&rig, &cell.part_box);
     let mut touch_errors: Vec<f64> = Vec::new();
     let mut touch_misses = std::collections::BTreeMap::new();
     // With --touch-off: the same samples with the simulator's truth, to judge the fit by.
@@ -808,12 +808,12 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         };
         let phi: f64 = rng.random_range(-90.0..90.0);
         let lift: f64 = rng.random_range(0.0..40.0);
-        let [x, y] = scene::random_position(&cell, &params.spring, &mut rng, 12.0);
+        let [x, y] = scene::random_position(&cell, &params.vision.spring, &mut rng, 12.0);
         let seed = args.seed.wrapping_add(k as u64);
         let (pose, blocks) = scene::single_raised(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             [x, y],
             theta,
             phi,
@@ -823,7 +823,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         let r = scene::render_scene(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             &[pose],
             &blocks,
             "single",
@@ -858,11 +858,11 @@ fn fit_command(args: &FitArgs) -> Result<()> {
             focal_baseline_px_mm: focal_baseline,
         };
         if args.touch_off {
-            let targets = coilpick::pick::plan::targets_in_cell(&detections, rect, &cell_frame);
-            let arm = coilpick::pick::trial::SimPickCell::new(
+            let targets = coilpick::pick::targets::targets_in_cell(&detections, rect, &cell_frame);
+            let arm = coilpick::sim::pick_cell::SimPickCell::new(
                 &rig,
                 &cell,
-                &params.spring,
+                &params.vision.spring,
                 &params.gripper,
                 vec![pose],
             );
@@ -940,7 +940,7 @@ fn fit_command(args: &FitArgs) -> Result<()> {
         } else {
             params.clone()
         };
-        fit.write_into(&mut preset.pose);
+        fit.write_into(&mut preset.vision.pose);
         preset.save(path)?;
     }
     if args.json {

@@ -40,7 +40,7 @@ impl FieldDoc {
 
 /// (section, struct name, source) for every part of a preset.
 const SOURCES: [(&str, &str, &str); 9] = [
-    ("spring", "SpringSpec", include_str!("params.rs")),
+    ("spring", "SpringSpec", include_str!("spring/mod.rs")),
     (
         "binarize",
         "BinarizeConfig",
@@ -62,9 +62,13 @@ const SOURCES: [(&str, &str, &str); 9] = [
         include_str!("vision/ellipse.rs"),
     ),
     ("stereo", "StereoConfig", include_str!("vision/stereo.rs")),
-    ("pose", "PoseConfig", include_str!("vision/pose.rs")),
+    ("pose", "PoseConfig", include_str!("vision/pose/mod.rs")),
     ("grasp", "GraspConfig", include_str!("vision/grasp.rs")),
-    ("gripper", "GripperConfig", include_str!("pick/gripper.rs")),
+    (
+        "gripper",
+        "GripperConfig",
+        include_str!("workcell/gripper.rs"),
+    ),
 ];
 
 /// The unit a field name ends in.

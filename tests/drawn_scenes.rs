@@ -13,8 +13,8 @@ fn detect(
     springs: &[SketchSpring],
 ) -> coilpick::vision::PipelineOutput {
     let style = SketchStyle::default();
-    let (l, r) = sketch::draw_pair(rig, &params.spring, springs, &style).unwrap();
-    Pipeline::new(rig, params.clone())
+    let (l, r) = sketch::draw_pair(rig, &params.vision.spring, springs, &style).unwrap();
+    Pipeline::new(rig, params.clone().vision)
         .unwrap()
         .run_full(&l, &r)
         .unwrap()
@@ -25,7 +25,7 @@ fn isolated_springs_are_localised() {
     let rig = StereoRig::paper_env_a();
     // Drawn highlights sit exactly where the pose model puts them: no parallax error to correct.
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     for (theta, phi, height) in [
         (0.0, 0.0, 9.0),
         (0.0, 60.0, 30.0),
@@ -90,15 +90,15 @@ fn bars(shift_px: u32) -> image::GrayImage {
 fn known_disparity_gives_the_depth_of_equation_6() {
     let rig = StereoRig::paper_env_a();
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     // 296 px puts the row 17 mm under the reference plane, which the plausibility test would
     // drop; this is about equation (6) alone.
-    params.pose.max_below_floor_mm = 1e6;
+    params.vision.pose.max_below_floor_mm = 1e6;
     // A row of 6 highlights in the left image; the right image is the left shifted by d px.
     let left = bars(0);
     for d in [296_u32, 310, 331] {
         let right = bars(d);
-        let out = Pipeline::new(&rig, params.clone())
+        let out = Pipeline::new(&rig, params.clone().vision)
             .unwrap()
             .run_full(&left, &right)
             .unwrap();
@@ -122,14 +122,14 @@ fn known_disparity_gives_the_depth_of_equation_6() {
 fn a_spring_higher_than_the_box_allows_is_dropped_with_the_reason() {
     let rig = StereoRig::paper_env_a();
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     // Six bars 331 px apart between the images: the highlights of a lying spring 714.5 mm from
     // the cameras, on its top 67.5 mm over the reference plane.
     let (left, right) = (bars(0), bars(331));
     let run = |limit: Option<f64>| {
         let mut params = params.clone();
-        params.pose.max_above_floor_mm = limit;
-        Pipeline::new(&rig, params)
+        params.vision.pose.max_above_floor_mm = limit;
+        Pipeline::new(&rig, params.vision)
             .unwrap()
             .run_full(&left, &right)
             .unwrap()
@@ -167,7 +167,7 @@ fn non_ideal_rig_is_rectified_before_detection() {
     rig.right.cy_px += 6.0;
     assert!(!rig.is_ideal());
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     let truth = SketchSpring::at(&rig, 10.0, 25.0, 20.0, 20.0, 70.0);
     let out = detect(&rig, &params, std::slice::from_ref(&truth));
     assert_eq!(
@@ -176,7 +176,7 @@ fn non_ideal_rig_is_rectified_before_detection() {
         "{:?}",
         out.detections.counts
     );
-    let pipeline = Pipeline::new(&rig, params).unwrap();
+    let pipeline = Pipeline::new(&rig, params.vision).unwrap();
     let (center, axis) = sketch::rectified_truth(&pipeline.rig().rect_from_left, &truth);
     let s = &out.detections.springs[0];
     let err = ((s.center_mm[0] - center.x).powi(2)
@@ -189,7 +189,7 @@ fn non_ideal_rig_is_rectified_before_detection() {
     // Without rectification (the same images taken as an ideal rig), rows disagree and depth is off.
     let ideal = StereoRig::paper_env_a();
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     let unrectified = detect_with(&rig, &ideal, &params, &truth);
     let worse = unrectified.map_or(f64::INFINITY, |c| {
         ((c[0] - center.x).powi(2) + (c[1] - center.y).powi(2) + (c[2] - center.z).powi(2)).sqrt()
@@ -210,12 +210,12 @@ fn detect_with(
 ) -> Option<[f64; 3]> {
     let (l, r) = sketch::draw_pair(
         draw_rig,
-        &params.spring,
+        &params.vision.spring,
         std::slice::from_ref(truth),
         &SketchStyle::default(),
     )
     .unwrap();
-    let d = Pipeline::new(detect_rig, params.clone())
+    let d = Pipeline::new(detect_rig, params.clone().vision)
         .unwrap()
         .run(&l, &r)
         .unwrap();
@@ -226,7 +226,7 @@ fn detect_with(
 fn stereo_axis_tells_the_higher_end_and_grasp_follows_fig_18() {
     let rig = StereoRig::paper_env_a();
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     for phi in [-60.0, 20.0] {
         let truth = SketchSpring::at(&rig, 15.0, 0.0, 25.0, 35.0, phi);
         let out = detect(&rig, &params, std::slice::from_ref(&truth));
@@ -273,7 +273,7 @@ fn stereo_axis_tells_the_higher_end_and_grasp_follows_fig_18() {
 fn pick_order_is_highest_first() {
     let rig = StereoRig::paper_env_a();
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     let springs = [
         SketchSpring::at(&rig, -40.0, -40.0, 12.0, 0.0, 10.0),
         SketchSpring::at(&rig, 40.0, 40.0, 45.0, 0.0, -30.0),

@@ -4,7 +4,8 @@
 
 use coilpick::StereoRig;
 use coilpick::params::Params;
-use coilpick::pick::trial::{self, Outcome, TrialOptions};
+use coilpick::pick::report::Outcome;
+use coilpick::pick::trial::{self, TrialOptions};
 use coilpick::sim::Cell;
 use std::collections::BTreeSet;
 use std::process::Command;
@@ -26,11 +27,12 @@ fn a_small_pile_is_picked_and_every_spring_is_accounted_for() {
         ..TrialOptions::default()
     };
     let mut seen = 0;
-    let report = trial::run(&rig, &cell, &sim_params(), &options, |_, _| {
-        seen += 1;
-        Ok(trial::Step::Continue)
-    })
-    .unwrap();
+    let report =
+        coilpick::sim::pick_cell::run_trial(&rig, &cell, &sim_params(), &options, |_, _| {
+            seen += 1;
+            Ok(trial::Step::Continue)
+        })
+        .unwrap();
     let run = &report.runs[0];
     assert_eq!(
         seen,
@@ -89,16 +91,20 @@ fn stop_ends_the_trial_after_the_cycle_in_progress() {
         seed: 11,
         ..TrialOptions::default()
     };
-    let report = trial::run(&rig, &Cell::paper(), &sim_params(), &options, |_, _| {
-        Ok(trial::Step::Stop)
-    })
+    let report = coilpick::sim::pick_cell::run_trial(
+        &rig,
+        &Cell::paper(),
+        &sim_params(),
+        &options,
+        |_, _| Ok(trial::Step::Stop),
+    )
     .unwrap();
     assert_eq!(report.runs.len(), 1);
     assert_eq!(
         report.runs[0].attempts.len() + report.runs[0].stirs.len(),
         1
     );
-    assert_eq!(report.runs[0].end, "stopped");
+    assert_eq!(report.runs[0].end, coilpick::pick::report::RunEnd::Stopped);
 }
 
 #[test]
@@ -163,8 +169,11 @@ fn the_trial_command_writes_json_and_the_fig22_plot() {
         .first()
         .filter(|s| s["after_attempts"] == 0);
     match first_stir_before_any_attempt {
-        Some(stir) => assert_eq!(&first.attempt, stir),
-        None => assert_eq!(first.attempt, runs[0]["attempts"][0]),
+        Some(stir) => assert_eq!(&serde_json::to_value(&first.attempt).unwrap(), stir),
+        None => assert_eq!(
+            serde_json::to_value(&first.attempt).unwrap(),
+            runs[0]["attempts"][0]
+        ),
     }
     // Recording again into the same folder is refused; nothing recorded is touched.
     let before = std::fs::read(cycles[0].join("cycle.json")).unwrap();
@@ -220,7 +229,7 @@ fn the_trial_picks_over_a_real_socket_through_the_emulated_controller() {
         robot_address: Some(emu.addr().to_string()),
         ..TrialOptions::default()
     };
-    let report = trial::run(
+    let report = coilpick::sim::pick_cell::run_trial(
         &StereoRig::paper_env_a(),
         &Cell::paper(),
         &sim_params(),
@@ -239,4 +248,128 @@ fn the_trial_picks_over_a_real_socket_through_the_emulated_controller() {
         );
     }
     emu.shutdown();
+}
+
+/// The real cell's cycle is the simulated cell's: the same pairs played back from a folder to
+/// a `RealCell` driving the emulated controller give the same decisions as the simulated run
+/// that recorded them (detection, grasp, obstacle model), and the emulator's arm ends where
+/// the cycle put the last spring down.
+#[test]
+fn a_real_cell_of_recorded_pairs_and_the_emulated_controller_runs_the_same_cycle() {
+    use coilpick::camera::source::FolderSource;
+    use coilpick::pick::arm::CellArm;
+    use coilpick::pick::cycle::{CycleStep, Run};
+    use coilpick::pick::geometry::RobotFromCell;
+    use coilpick::pick::real_cell::RealCell;
+    use coilpick::pick::session::SessionWriter;
+    use coilpick::robot::emu::Emulator;
+    use coilpick::robot::sim::{SimArm, SimArmConfig};
+    use coilpick::vision::Pipeline;
+    use coilpick::workcell::CellFrame;
+    use std::sync::Arc;
+
+    let rig = StereoRig::paper_env_a();
+    let cell = Cell::paper();
+    let params = sim_params();
+    let options = TrialOptions {
+        springs: 8,
+        runs: 1,
+        seed: 11,
+        ..TrialOptions::default()
+    };
+    let pipeline = Pipeline::new(&rig, params.vision.clone()).unwrap();
+    let frame = CellFrame::new(&rig, &cell.part_box);
+    let dir = std::env::temp_dir().join(format!("coilpick-real-cell-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // The simulated run: three cycles, each pair recorded.
+    let (world, _) = coilpick::sim::pick_cell::pour(&rig, &cell, &params, options.springs, 11);
+    let offset = world.robot_from_cell.translation_mm;
+    let sim_arm = CellArm::simulated(&cell.part_box, &offset, 50.0).unwrap();
+    let mut sim = Run::new(
+        world,
+        &sim_arm,
+        &pipeline,
+        &params,
+        &cell.part_box,
+        frame,
+        &options,
+        11,
+    );
+    let mut writer = SessionWriter::create(&dir).unwrap();
+    let mut decisions = Vec::new();
+    for _ in 0..3 {
+        let (step, seen) = sim.step().unwrap();
+        let seen = seen.expect("a pair was taken");
+        let decision = match step {
+            CycleStep::Picked(i) => coilpick::pick::report::Decision::Pick(&sim.attempts[i]),
+            CycleStep::Pushed(i) => coilpick::pick::report::Decision::Stir(&sim.stirs[i]),
+            CycleStep::End(end) => panic!("the run ended early: {end}"),
+        };
+        writer
+            .record(
+                1,
+                &seen.left,
+                &seen.right,
+                &seen.output.detections,
+                &decision,
+            )
+            .unwrap();
+        decisions.push(serde_json::to_value(decision).unwrap());
+    }
+
+    // The real cell: the recorded pairs, the emulated controller over TCP.
+    let emu_arm = Arc::new(SimArm::new(SimArmConfig {
+        time_scale: 0.001,
+        tick_s: 0.0005,
+        ..SimArmConfig::default()
+    }));
+    let mut emu = Emulator::start("127.0.0.1:0", Arc::clone(&emu_arm)).unwrap();
+    let arm = CellArm::melfa(&cell.part_box, &offset, &emu.addr().to_string(), 50.0).unwrap();
+    let cameras = FolderSource::open(&dir).unwrap();
+    assert_eq!(cameras.len(), 3);
+    let real = RealCell::new(Box::new(cameras), RobotFromCell::simulated());
+    let mut run = Run::new(
+        real,
+        &arm,
+        &pipeline,
+        &params,
+        &cell.part_box,
+        frame,
+        &options,
+        11,
+    );
+    for (k, expected) in decisions.iter().enumerate() {
+        let (step, _) = run.step().unwrap();
+        let got = match step {
+            CycleStep::Picked(i) => serde_json::to_value(&run.attempts[i]).unwrap(),
+            CycleStep::Pushed(i) => serde_json::to_value(&run.stirs[i]).unwrap(),
+            CycleStep::End(end) => panic!("cycle {k}: the real cell's run ended: {end}"),
+        };
+        // The same choice from the same pair; times and what only the simulation knows
+        // (springs in the box, the outcome's judgement) differ.
+        for key in [
+            "detection",
+            "model",
+            "grasp_mm",
+            "tilt_deg",
+            "clearance_mm",
+            "why",
+        ] {
+            assert_eq!(got.get(key), expected.get(key), "cycle {k}: {key}");
+        }
+    }
+    // The fourth pair is not there: the source says so, the run does not hang.
+    let err = match run.step() {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("a fourth pair from a folder of three"),
+    };
+    assert!(err.contains("all 3 pairs played"), "{err}");
+    let commands = emu.commands();
+    assert!(
+        commands.iter().any(|c| c.contains("EXECMVS")),
+        "{commands:?}"
+    );
+    emu.shutdown();
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -76,7 +76,7 @@ fn a_known_point_projects_where_the_rig_and_opencv_say_in_both_cameras() {
 fn poured_springs_settle_in_the_box_deterministically() {
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
-    let spec = Params::paper().spring;
+    let spec = Params::paper().vision.spring;
     let (poses, stats) = pour(&rig, &cell, &spec, 24, 7, &PourSettings::default());
     assert!(stats.settled, "{stats:?}");
     let b = &cell.part_box;
@@ -95,9 +95,9 @@ fn side_groups(
     image: &image::GrayImage,
     params: &Params,
 ) -> (highlights::Highlights, Vec<grouping::HighlightGroup>) {
-    let (binary, _) = binarize::binarize(image, &params.binarize).unwrap();
-    let hs = highlights::extract(&binary, &params.highlights).unwrap();
-    let groups = grouping::group(&hs, &params.grouping);
+    let (binary, _) = binarize::binarize(image, &params.vision.binarize).unwrap();
+    let hs = highlights::extract(&binary, &params.vision.highlights).unwrap();
+    let groups = grouping::group(&hs, &params.vision.grouping);
     (hs, groups)
 }
 
@@ -109,14 +109,22 @@ fn a_lying_spring_shows_one_highlight_per_turn_at_the_pitch() {
     let (pose, blocks) = scene::single(
         &rig,
         &cell,
-        &params.spring,
+        &params.vision.spring,
         cell.part_box.center_mm,
         0.0,
         0.0,
         0.3,
     );
-    let r =
-        scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 3).unwrap();
+    let r = scene::render_scene(
+        &rig,
+        &cell,
+        &params.vision.spring,
+        &[pose],
+        &blocks,
+        "single",
+        3,
+    )
+    .unwrap();
     let (_, groups) = side_groups(&r.left, &params);
     // The tops of the turns: the longest group, one highlight per turn.
     let top = groups
@@ -126,7 +134,7 @@ fn a_lying_spring_shows_one_highlight_per_turn_at_the_pitch() {
     assert!(top.members.len() >= 5, "{} highlights", top.members.len());
     // Turn tops are one pitch apart; seen from 782 - 18 mm.
     let expected_px =
-        params.spring.pitch_mm * rig.left.fx_px / (rig.reference_plane.distance_mm - 18.0);
+        params.vision.spring.pitch_mm * rig.left.fx_px / (rig.reference_plane.distance_mm - 18.0);
     assert!(
         (top.spacing_px - expected_px).abs() < 0.05 * expected_px,
         "{} vs {expected_px}",
@@ -148,23 +156,31 @@ fn an_upright_spring_shows_a_ring() {
     let (pose, blocks) = scene::single(
         &rig,
         &cell,
-        &params.spring,
+        &params.vision.spring,
         cell.part_box.center_mm,
         90.0,
         0.0,
         0.0,
     );
-    let r =
-        scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 4).unwrap();
-    let (binary, _) = binarize::binarize(&r.left, &params.binarize).unwrap();
-    let hs = highlights::extract(&binary, &params.highlights).unwrap();
+    let r = scene::render_scene(
+        &rig,
+        &cell,
+        &params.vision.spring,
+        &[pose],
+        &blocks,
+        "single",
+        4,
+    )
+    .unwrap();
+    let (binary, _) = binarize::binarize(&r.left, &params.vision.binarize).unwrap();
+    let hs = highlights::extract(&binary, &params.vision.highlights).unwrap();
     assert_eq!(
         hs.count(HighlightClass::EndFace),
         1,
         "{:?}",
         hs.items.iter().map(|h| h.area_px).collect::<Vec<_>>()
     );
-    let faces = ellipse::fit_end_faces(&hs, &params.ellipse).unwrap();
+    let faces = ellipse::fit_end_faces(&hs, &params.vision.ellipse).unwrap();
     let face = &faces[0];
     // A ring: the lit area is much less than the filled disc.
     let h = &hs.items[face.highlight];
@@ -193,21 +209,29 @@ fn highlight_parallax_differs_from_the_surface_as_convex_mirror_optics_predict()
     let rect = RectifiedRig::new(&rig).unwrap();
     let cell = Cell::paper();
     let mut params = Params::paper();
-    params.pose.apply_parallax_correction = false;
+    params.vision.pose.apply_parallax_correction = false;
     let mut deficit = Vec::new();
     for phi in [0.0, 90.0] {
         let (pose, blocks) = scene::single(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             cell.part_box.center_mm,
             0.0,
             phi,
             0.2,
         );
-        let r = scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 5)
-            .unwrap();
-        let d = Pipeline::new(&rig, params.clone())
+        let r = scene::render_scene(
+            &rig,
+            &cell,
+            &params.vision.spring,
+            &[pose],
+            &blocks,
+            "single",
+            5,
+        )
+        .unwrap();
+        let d = Pipeline::new(&rig, params.clone().vision)
             .unwrap()
             .run(&r.left, &r.right)
             .unwrap();
@@ -216,8 +240,8 @@ fn highlight_parallax_differs_from_the_surface_as_convex_mirror_optics_predict()
             .iter()
             .max_by(|a, b| a.height_mm.total_cmp(&b.height_mm))
             .expect("a spring");
-        let top_disparity =
-            rect.disparity_px(rig.reference_plane.distance_mm - params.spring.outer_diameter_mm);
+        let top_disparity = rect
+            .disparity_px(rig.reference_plane.distance_mm - params.vision.spring.outer_diameter_mm);
         deficit.push(top_disparity - s.disparity_px);
     }
     assert!(
@@ -234,7 +258,7 @@ fn highlight_parallax_differs_from_the_surface_as_convex_mirror_optics_predict()
 fn clearance_between_springs_is_measured_right() {
     // Two lying springs side by side: 1 mm apart when their axes are OD + 1 mm apart (a little
     // more where the rendered polyline's chords cut inside the helix), crossing when closer.
-    let spec = Params::paper().spring;
+    let spec = Params::paper().vision.spring;
     let segments = Cell::paper().render.segments_per_turn;
     let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
     let at = |y: f64| SpringPose {
@@ -258,7 +282,7 @@ fn no_two_settled_springs_interpenetrate() {
     // in millimetres such piles reached -2 mm: wires crossed right through each other.
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
-    let spec = Params::paper().spring;
+    let spec = Params::paper().vision.spring;
     let (poses, stats) = pour(&rig, &cell, &spec, 45, 5, &PourSettings::default());
     assert!(stats.settled, "{stats:?}");
     let clearance = min_clearance_mm(&spec, cell.render.segments_per_turn, &poses);
@@ -278,16 +302,16 @@ fn the_inside_of_a_steep_spring_is_not_taken_for_a_spring() {
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
     let params = Params::simulated_cell().unwrap();
-    let (scene, _) = scene::render_pile(&rig, &cell, &params.spring, 45, 23).unwrap();
+    let (scene, _) = scene::render_pile(&rig, &cell, &params.vision.spring, 45, 23).unwrap();
     let judge = |params: &Params| {
-        let pipeline = Pipeline::new(&rig, params.clone()).unwrap();
+        let pipeline = Pipeline::new(&rig, params.clone().vision).unwrap();
         let detections = pipeline.run(&scene.left, &scene.right).unwrap();
         let judged = coilpick::eval::score(&detections, &scene.truth.springs, [0.0, 0.0, 1.0]);
         let false_ones = detections.springs.len() - judged.matches.len();
         (judged.matches.len(), false_ones)
     };
     let mut without = params.clone();
-    without.pose.reject_inner_wall = false;
+    without.vision.pose.reject_inner_wall = false;
     let (found_without, false_without) = judge(&without);
     let (found, false_ones) = judge(&params);
     assert!(false_without >= 1, "the render shows no inner wall");
@@ -297,7 +321,7 @@ fn the_inside_of_a_steep_spring_is_not_taken_for_a_spring() {
         "a real spring was dropped as an inner wall"
     );
     // The workbench's explanation of the group says why it gave no spring.
-    let out = Pipeline::new(&rig, params.clone())
+    let out = Pipeline::new(&rig, params.clone().vision)
         .unwrap()
         .run_full(&scene.left, &scene.right)
         .unwrap();
@@ -308,7 +332,7 @@ fn the_inside_of_a_steep_spring_is_not_taken_for_a_spring() {
         .expect("an inner wall among the rejected");
     let notes = &coilpick::vision::explain::group(
         &out,
-        &params,
+        &params.vision,
         coilpick::vision::explain::Side::Left,
         wall.spring.left.source_id,
     )[0]
@@ -344,10 +368,10 @@ fn the_silhouette_ends_place_a_lying_spring_along_its_axis() {
     let cell = Cell::paper();
     let params = Params::simulated_cell().unwrap();
     let mut highlights_only = params.clone();
-    highlights_only.pose.refine_ends = false;
+    highlights_only.vision.pose.refine_ends = false;
     let (with, without) = (
-        Pipeline::new(&rig, params.clone()).unwrap(),
-        Pipeline::new(&rig, highlights_only).unwrap(),
+        Pipeline::new(&rig, params.clone().vision).unwrap(),
+        Pipeline::new(&rig, highlights_only.vision).unwrap(),
     );
     let mut worst_without: f64 = 0.0;
     for spin in [0.3, 1.9, 3.5, 5.0] {
@@ -355,9 +379,17 @@ fn the_silhouette_ends_place_a_lying_spring_along_its_axis() {
             cell.part_box.center_mm[0] + 20.0,
             cell.part_box.center_mm[1] - 10.0,
         ];
-        let (pose, blocks) = scene::single(&rig, &cell, &params.spring, at, 0.0, 30.0, spin);
-        let r = scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 9)
-            .unwrap();
+        let (pose, blocks) = scene::single(&rig, &cell, &params.vision.spring, at, 0.0, 30.0, spin);
+        let r = scene::render_scene(
+            &rig,
+            &cell,
+            &params.vision.spring,
+            &[pose],
+            &blocks,
+            "single",
+            9,
+        )
+        .unwrap();
         let truth = &r.truth.springs[0];
         let (err, shift) =
             along_axis_error_mm(&with.run(&r.left, &r.right).unwrap(), truth).expect("found");
@@ -383,13 +415,21 @@ fn a_spring_whose_end_meets_a_wall_keeps_its_highlight_centre() {
     let params = Params::simulated_cell().unwrap();
     let wall_x = cell.part_box.center_mm[0] + 0.5 * cell.part_box.inner_size_mm[0];
     let at = [
-        wall_x - 0.5 * params.spring.free_length_mm - 1.0,
+        wall_x - 0.5 * params.vision.spring.free_length_mm - 1.0,
         cell.part_box.center_mm[1],
     ];
-    let (pose, blocks) = scene::single(&rig, &cell, &params.spring, at, 0.0, 0.0, 1.2);
-    let r =
-        scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 10).unwrap();
-    let detections = Pipeline::new(&rig, params)
+    let (pose, blocks) = scene::single(&rig, &cell, &params.vision.spring, at, 0.0, 0.0, 1.2);
+    let r = scene::render_scene(
+        &rig,
+        &cell,
+        &params.vision.spring,
+        &[pose],
+        &blocks,
+        "single",
+        10,
+    )
+    .unwrap();
+    let detections = Pipeline::new(&rig, params.vision)
         .unwrap()
         .run(&r.left, &r.right)
         .unwrap();
@@ -410,7 +450,7 @@ fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_mea
     )))
     .unwrap();
     let mut free = params.clone();
-    free.pose.stand_max_tilt_deg = 0.0;
+    free.vision.pose.stand_max_tilt_deg = 0.0;
     let [cx, cy] = cell.part_box.center_mm;
     let mut worst_free_deg: f64 = 0.0;
     // Sums of the horizontal errors on the floor, standing and as measured.
@@ -427,7 +467,7 @@ fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_mea
         let (pose, blocks) = scene::single_raised(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             [cx + dx, cy + dy],
             90.0,
             0.0,
@@ -437,7 +477,7 @@ fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_mea
         let r = scene::render_scene(
             &rig,
             &cell,
-            &params.spring,
+            &params.vision.spring,
             &[pose],
             &blocks,
             "single",
@@ -445,7 +485,7 @@ fn a_spring_standing_on_the_floor_is_found_vertical_and_one_on_a_pedestal_as_mea
         )
         .unwrap();
         let detect = |p: &Params| {
-            let pipeline = Pipeline::new(&rig, p.clone()).unwrap();
+            let pipeline = Pipeline::new(&rig, p.clone().vision).unwrap();
             let d = pipeline.run(&r.left, &r.right).unwrap();
             let judged =
                 coilpick::eval::score(&d, &r.truth.springs, pipeline.rig().reference_plane.normal);
@@ -510,11 +550,11 @@ fn fitting_the_mirror_points_finds_a_steep_springs_axis() {
     let cell = Cell::paper();
     let fitted = weighted_preset();
     let mut unfitted = fitted.clone();
-    unfitted.pose.fit_mirror_points = false;
-    assert!(fitted.pose.fit_mirror_points);
+    unfitted.vision.pose.fit_mirror_points = false;
+    assert!(fitted.vision.pose.fit_mirror_points);
     let (with, without) = (
-        Pipeline::new(&rig, fitted.clone()).unwrap(),
-        Pipeline::new(&rig, unfitted).unwrap(),
+        Pipeline::new(&rig, fitted.clone().vision).unwrap(),
+        Pipeline::new(&rig, unfitted.vision).unwrap(),
     );
     let up = RectifiedRig::new(&rig)
         .unwrap()
@@ -530,9 +570,18 @@ fn fitting_the_mirror_points_finds_a_steep_springs_axis() {
             cell.part_box.center_mm[0] + dx,
             cell.part_box.center_mm[1] + dy,
         ];
-        let (pose, blocks) = scene::single(&rig, &cell, &fitted.spring, at, theta, phi, spin);
-        let r = scene::render_scene(&rig, &cell, &fitted.spring, &[pose], &blocks, "single", 11)
-            .unwrap();
+        let (pose, blocks) =
+            scene::single(&rig, &cell, &fitted.vision.spring, at, theta, phi, spin);
+        let r = scene::render_scene(
+            &rig,
+            &cell,
+            &fitted.vision.spring,
+            &[pose],
+            &blocks,
+            "single",
+            11,
+        )
+        .unwrap();
         let truth = &r.truth.springs[0];
         let t_axis = Vector3::from(truth.axis);
         let t_center = Vector3::from(truth.center_mm);
@@ -590,12 +639,12 @@ fn the_end_turns_place_a_steep_spring_along_its_axis() {
     let rig = StereoRig::paper_env_a();
     let cell = Cell::paper();
     let params = weighted_preset();
-    assert!(params.pose.refine_end_turns);
+    assert!(params.vision.pose.refine_end_turns);
     let mut plain = params.clone();
-    plain.pose.refine_end_turns = false;
+    plain.vision.pose.refine_end_turns = false;
     let (with, without) = (
-        Pipeline::new(&rig, params.clone()).unwrap(),
-        Pipeline::new(&rig, plain).unwrap(),
+        Pipeline::new(&rig, params.clone().vision).unwrap(),
+        Pipeline::new(&rig, plain.vision).unwrap(),
     );
     let (mut sum_with, mut sum_without, mut used) = (0.0, 0.0, 0);
     let spins = [0.4, 1.6, 2.8, 4.0, 5.2];
@@ -604,9 +653,18 @@ fn the_end_turns_place_a_steep_spring_along_its_axis() {
             cell.part_box.center_mm[0] + 15.0,
             cell.part_box.center_mm[1] - 10.0,
         ];
-        let (pose, blocks) = scene::single(&rig, &cell, &params.spring, at, 66.0, 40.0, spin);
-        let r = scene::render_scene(&rig, &cell, &params.spring, &[pose], &blocks, "single", 12)
-            .unwrap();
+        let (pose, blocks) =
+            scene::single(&rig, &cell, &params.vision.spring, at, 66.0, 40.0, spin);
+        let r = scene::render_scene(
+            &rig,
+            &cell,
+            &params.vision.spring,
+            &[pose],
+            &blocks,
+            "single",
+            12,
+        )
+        .unwrap();
         let truth = &r.truth.springs[0];
         let d = with.run(&r.left, &r.right).unwrap();
         let (err, _) = along_axis_error_mm(&d, truth).expect("found");

@@ -76,7 +76,7 @@ fn moving_the_threshold_changes_the_springs_found_and_undo_restores_them() {
         .set_value_accesskit(252.0);
     settle(&mut h);
     let after = spring_count(&h);
-    assert_eq!(h.state().params().binarize.threshold, 252);
+    assert_eq!(h.state().params().vision.binarize.threshold, 252);
     assert!(
         after < before,
         "threshold 252: {after} springs, threshold 200: {before}"
@@ -89,11 +89,11 @@ fn moving_the_threshold_changes_the_springs_found_and_undo_restores_them() {
 
     h.get_by_label("Undo").click();
     settle(&mut h);
-    assert_eq!(h.state().params().binarize.threshold, 200);
+    assert_eq!(h.state().params().vision.binarize.threshold, 200);
     assert_eq!(spring_count(&h), before);
     h.get_by_label("Redo").click();
     settle(&mut h);
-    assert_eq!(h.state().params().binarize.threshold, 252);
+    assert_eq!(h.state().params().vision.binarize.threshold, 252);
 }
 
 #[test]
@@ -156,7 +156,7 @@ fn presets_save_and_load_through_the_dialogs() {
     let path = dir.join("tuned.json");
     let mut h = harness(sample_startup());
     settle(&mut h);
-    h.state_mut().params_mut().grouping.min_highlights = 4;
+    h.state_mut().params_mut().vision.grouping.min_highlights = 4;
     let mut d = ScriptedDialogs::default();
     d.answer(Ask::SavePreset, &path);
     d.answer(Ask::OpenPreset, &path);
@@ -167,14 +167,14 @@ fn presets_save_and_load_through_the_dialogs() {
     assert!(path.is_file(), "{:?}", h.state().log_lines());
     assert!(!h.state().unsaved());
     let saved = coilpick::Params::load(&path).unwrap();
-    assert_eq!(saved.grouping.min_highlights, 4);
+    assert_eq!(saved.vision.grouping.min_highlights, 4);
 
-    h.state_mut().params_mut().grouping.min_highlights = 7;
+    h.state_mut().params_mut().vision.grouping.min_highlights = 7;
     h.run_steps(2);
     assert!(h.state().unsaved());
     h.get_by_label("Load…").click();
     settle(&mut h);
-    assert_eq!(h.state().params().grouping.min_highlights, 4);
+    assert_eq!(h.state().params().vision.grouping.min_highlights, 4);
     assert!(!h.state().unsaved());
 
     // A malformed preset is refused with the file named; the preset in use stays.
@@ -189,7 +189,7 @@ fn presets_save_and_load_through_the_dialogs() {
         log.iter().any(|(err, l)| *err && l.contains("tuned.json")),
         "{log:?}"
     );
-    assert_eq!(h.state().params().grouping.min_highlights, 4);
+    assert_eq!(h.state().params().vision.grouping.min_highlights, 4);
 }
 
 #[test]
@@ -355,7 +355,7 @@ fn the_parallax_fit_window_collects_fits_and_applies_a_b_c() {
     assert!(fit.rms_fitted_mm <= fit.rms_uncorrected_mm, "{fit:?}");
     h.get_by_label("Apply to the preset").click();
     settle(&mut h);
-    let pose = &h.state().params().pose;
+    let pose = &h.state().params().vision.pose;
     assert_eq!(pose.parallax_a_px_per_deg, fit.a_px_per_deg);
     assert_eq!(pose.parallax_c_px, fit.c_px);
     assert!(h.state().unsaved());
@@ -376,7 +376,7 @@ fn the_parallax_fit_window_collects_fits_and_applies_a_b_c() {
     h.run_steps(2);
     h.get_by_label("Apply to the preset").click();
     settle(&mut h);
-    let pose = &h.state().params().pose;
+    let pose = &h.state().params().vision.pose;
     assert_eq!(pose.parallax_g_px, tilted.g_px);
     assert_eq!(pose.parallax_h_px, tilted.h_px);
 

@@ -12,6 +12,7 @@
 //! unpaired.
 
 use super::{CalibError, CameraIntrinsics, Plane, RectifiedRig, RightFromLeft, StereoRig};
+use crate::camera::folder::{PairFiles, PairScanError, file_name, scan_pairs};
 use crate::camera::{ImageLoadError, load_gray};
 use image::GrayImage;
 use nalgebra::{Point2, Point3};
@@ -27,40 +28,9 @@ pub const MIN_PAIRS: usize = 3;
 /// Errors of chessboard calibration.
 #[derive(Debug, thiserror::Error)]
 pub enum ChessboardError {
-    /// The folder could not be read.
-    #[error("{path}: {source}")]
-    Io {
-        /// The folder.
-        path: PathBuf,
-        /// What the operating system said.
-        source: std::io::Error,
-    },
-    /// No `leftNN` / `rightNN` pairs in the folder.
-    #[error(
-        "{dir}: no image pairs found (expected leftNN.png/jpg and rightNN.png/jpg with the same NN)"
-    )]
-    NoPairs {
-        /// The folder.
-        dir: PathBuf,
-    },
-    /// Two images claim the same side of one pair.
-    #[error("{first} and {second}: two images for the same side of pair `{id}`")]
-    Ambiguous {
-        /// Pair ID.
-        id: String,
-        /// One file.
-        first: PathBuf,
-        /// The other.
-        second: PathBuf,
-    },
-    /// A name given to exclude is not an image of any pair.
-    #[error("{dir}: cannot exclude `{name}`: no such image of a pair in this folder")]
-    UnknownExclude {
-        /// The folder.
-        dir: PathBuf,
-        /// The name given.
-        name: String,
-    },
+    /// The folder of pairs could not be used.
+    #[error(transparent)]
+    Pairs(#[from] PairScanError),
     /// An image could not be read or decoded.
     #[error(transparent)]
     Image(#[from] ImageLoadError),
@@ -193,134 +163,6 @@ impl Board {
         }
         out
     }
-}
-
-/// One stereo pair of files.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct PairFiles {
-    /// The pair ID: the file name between `left`/`right` and the extension.
-    pub id: String,
-    /// Left image.
-    pub left: PathBuf,
-    /// Right image.
-    pub right: PathBuf,
-}
-
-/// The pairs of a folder.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct PairScan {
-    /// Complete pairs not excluded, ordered by ID.
-    pub pairs: Vec<PairFiles>,
-    /// Images without their partner.
-    pub unpaired: Vec<PathBuf>,
-    /// Pairs left out on request.
-    pub excluded: Vec<PairFiles>,
-}
-
-const EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
-
-fn side_and_id(path: &Path) -> Option<(bool, String)> {
-    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
-    if !EXTENSIONS.contains(&ext.as_str()) {
-        return None;
-    }
-    let stem = path.file_stem()?.to_str()?;
-    let lower = stem.to_ascii_lowercase();
-    if lower.starts_with("left") {
-        Some((false, stem[4..].to_owned()))
-    } else if lower.starts_with("right") {
-        Some((true, stem[5..].to_owned()))
-    } else {
-        None
-    }
-}
-
-fn compare_ids(a: &str, b: &str) -> std::cmp::Ordering {
-    match (a.parse::<u64>(), b.parse::<u64>()) {
-        (Ok(x), Ok(y)) => x.cmp(&y).then_with(|| a.cmp(b)),
-        _ => a.cmp(b),
-    }
-}
-
-fn file_name(path: &Path) -> String {
-    path.file_name()
-        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-}
-
-/// Finds the `leftNN` / `rightNN` pairs in `dir` (see the module doc for the rule). `exclude`
-/// lists file names (`left03.jpg`); excluding either image leaves out its pair.
-///
-/// # Errors
-/// [`ChessboardError`] when the folder cannot be read, holds no pair, holds two images for one
-/// side of a pair, or a name to exclude is not an image of a pair.
-pub fn scan_pairs(dir: &Path, exclude: &[String]) -> Result<PairScan, ChessboardError> {
-    let io = |source| ChessboardError::Io {
-        path: dir.to_owned(),
-        source,
-    };
-    let mut sides: std::collections::BTreeMap<String, [Option<PathBuf>; 2]> =
-        std::collections::BTreeMap::new();
-    for entry in std::fs::read_dir(dir).map_err(io)? {
-        let path = entry.map_err(io)?.path();
-        if !path.is_file() {
-            continue;
-        }
-        let Some((right, id)) = side_and_id(&path) else {
-            continue;
-        };
-        let slot = &mut sides.entry(id.clone()).or_default()[usize::from(right)];
-        if let Some(first) = slot.replace(path.clone()) {
-            let (first, second) = if first < path {
-                (first, path)
-            } else {
-                (path, first)
-            };
-            return Err(ChessboardError::Ambiguous { id, first, second });
-        }
-    }
-    let mut scan = PairScan::default();
-    let mut ids: Vec<&String> = sides.keys().collect();
-    ids.sort_by(|a, b| compare_ids(a, b));
-    for name in exclude {
-        let known = sides
-            .values()
-            .flatten()
-            .flatten()
-            .any(|p| file_name(p) == *name);
-        if !known {
-            return Err(ChessboardError::UnknownExclude {
-                dir: dir.to_owned(),
-                name: name.clone(),
-            });
-        }
-    }
-    for id in ids {
-        match &sides[id] {
-            [Some(left), Some(right)] => {
-                let pair = PairFiles {
-                    id: id.clone(),
-                    left: left.clone(),
-                    right: right.clone(),
-                };
-                if exclude
-                    .iter()
-                    .any(|n| *n == file_name(left) || *n == file_name(right))
-                {
-                    scan.excluded.push(pair);
-                } else {
-                    scan.pairs.push(pair);
-                }
-            }
-            [Some(one), None] | [None, Some(one)] => scan.unpaired.push(one.clone()),
-            [None, None] => {}
-        }
-    }
-    if scan.pairs.is_empty() && scan.excluded.is_empty() {
-        return Err(ChessboardError::NoPairs {
-            dir: dir.to_owned(),
-        });
-    }
-    Ok(scan)
 }
 
 /// Half-size of `cornerSubPix`'s search window: 0.3 of the smallest distance between

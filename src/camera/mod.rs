@@ -1,7 +1,11 @@
 //! Image sources: stereo pairs from files and folders, loaded as 8-bit grayscale with every
 //! conversion reported and every failure naming the file; live cameras in [`live`].
 
+pub mod folder;
 pub mod live;
+pub mod source;
+
+pub use folder::{PairPaths, pairs_in_folder};
 
 use image::{DynamicImage, GrayImage};
 use std::path::{Path, PathBuf};
@@ -118,73 +122,6 @@ pub fn load_pair(left: &Path, right: &Path) -> Result<(LoadedImage, LoadedImage)
         });
     }
     Ok((l, r))
-}
-
-/// One stereo pair in a folder.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct PairPaths {
-    /// A short name for lists (`07`, `scene-3`).
-    pub name: String,
-    /// The left image.
-    pub left: PathBuf,
-    /// The right image.
-    pub right: PathBuf,
-}
-
-const IMAGE_EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "bmp", "tif", "tiff"];
-
-/// The stereo pairs in a folder. Two layouts are understood: files `left<ID>.<ext>` with
-/// `right<ID>.<ext>` beside them (OpenCV's samples, `left01.jpg`/`right01.jpg`; the naming rule
-/// and order of [`crate::calib::chessboard::scan_pairs`]), then scene folders holding
-/// `left.<ext>` and `right.<ext>` (what `coilpick sim` writes), `dir` itself first.
-///
-/// # Errors
-/// The folder cannot be read, or holds two images for one side of a pair.
-pub fn pairs_in_folder(dir: &Path) -> std::io::Result<Vec<PairPaths>> {
-    use crate::calib::chessboard::{ChessboardError, scan_pairs};
-    let scene = |d: &Path, name: String| -> Option<PairPaths> {
-        IMAGE_EXTENSIONS.iter().find_map(|ext| {
-            let (l, r) = (
-                d.join(format!("left.{ext}")),
-                d.join(format!("right.{ext}")),
-            );
-            (l.is_file() && r.is_file()).then(|| PairPaths {
-                name: name.clone(),
-                left: l,
-                right: r,
-            })
-        })
-    };
-    let mut out: Vec<PairPaths> = scene(dir, ".".to_owned()).into_iter().collect();
-    match scan_pairs(dir, &[]) {
-        // `left.png`/`right.png` (an empty ID) is the scene layout, taken above.
-        Ok(scan) => out.extend(
-            scan.pairs
-                .into_iter()
-                .filter(|p| !p.id.is_empty())
-                .map(|p| PairPaths {
-                    name: p.id.trim_start_matches(['_', '-']).to_owned(),
-                    left: p.left,
-                    right: p.right,
-                }),
-        ),
-        Err(ChessboardError::NoPairs { .. }) => {}
-        Err(ChessboardError::Io { source, .. }) => return Err(source),
-        Err(e) => return Err(std::io::Error::other(e.to_string())),
-    }
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(dir)?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir())
-        .collect();
-    dirs.sort();
-    for d in dirs {
-        let name = d
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        out.extend(scene(&d, name));
-    }
-    Ok(out)
 }
 
 #[cfg(test)]

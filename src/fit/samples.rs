@@ -165,23 +165,23 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let params =
             crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
-        assert!(params.pose.apply_parallax_correction);
+        assert!(params.vision.pose.apply_parallax_correction);
         // Equation (8) alone.
-        assert!(!params.pose.specular_parallax);
+        assert!(!params.vision.pose.specular_parallax);
         let rig = crate::calib::StereoRig::paper_env_a();
         let (l, r) = crate::camera::load_pair(
             &root.join("assets/scenes/single-inclined/left.png"),
             &root.join("assets/scenes/single-inclined/right.png"),
         )
         .unwrap();
-        let pipeline = crate::vision::Pipeline::new(&rig, params.clone()).unwrap();
+        let pipeline = crate::vision::Pipeline::new(&rig, params.vision.clone()).unwrap();
         let ft = pipeline.rig().focal_px * pipeline.rig().baseline_mm;
         let corrected = &pipeline.run(&l.image, &r.image).unwrap().springs[0];
         assert!((corrected.corrected_disparity_px - corrected.disparity_px).abs() > 0.1);
         // The same scene without the correction: the height from_spring recovers.
         let mut off = params;
-        off.pose.apply_parallax_correction = false;
-        let raw = &crate::vision::Pipeline::new(&rig, off)
+        off.vision.pose.apply_parallax_correction = false;
+        let raw = &crate::vision::Pipeline::new(&rig, off.vision)
             .unwrap()
             .run(&l.image, &r.image)
             .unwrap()
@@ -211,20 +211,20 @@ mod tests {
         let mut params =
             crate::params::Params::load(&root.join("presets/paper-spring-sim.json")).unwrap();
         // The optics model with equation (8) adding a constant only.
-        params.pose.specular_parallax = true;
-        params.pose.parallax_a_px_per_deg = 0.0;
-        params.pose.parallax_b = 0.0;
-        params.pose.parallax_c_px = 0.7;
-        params.pose.parallax_e_px = 0.0;
-        params.pose.parallax_g_px = 0.0;
-        params.pose.parallax_h_px = 0.0;
+        params.vision.pose.specular_parallax = true;
+        params.vision.pose.parallax_a_px_per_deg = 0.0;
+        params.vision.pose.parallax_b = 0.0;
+        params.vision.pose.parallax_c_px = 0.7;
+        params.vision.pose.parallax_e_px = 0.0;
+        params.vision.pose.parallax_g_px = 0.0;
+        params.vision.pose.parallax_h_px = 0.0;
         let rig = crate::calib::StereoRig::paper_env_a();
         let (l, r) = crate::camera::load_pair(
             &root.join("assets/scenes/single-inclined/left.png"),
             &root.join("assets/scenes/single-inclined/right.png"),
         )
         .unwrap();
-        let pipeline = crate::vision::Pipeline::new(&rig, params).unwrap();
+        let pipeline = crate::vision::Pipeline::new(&rig, params.vision).unwrap();
         let ft = pipeline.rig().focal_px * pipeline.rig().baseline_mm;
         let spring = &pipeline.run(&l.image, &r.image).unwrap().springs[0];
         let bias = spring.specular_parallax_px.expect("the optics model ran");

@@ -463,7 +463,7 @@ impl WorkbenchApp {
         if m.change_at.is_none() {
             if m.latencies_ms.len() < 30 {
                 // As a slider would: the threshold one step up or down.
-                let t = &mut self.params.binarize.threshold;
+                let t = &mut self.params.vision.binarize.threshold;
                 *t = if m.latencies_ms.len() % 2 == 0 {
                     t.saturating_add(1)
                 } else {
@@ -745,15 +745,16 @@ impl WorkbenchApp {
                 return;
             }
         };
-        let frame = crate::sim::render::CellFrame::new(&self.rig, &self.cell);
-        let robot = crate::pick::geometry::RobotFromCell::of_rig(&self.rig, &rect, &self.cell);
+        let frame = crate::workcell::CellFrame::new(&self.rig, &self.cell.part_box);
+        let robot =
+            crate::pick::geometry::RobotFromCell::of_rig(&self.rig, &rect, &self.cell.part_box);
         // The pile's surface, as the trial plans with it (about 0.1 s, once per request).
-        let surface = match crate::pick::plan::DenseSurface::measure(
+        let surface = match crate::pick::surface::DenseSurface::measure(
             &result,
             &rect,
             &frame,
-            &self.cell,
-            &self.params.spring,
+            &self.cell.part_box,
+            &self.params.vision.spring,
         ) {
             Ok(s) => Some(s),
             Err(e) => {
@@ -763,20 +764,20 @@ impl WorkbenchApp {
                 None
             }
         };
-        match crate::pick::plan::plan_detection(
+        match crate::pick::planner::plan_detection(
             &result,
             &rect,
             &frame,
-            &self.cell,
-            &self.params.spring,
+            &self.cell.part_box,
+            &self.params.vision.spring,
             &self.params.gripper,
-            self.params.stereo.max_highlight_row_diff_px,
+            self.params.vision.stereo.max_highlight_row_diff_px,
             surface.as_ref(),
             k,
             true,
         ) {
             Ok((plan, model)) => {
-                let path = crate::pick::plan::PickPath::of(&plan, &self.params.gripper, &robot);
+                let path = crate::pick::path::PickPath::of(&plan, &self.params.gripper, &robot);
                 let left_from_cell = |p: &nalgebra::Point3<f64>| {
                     nalgebra::Point3::from(rect.rect_from_left * frame.to_camera(p).coords)
                 };
@@ -1405,7 +1406,7 @@ impl WorkbenchApp {
                 Some(FitAction::Apply(fit)) => {
                     let before = self.params.clone();
                     self.push_undo(before);
-                    fit.write_into(&mut self.params.pose);
+                    fit.write_into(&mut self.params.vision.pose);
                     self.info("fitted a, b, c applied to the preset (save it to keep them)");
                     self.request_detection();
                 }
@@ -1821,32 +1822,30 @@ fn recorded_cycle_beside(left: &Path) -> Option<String> {
         return None;
     }
     match crate::pick::session::read_cycle(dir) {
-        Ok(rec) => {
-            let a = &rec.attempt;
-            if let Some(why) = a["why"].as_str() {
-                return Some(format!(
-                    "run {} cycle {}: stirred the pile ({why})",
-                    rec.run, rec.cycle
-                ));
+        Ok(rec) => Some(match &rec.attempt {
+            crate::pick::report::Recorded::Stir(stir) => format!(
+                "run {} cycle {}: stirred the pile ({})",
+                rec.run, rec.cycle, stir.why
+            ),
+            crate::pick::report::Recorded::Pick(a) => {
+                let outcome = match &a.outcome {
+                    crate::pick::report::Outcome::Picked { spring } => {
+                        format!("picked spring {spring}")
+                    }
+                    crate::pick::report::Outcome::Failed { cause, detail } => {
+                        format!("failed ({}): {detail}", cause.key())
+                    }
+                };
+                format!(
+                    "run {} cycle {}: detection #{} tilt {:.0}° ({}): {outcome}",
+                    rec.run,
+                    rec.cycle,
+                    a.detection,
+                    a.tilt_deg,
+                    a.model.key(),
+                )
             }
-            let outcome = match a["outcome"]["result"].as_str() {
-                Some("picked") => format!("picked spring {}", a["outcome"]["spring"]),
-                Some("failed") => format!(
-                    "failed ({}): {}",
-                    a["outcome"]["cause"].as_str().unwrap_or("?"),
-                    a["outcome"]["detail"].as_str().unwrap_or("")
-                ),
-                _ => "outcome unknown".to_owned(),
-            };
-            Some(format!(
-                "run {} cycle {}: detection #{} tilt {:.0}° ({}): {outcome}",
-                rec.run,
-                rec.cycle,
-                a["detection"],
-                a["tilt_deg"].as_f64().unwrap_or(0.0),
-                a["model"].as_str().unwrap_or("?"),
-            ))
-        }
+        }),
         Err(e) => Some(format!("unreadable record: {e}")),
     }
 }

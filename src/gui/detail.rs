@@ -11,9 +11,9 @@ use egui::{Color32, RichText};
 #[must_use]
 pub fn sections_for(out: &PipelineOutput, params: &Params, selection: Selection) -> Vec<Section> {
     match selection {
-        Selection::Spring(k) => explain::spring(out, params, k),
-        Selection::Group(side, g) => explain::group(out, params, side, g),
-        Selection::Highlight(side, h) => explain::highlight(out, params, side, h),
+        Selection::Spring(k) => explain::spring(out, &params.vision, k),
+        Selection::Group(side, g) => explain::group(out, &params.vision, side, g),
+        Selection::Highlight(side, h) => explain::highlight(out, &params.vision, side, h),
     }
 }
 

@@ -146,12 +146,12 @@ pub fn fit_window_ui(
         .show(ctx, |ui| {
             ui.label(format!(
                 "in use: a = {:.3e} px/deg, b = {:.3e}, c = {:.3} px, e = {:.3} px, g = {:.3} px, h = {:.3} px",
-                params.pose.parallax_a_px_per_deg,
-                params.pose.parallax_b,
-                params.pose.parallax_c_px,
-                params.pose.parallax_e_px,
-                params.pose.parallax_g_px,
-                params.pose.parallax_h_px
+                params.vision.pose.parallax_a_px_per_deg,
+                params.vision.pose.parallax_b,
+                params.vision.pose.parallax_c_px,
+                params.vision.pose.parallax_e_px,
+                params.vision.pose.parallax_g_px,
+                params.vision.pose.parallax_h_px
             ));
             ui.separator();
             ui.label(format!("{} samples", panel.samples.len()));

@@ -5,8 +5,9 @@
 
 use crate::StereoRig;
 use crate::params::Params;
+use crate::pick::report::{Attempt, Decision, Outcome, TrialReport};
 use crate::pick::session::SessionWriter;
-use crate::pick::trial::{self, Attempt, Decision, Outcome, Step, TrialOptions, TrialReport};
+use crate::pick::trial::{Step, TrialOptions};
 use crate::sim::Cell;
 use egui::{Color32, RichText};
 use egui_plot::{Bar, BarChart, Legend, Plot};
@@ -150,25 +151,26 @@ impl PickingPanel {
         let stop_flag = Arc::clone(&stop);
         let wake = ctx.clone();
         std::thread::spawn(move || {
-            let result = trial::run(&rig, &cell, &params, &options, |run, c| {
-                if let Some(rec) = recorder.as_mut() {
-                    rec.record(run + 1, c.left, c.right, c.detections, &c.decision)?;
-                }
-                if let Decision::Pick(attempt) = c.decision {
-                    let _ = tx.send(Msg::Cycle {
-                        run,
-                        attempt: Box::new(attempt.clone()),
-                        left: c.left.clone(),
-                        right: c.right.clone(),
-                    });
-                }
-                wake.request_repaint();
-                Ok(if stop_flag.load(Ordering::SeqCst) {
-                    Step::Stop
-                } else {
-                    Step::Continue
-                })
-            });
+            let result =
+                crate::sim::pick_cell::run_trial(&rig, &cell, &params, &options, |run, c| {
+                    if let Some(rec) = recorder.as_mut() {
+                        rec.record(run + 1, c.left, c.right, c.detections, &c.decision)?;
+                    }
+                    if let Decision::Pick(attempt) = c.decision {
+                        let _ = tx.send(Msg::Cycle {
+                            run,
+                            attempt: Box::new(attempt.clone()),
+                            left: c.left.clone(),
+                            right: c.right.clone(),
+                        });
+                    }
+                    wake.request_repaint();
+                    Ok(if stop_flag.load(Ordering::SeqCst) {
+                        Step::Stop
+                    } else {
+                        Step::Continue
+                    })
+                });
             let _ = tx.send(Msg::Done(result.map_err(|e| e.to_string())));
             wake.request_repaint();
         });

@@ -4,9 +4,9 @@
 use super::view::palette;
 use super::worker::Frame;
 use crate::params::Params;
-use crate::sim::cell::PartBox;
 use crate::vision::PipelineOutput;
 use crate::vision::highlights::HighlightClass;
+use crate::workcell::PartBox;
 use egui::Color32;
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints, Points, VLine};
 
@@ -41,7 +41,7 @@ pub fn area_histogram_ui(ui: &mut egui::Ui, result: &PipelineOutput, params: &mu
         .enumerate()
         .map(|(k, &c)| Bar::new(lo + (k as f64 + 0.5) * width, f64::from(c)).width(width * 0.95))
         .collect();
-    let hc = &params.highlights;
+    let hc = &params.vision.highlights;
     let lines = [
         (
             AreaLine::MinArea,
@@ -101,7 +101,7 @@ pub fn area_histogram_ui(ui: &mut egui::Ui, result: &PipelineOutput, params: &mu
                 && let (Some(which), Some(p)) = (dragging, plot.pointer_coordinate())
             {
                 let area = 10_f64.powf(p.x.clamp(lo, hi)).round().max(1.0);
-                let hc = &mut params.highlights;
+                let hc = &mut params.vision.highlights;
                 let slot = match which {
                     AreaLine::MinArea => &mut hc.min_area_px,
                     AreaLine::MaxSide => &mut hc.max_side_area_px,
@@ -193,7 +193,7 @@ pub fn springs_views_ui(
     part_box: &PartBox,
     params: &Params,
 ) {
-    let half = 0.5 * params.spring.free_length_mm;
+    let half = 0.5 * params.vision.spring.free_length_mm;
     let [w, d] = part_box.inner_size_mm;
     let [cx, cy] = part_box.center_mm;
     let outline = vec![

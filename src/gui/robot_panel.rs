@@ -32,7 +32,7 @@ pub struct PendingPick {
     /// The detection (position in pick order).
     pub spring: usize,
     /// Approach, grasp and lift.
-    pub path: crate::pick::plan::PickPath,
+    pub path: crate::pick::path::PickPath,
     /// Tilt, clearance, obstacle model and robot frame, in words.
     pub summary: String,
 }

@@ -192,13 +192,14 @@ fn run_one(
 ) -> Result<Prepared, String> {
     let stale = pipeline.as_ref().is_none_or(|(rig, _)| *rig != request.rig);
     if stale {
-        let p = Pipeline::new(&request.rig, request.params.clone()).map_err(|e| e.to_string())?;
+        let p = Pipeline::new(&request.rig, request.params.vision.clone())
+            .map_err(|e| e.to_string())?;
         *pipeline = Some((request.rig.clone(), p));
     }
     let Some((_, p)) = pipeline.as_mut() else {
         return Err("no pipeline".to_owned());
     };
-    p.set_params(request.params.clone())
+    p.set_config(request.params.vision.clone())
         .map_err(|e| e.to_string())?;
     let output = p
         .run_full(&request.frame.left, &request.frame.right)
@@ -304,7 +305,7 @@ impl RenderWorker {
                 let result = crate::sim::scene::render_pile(
                     &r.rig,
                     &r.cell,
-                    &r.params.spring,
+                    &r.params.vision.spring,
                     r.springs,
                     r.seed,
                 )

@@ -7,8 +7,8 @@
 //! the gripper into the pile, down for a vertical pick), y = z x x. The tool centre point is
 //! the grasp point, between the fingers.
 
-use super::gripper::GripperConfig;
-use crate::sim::cell::Cell;
+use crate::workcell::GripperConfig;
+use crate::workcell::PartBox;
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use rapier3d::parry::math::{Pose as PPose, Rotation as PRotation, Vector as PVector};
 use rapier3d::parry::query;
@@ -26,6 +26,18 @@ pub struct ToolFrame {
 }
 
 impl ToolFrame {
+    /// The tool frame of the closed gripper `gripper` with its fingertips at `tip`, the fingers
+    /// closing along `closing` (horizontal), approach straight down: how pushes move it.
+    #[must_use]
+    pub fn closed_at(
+        tip: &Point3<f64>,
+        closing: &Vector3<f64>,
+        gripper: &GripperConfig,
+    ) -> Option<Self> {
+        let tcp = tip + Vector3::z() * gripper.tip_depth_mm;
+        Self::new(tcp, *closing, -Vector3::z())
+    }
+
     /// A tool frame; `closing` is made orthogonal to `approach`. `None` when they are
     /// (nearly) parallel.
     #[must_use]
@@ -162,12 +174,12 @@ impl RobotFromCell {
     pub fn of_rig(
         rig: &crate::calib::StereoRig,
         rect: &crate::calib::RectifiedRig,
-        cell: &Cell,
+        part_box: &PartBox,
     ) -> Self {
         let Some(rc) = &rig.robot_from_camera else {
             return Self::simulated();
         };
-        let frame = crate::sim::render::CellFrame::new(rig, cell);
+        let frame = crate::workcell::CellFrame::new(rig, part_box);
         let rect_from_cell = rect.rect_from_left * frame.cell_from_camera.transpose();
         let rotation = Rotation3::from_matrix(&(rc.rotation_matrix() * rect_from_cell));
         let origin_rect = Point3::from(rect.rect_from_left * frame.origin.coords);
@@ -346,8 +358,8 @@ impl Placed {
 
 /// The box floor and walls of `cell` as obstacles (cell frame), walls at their real height.
 #[must_use]
-pub fn box_obstacles(cell: &Cell) -> Vec<Placed> {
-    let b = &cell.part_box;
+pub fn box_obstacles(part_box: &PartBox) -> Vec<Placed> {
+    let b = part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let t = b.wall_thickness_mm;
     let h = b.wall_height_mm.max(1e-3);
@@ -501,10 +513,11 @@ mod tests {
     fn robot_frame_from_a_calibration_maps_cell_points_like_the_chain_of_frames() {
         use crate::calib::hand_eye::RobotFromCamera;
         let mut rig = crate::calib::StereoRig::paper_env_a();
-        let cell = Cell::paper();
+        let cell = crate::sim::cell::Cell::paper();
+        let part_box = &cell.part_box;
         let rect = crate::calib::RectifiedRig::new(&rig).unwrap();
         assert_eq!(
-            RobotFromCell::of_rig(&rig, &rect, &cell),
+            RobotFromCell::of_rig(&rig, &rect, part_box),
             RobotFromCell::simulated()
         );
         // A camera looking straight down from 900 mm above the robot's base, turned 90 deg.
@@ -514,8 +527,8 @@ mod tests {
             fit: None,
         };
         rig.robot_from_camera = Some(rc.clone());
-        let robot = RobotFromCell::of_rig(&rig, &rect, &cell);
-        let frame = crate::sim::render::CellFrame::new(&rig, &cell);
+        let robot = RobotFromCell::of_rig(&rig, &rect, part_box);
+        let frame = crate::workcell::CellFrame::new(&rig, part_box);
         for p in [Point3::new(0.0, 0.0, 0.0), Point3::new(30.0, -20.0, 15.0)] {
             let via = rc.apply(&Point3::from(
                 rect.rect_from_left * frame.to_camera(&p).coords,
@@ -533,10 +546,11 @@ mod tests {
 
     #[test]
     fn fingers_descending_beside_a_wall_touch_it_and_away_from_it_do_not() {
-        let cell = Cell::paper();
-        let walls = box_obstacles(&cell);
+        let cell = crate::sim::cell::Cell::paper();
+        let part_box = &cell.part_box;
+        let walls = box_obstacles(part_box);
         let g = GripperConfig::default();
-        let hx = 0.5 * cell.part_box.inner_size_mm[0];
+        let hx = 0.5 * part_box.inner_size_mm[0];
         // A lying spring's grasp 9 mm above the floor, 10 mm from the +x wall, closing along x:
         // the outer finger (at 0.5 * 23 + 3 = 14.5 mm) reaches into the wall.
         let near = ToolFrame::new(

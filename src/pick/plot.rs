@@ -1,7 +1,7 @@
 //! The paper's Fig. 22 as a PNG: picking trials and picked springs per run, side by side, with
 //! the number on each bar and the springs poured as a dashed line.
 
-use super::trial::TrialReport;
+use super::report::TrialReport;
 use image::{Rgb, RgbImage};
 
 /// 5 x 7 glyphs of the characters the plot writes (rows top to bottom, 5 bits each).

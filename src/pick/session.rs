@@ -6,7 +6,7 @@
 //! and each cycle is assembled in a hidden folder renamed to its final name when complete.
 //! An existing session is never overwritten: recording into a folder that holds cycles fails.
 
-use super::trial::Decision;
+use super::report::{Decision, Recorded};
 use crate::vision::output::Detections;
 use image::GrayImage;
 use serde::{Deserialize, Serialize};
@@ -59,7 +59,7 @@ pub struct CycleRecord {
     pub detections: Detections,
     /// The decision and the outcome, as in the trial's JSON report: a pick attempt, or a
     /// stir of the pile (with `why` and `plan`).
-    pub attempt: serde_json::Value,
+    pub attempt: Recorded,
 }
 
 /// Writes a session, one cycle at a time.
@@ -167,10 +167,10 @@ impl SessionWriter {
             run,
             cycle: n,
             detections: detections.clone(),
-            attempt: serde_json::to_value(decision).map_err(|e| SessionError::Format {
-                path: tmp.join("cycle.json"),
-                message: e.to_string(),
-            })?,
+            attempt: match decision {
+                Decision::Pick(a) => Recorded::Pick((*a).clone()),
+                Decision::Stir(s) => Recorded::Stir((*s).clone()),
+            },
         };
         let path = tmp.join("cycle.json");
         let json = crate::fsutil::pretty_json(&record).map_err(|e| SessionError::Format {

@@ -7,7 +7,7 @@
 //! the arm's kinematics this module cannot check that path (only its target).
 
 use super::{Driver, Gripper, Jog, Pose, RobotError, RobotState};
-use crate::params::{Check, ConfigFileError, FieldError};
+use crate::config::{Check, ConfigFileError, FieldError};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -89,7 +89,7 @@ impl Safety {
     /// # Errors
     /// [`ConfigFileError`] naming the file and the field.
     pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
-        crate::params::load_config(path, Self::validate)
+        crate::config::load_config(path, Self::validate)
     }
 
     /// Validates and writes a safety file atomically.
@@ -97,7 +97,7 @@ impl Safety {
     /// # Errors
     /// [`ConfigFileError`] naming the file and the field.
     pub fn save(&self, path: &Path) -> Result<(), ConfigFileError> {
-        crate::params::save_config(self, path, Self::validate)
+        crate::config::save_config(self, path, Self::validate)
     }
 
     /// Whether `target` lies inside the workspace box (angles must be finite).

@@ -1,25 +1,10 @@
 //! The cell file: part box, spotlight, material, sensor and render settings of the simulated
 //! cell (`cells/*.json`, documented in `docs/formats.md`).
 
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
+use crate::workcell::PartBox;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// The part box: inner size and walls; its floor is the rig's reference plane.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PartBox {
-    /// Inner width (camera x) and depth (camera y), mm.
-    pub inner_size_mm: [f64; 2],
-    /// Height of the walls above the floor, mm.
-    pub wall_height_mm: f64,
-    /// Thickness of walls and floor, mm.
-    pub wall_thickness_mm: f64,
-    /// Centre of the box floor, as camera x and y (left camera frame), mm.
-    pub center_mm: [f64; 2],
-    /// Diffuse albedo of the box (0-1), matte.
-    pub albedo: f64,
-}
 
 /// The LED spotlight near the cameras.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -104,7 +89,7 @@ pub struct Cell {
 }
 
 /// Errors of loading a cell file.
-pub type CellError = crate::params::ConfigFileError;
+pub type CellError = crate::config::ConfigFileError;
 
 impl Cell {
     /// The paper's cell as we model it: a box under Environment A's rig, the spotlight between
@@ -157,14 +142,7 @@ impl Cell {
     /// # Errors
     /// The first bad field.
     pub fn validate(&self) -> Result<(), FieldError> {
-        let b = &self.part_box;
-        Check::positive("part_box.inner_size_mm[0]", b.inner_size_mm[0])?;
-        Check::positive("part_box.inner_size_mm[1]", b.inner_size_mm[1])?;
-        Check::non_negative("part_box.wall_height_mm", b.wall_height_mm)?;
-        Check::positive("part_box.wall_thickness_mm", b.wall_thickness_mm)?;
-        Check::finite("part_box.center_mm[0]", b.center_mm[0])?;
-        Check::finite("part_box.center_mm[1]", b.center_mm[1])?;
-        Check::range("part_box.albedo", b.albedo, 0.0, 1.0)?;
+        self.part_box.validate().map_err(|e| e.within("part_box"))?;
         let l = &self.light;
         for (i, v) in l.position_mm.iter().chain(&l.target_mm).enumerate() {
             Check::finite(
@@ -222,7 +200,7 @@ impl Cell {
     /// # Errors
     /// [`CellError`] naming the file and field.
     pub fn load(path: &Path) -> Result<Self, CellError> {
-        crate::params::load_config(path, Self::validate)
+        crate::config::load_config(path, Self::validate)
     }
 
     /// Saves the cell atomically as pretty JSON.
@@ -230,6 +208,6 @@ impl Cell {
     /// # Errors
     /// [`CellError`] when invalid or not writable.
     pub fn save(&self, path: &Path) -> Result<(), CellError> {
-        crate::params::save_config(self, path, Self::validate)
+        crate::config::save_config(self, path, Self::validate)
     }
 }

@@ -5,10 +5,10 @@
 pub mod bvh;
 pub mod cell;
 pub mod physics;
+pub mod pick_cell;
 pub mod render;
 pub mod scene;
 pub mod sketch;
-pub mod spring;
 pub mod wire;
 
 pub use cell::Cell;

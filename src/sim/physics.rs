@@ -15,10 +15,12 @@
 //! wire diameter. In millimetres the test only catches truly parallel pieces.
 
 use super::cell::Cell;
-use super::render::{CellFrame, SpringPose};
+use super::render::SpringPose;
 use super::wire::{self, Wire};
 use crate::calib::StereoRig;
-use crate::params::SpringSpec;
+use crate::pick::push::StirPath;
+use crate::spring::SpringSpec;
+use crate::workcell::CellFrame;
 use nalgebra::{Matrix3, Point3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
@@ -382,7 +384,7 @@ pub fn pour(
     settings: &PourSettings,
 ) -> (Vec<SpringPose>, SettleStats) {
     let start = std::time::Instant::now();
-    let frame = CellFrame::new(rig, cell);
+    let frame = CellFrame::new(rig, &cell.part_box);
     let mut world = new_world(cell, spec, settings);
     let b = &cell.part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
@@ -433,31 +435,9 @@ pub fn settle(
     settings: &PourSettings,
 ) -> (Vec<SpringPose>, SettleStats) {
     let start = std::time::Instant::now();
-    let frame = CellFrame::new(rig, cell);
+    let frame = CellFrame::new(rig, &cell.part_box);
     let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
     settle_world(&mut world, &handles, &frame, settings, start)
-}
-
-/// A tool pushed through the pile: boxes aligned with the cell's axes (centre offset from the
-/// tool's origin, half sizes), the origin moved along `path_mm` (cell frame) at `speed_mm_s`,
-/// as the closed gripper of an arm stirring the pile.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StirPath {
-    /// The tool's boxes: centre relative to the tool's origin and half sizes along the
-    /// tool's x, y, z (the cell's, turned by `yaw_rad` about the vertical), mm.
-    pub boxes_mm: Vec<([f64; 3], [f64; 3])>,
-    /// How far the tool is turned about the vertical, rad (0: its axes are the cell's).
-    pub yaw_rad: f64,
-    /// Way points of the tool's origin, cell frame, mm.
-    pub path_mm: Vec<Point3<f64>>,
-    /// Speed along the path, mm/s.
-    pub speed_mm_s: f64,
-    /// The largest force the arm pushes the tool with, N; `None`: the tool moves as commanded
-    /// whatever it meets (a kinematic body).
-    pub max_force_n: Option<f64>,
-    /// With a force limit: the sweep stops when the tool lags this far behind the commanded
-    /// path, mm (the arm's protective stop on a jam).
-    pub stall_lag_mm: f64,
 }
 
 /// How a stir went.
@@ -473,28 +453,6 @@ pub struct StirStats {
     pub peak_force_n: f64,
     /// The most the tool rose over its path where the pile held it back, mm.
     pub max_lift_mm: f64,
-}
-
-impl StirPath {
-    /// Length of the path, mm.
-    #[must_use]
-    pub fn length_mm(&self) -> f64 {
-        self.path_mm.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-    }
-
-    /// Where the tool's centre is `s_mm` along the path (clamped to its ends).
-    #[must_use]
-    pub fn at(&self, s_mm: f64) -> Option<Point3<f64>> {
-        let mut left = s_mm.max(0.0);
-        for w in self.path_mm.windows(2) {
-            let d = (w[1] - w[0]).norm();
-            if left <= d && d > 0.0 {
-                return Some(w[0] + (w[1] - w[0]) * (left / d));
-            }
-            left -= d;
-        }
-        self.path_mm.last().copied()
-    }
 }
 
 /// Pushes the tool of `stir` through the springs at `poses` (left camera frame), then lets
@@ -515,7 +473,7 @@ pub fn stir(
     settings: &PourSettings,
 ) -> (Vec<SpringPose>, StirStats) {
     let start = std::time::Instant::now();
-    let frame = CellFrame::new(rig, cell);
+    let frame = CellFrame::new(rig, &cell.part_box);
     let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
     // The tool's turn about the vertical (exactly the identity for yaw 0).
     let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);

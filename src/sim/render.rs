@@ -8,8 +8,9 @@
 
 use super::bvh::{Aabb, Bvh};
 use super::cell::Cell;
-use super::spring::Centreline;
 use crate::calib::{CameraIntrinsics, StereoRig};
+use crate::spring::Centreline;
+use crate::workcell::CellFrame;
 use image::GrayImage;
 use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -77,48 +78,6 @@ pub struct Hit {
     pub normal: Vector3<f64>,
     /// What was hit.
     pub surface: Surface,
-}
-
-/// Transform between the left camera frame and the cell frame (origin at the box floor centre,
-/// z up toward the cameras).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CellFrame {
-    /// Rotation taking camera vectors into the cell frame.
-    pub cell_from_camera: Matrix3<f64>,
-    /// Box floor centre in the camera frame.
-    pub origin: Point3<f64>,
-}
-
-impl CellFrame {
-    /// The cell frame of `rig` and `cell`.
-    #[must_use]
-    pub fn new(rig: &StereoRig, cell: &Cell) -> Self {
-        let n = rig.reference_plane.normal_vector();
-        let up = -n;
-        let x = (Vector3::x() - up * up.x).normalize();
-        let y = up.cross(&x);
-        let cell_from_camera = Matrix3::from_rows(&[x.transpose(), y.transpose(), up.transpose()]);
-        // The floor point below the given camera x, y.
-        let [cx, cy] = cell.part_box.center_mm;
-        let d = rig.reference_plane.distance_mm;
-        let z = (d - n.x * cx - n.y * cy) / n.z;
-        Self {
-            cell_from_camera,
-            origin: Point3::new(cx, cy, z),
-        }
-    }
-
-    /// A camera-frame point in the cell frame.
-    #[must_use]
-    pub fn to_cell(&self, p: &Point3<f64>) -> Point3<f64> {
-        Point3::from(self.cell_from_camera * (p - self.origin))
-    }
-
-    /// A cell-frame point in the camera frame.
-    #[must_use]
-    pub fn to_camera(&self, p: &Point3<f64>) -> Point3<f64> {
-        self.origin + self.cell_from_camera.transpose() * p.coords
-    }
 }
 
 /// The geometry of a scene, ready for ray casts.
@@ -224,7 +183,7 @@ impl Scene {
     pub fn new(
         rig: &StereoRig,
         cell: &Cell,
-        spec: &crate::params::SpringSpec,
+        spec: &crate::spring::SpringSpec,
         poses: &[SpringPose],
         blocks: &[Cuboid],
     ) -> Self {
@@ -270,7 +229,7 @@ impl Scene {
         }
         let bvh = Bvh::build(&bounds);
         let axes = poses.iter().map(|p| p.rotation * Vector3::z()).collect();
-        let frame = CellFrame::new(rig, cell);
+        let frame = CellFrame::new(rig, &cell.part_box);
         let pb = &cell.part_box;
         let (hx, hy) = (0.5 * pb.inner_size_mm[0], 0.5 * pb.inner_size_mm[1]);
         let (t, h) = (pb.wall_thickness_mm, pb.wall_height_mm);

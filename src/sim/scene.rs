@@ -4,7 +4,7 @@
 use super::cell::Cell;
 use super::render::{CameraRays, Cuboid, Scene, SpringPose, Surface, render_pair};
 use crate::calib::{RectifiedRig, StereoRig};
-use crate::params::SpringSpec;
+use crate::spring::SpringSpec;
 use image::GrayImage;
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -98,7 +98,7 @@ pub fn single_raised(
     spin_rad: f64,
     lift_mm: f64,
 ) -> (SpringPose, Vec<Cuboid>) {
-    let frame = super::render::CellFrame::new(rig, cell);
+    let frame = crate::workcell::CellFrame::new(rig, &cell.part_box);
     let up_cam = frame.cell_from_camera.transpose() * Vector3::z();
     let x_cam = frame.cell_from_camera.transpose() * Vector3::x();
     let axis = axis_from_angles(&up_cam, &x_cam, theta_deg, phi_deg);
@@ -157,7 +157,7 @@ pub fn truth_of(
     let frame = &scene.frame;
     let up_cam = frame.cell_from_camera.transpose() * Vector3::z();
     let x_cam = frame.cell_from_camera.transpose() * Vector3::x();
-    let line = super::spring::Centreline::new(spec, 24);
+    let line = crate::spring::Centreline::new(spec, 24);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     scene
         .springs

@@ -6,8 +6,8 @@
 //! equations (6)-(11)) with known answers; accuracy claims need the physically based renderer.
 
 use crate::calib::StereoRig;
-use crate::params::SpringSpec;
-use crate::vision::pose::surface_point;
+use crate::spring::SpringSpec;
+use crate::vision::optics::surface_point;
 use image::GrayImage;
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
 use opencv::core::{Mat, Point, Scalar, Vector};
@@ -176,7 +176,7 @@ fn draw_spring(
     if spring.theta_deg() >= style.upright_min_deg {
         // Ground end face: an annulus around the top end, normal along the axis.
         let top = c + a * half;
-        let (u, v) = crate::vision::pose::across_axis(&a);
+        let (u, v) = crate::vision::optics::across_axis(&a);
         let ring = |radius: f64| -> Option<Vec<Point2<f64>>> {
             (0..72)
                 .map(|i| {

@@ -3,11 +3,11 @@
 //! renderer draws (its tube is clipped to `|z| <= half_length`), so the physics colliders are
 //! built from it and the clearance between settled springs is measured on it.
 //!
-//! All coordinates in the spring's local frame (see [`super::spring`]), millimetres.
+//! All coordinates in the spring's local frame (see [`crate::spring::Centreline`]), millimetres.
 
 use super::render::SpringPose;
-use super::spring::Centreline;
-use crate::params::SpringSpec;
+use crate::geom::{point_segment, segment_segment};
+use crate::spring::{Centreline, SpringSpec};
 use nalgebra::{Point3, Rotation3, Vector3};
 
 /// One straight piece of the wire.
@@ -203,68 +203,6 @@ fn frame(d: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     let u = t.cross(&helper).normalize();
     let w = t.cross(&u);
     (u, w, t)
-}
-
-/// Distance from a point to a segment.
-fn point_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let d = b - a;
-    let len2 = d.norm_squared();
-    let s = if len2 > 1e-24 {
-        ((p - a).dot(&d) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + d * s)).norm()
-}
-
-/// The shortest distance between segments `p1`-`q1` and `p2`-`q2` (a degenerate one is a
-/// point).
-#[must_use]
-pub fn segment_segment(
-    p1: &Point3<f64>,
-    q1: &Point3<f64>,
-    p2: &Point3<f64>,
-    q2: &Point3<f64>,
-) -> f64 {
-    let d1: Vector3<f64> = q1 - p1;
-    let d2: Vector3<f64> = q2 - p2;
-    let r = p1 - p2;
-    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
-    let (s, t);
-    if a <= 1e-12 && e <= 1e-12 {
-        return r.norm();
-    }
-    if a <= 1e-12 {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = d1.dot(&r);
-        if e <= 1e-12 {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            // Relative test for parallel pieces: an absolute one on this length^4 quantity is
-            // what made parry miss crossing wires in metres (see `physics`).
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s0 = if denom > 1e-12 * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t0 = 0.0;
-                s0 = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t0 = 1.0;
-                s0 = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            s = s0;
-            t = t0;
-        }
-    }
-    ((p1 + d1 * s) - (p2 + d2 * t)).norm()
 }
 
 /// The smallest clearance between the wires of two springs of one `wire` at poses `pa` and

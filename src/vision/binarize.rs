@@ -1,7 +1,7 @@
 //! Stage 2: binarization of a rectified grayscale image (paper Sec. II-A, Fig. 1(b)).
 
 use super::VisionError;
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
 use image::GrayImage;
 use opencv::core::{Mat, MatTraitConstManual};
 use serde::{Deserialize, Serialize};

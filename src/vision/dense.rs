@@ -5,7 +5,7 @@
 //! The paper's detector finds springs from their highlights; a spring it does not recognise
 //! is still steel in the way of the gripper's fingers. The wires' dark edges on the matte
 //! floor give block matching enough texture to measure the surface of the whole pile, which
-//! the grasp planner then keeps the fingers away from (`pick::plan::surface_obstacles`).
+//! the grasp planner then keeps the fingers away from (`pick::surface::surface_obstacles`).
 //! Specular highlights move between the views, so single points can be off by millimetres;
 //! a planner treats them as a surface to keep clear of, not as exact geometry.
 

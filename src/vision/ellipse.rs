@@ -2,7 +2,7 @@
 
 use super::VisionError;
 use super::highlights::{Highlight, HighlightClass, Highlights};
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
 use opencv::core::{Point2f, Vector};
 use serde::{Deserialize, Serialize};
 

@@ -9,7 +9,7 @@
 //! with the optics model ([`super::specular::mirror_points`]) for pitches from the wire
 //! diameter to the pitch, and the one that puts the mirror point on it gives its station (its
 //! wire's height along the axis). The stations are then matched against the wire's modelled
-//! profile ([`crate::params::WireProfile`]) for every phase of the spring's turn about its
+//! profile ([`crate::spring::WireProfile`]) for every phase of the spring's turn about its
 //! axis; the best phase gives the centre's place. It is used only where the silhouette's ends
 //! ([`super::ends`]) were not, and only when that phase explains the stations clearly better
 //! than any that puts the centre a millimetre or more elsewhere.
@@ -17,7 +17,7 @@
 use super::highlights::{Highlight, HighlightClass};
 use super::pose::{Pose, PoseConfig};
 use crate::calib::RectifiedRig;
-use crate::params::{EndType, SpringSpec, WireProfile};
+use crate::spring::{EndType, SpringSpec, WireProfile};
 use nalgebra::{Point2, Point3, Vector2};
 
 /// Local pitches tried for each highlight, from the wire diameter to the pitch.
@@ -61,8 +61,8 @@ fn station_mm(
             continue;
         };
         let d = observed - rig.project_left(&mirror);
-        let across_px = super::pose::across_px(&d, image_axis).abs();
-        let under = super::pose::axis_center(&mirror, &pose.axis, &local, Some(light));
+        let across_px = super::optics::across_px(&d, image_axis).abs();
+        let under = super::optics::axis_center(&mirror, &pose.axis, &local, Some(light));
         let station = (under - pose.center).dot(&pose.axis);
         if best.is_none_or(|(a, _)| across_px < a) {
             best = Some((across_px, station));
@@ -180,7 +180,7 @@ pub fn refine_along_axis(
         return None;
     }
     let light = config.model_light_mm(rig);
-    let image_axis = super::pose::left_image_axis(rig, &pose.center, &pose.axis)?;
+    let image_axis = super::optics::left_image_axis(rig, &pose.center, &pose.axis)?;
     let half = 0.5 * spring.free_length_mm;
     // Only highlights near the spring in the image are looked at.
     let centre_px = rig.project_left(&pose.center);

@@ -12,7 +12,7 @@
 
 use super::pose::{Pose, PoseConfig};
 use crate::calib::RectifiedRig;
-use crate::params::SpringSpec;
+use crate::spring::SpringSpec;
 use image::GrayImage;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 
@@ -93,7 +93,7 @@ fn rim_extent(
     band: &Band,
     sign: f64,
 ) -> f64 {
-    let (e1, e2) = super::pose::across_axis(&rim.axis);
+    let (e1, e2) = super::optics::across_axis(&rim.axis);
     let plane = &rig.reference_plane;
     let n = plane.normal_vector();
     let mut points: Vec<Point2<f64>> = Vec::with_capacity(96);

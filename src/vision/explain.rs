@@ -3,10 +3,10 @@
 //! The workbench shows these so that a miss is explained by numbers, not guessed at.
 
 use super::PipelineOutput;
+use super::VisionConfig;
 use super::ellipse::wrap_half_turn;
 use super::grouping::HighlightGroup;
 use super::highlights::{Highlight, HighlightClass};
-use crate::params::Params;
 
 /// Which image of the pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -137,7 +137,12 @@ pub fn group_of_highlight(out: &PipelineOutput, side: Side, id: usize) -> Option
 /// Classification of one highlight and how it relates to its neighbours (why it is or is not
 /// part of a group).
 #[must_use]
-pub fn highlight(out: &PipelineOutput, params: &Params, side: Side, id: usize) -> Vec<Section> {
+pub fn highlight(
+    out: &PipelineOutput,
+    params: &VisionConfig,
+    side: Side,
+    id: usize,
+) -> Vec<Section> {
     let s = side_of(out, side);
     let Some(h) = s.highlights.items.get(id) else {
         return Vec::new();
@@ -245,7 +250,7 @@ pub fn highlight(out: &PipelineOutput, params: &Params, side: Side, id: usize) -
 }
 
 /// The grouping conditions of an adopted group, measured over its members.
-fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &Params) -> Section {
+fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &VisionConfig) -> Section {
     let g = &params.grouping;
     let members: Vec<&Highlight> = group.members.iter().map(|&m| &items[m]).collect();
     let mut sec = Section::new(format!(
@@ -393,7 +398,7 @@ fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &Params
 /// Conditions 1-1 to 2-2 of the paper between one group and a candidate of the other image.
 fn correspondence_section(
     out: &PipelineOutput,
-    params: &Params,
+    params: &VisionConfig,
     left: &HighlightGroup,
     right: &HighlightGroup,
 ) -> Section {
@@ -493,7 +498,7 @@ fn correspondence_section(
 /// Everything about one group: its grouping conditions, then the correspondence conditions
 /// against the nearest candidates of the other image (the partner first, if it has one).
 #[must_use]
-pub fn group(out: &PipelineOutput, params: &Params, side: Side, id: usize) -> Vec<Section> {
+pub fn group(out: &PipelineOutput, params: &VisionConfig, side: Side, id: usize) -> Vec<Section> {
     let this = side_of(out, side);
     let Some(g) = this.groups.get(id) else {
         return Vec::new();
@@ -545,7 +550,7 @@ pub fn group(out: &PipelineOutput, params: &Params, side: Side, id: usize) -> Ve
 
 /// Everything about one detected spring: how it was seen in both images and the pose numbers.
 #[must_use]
-pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Section> {
+pub fn spring(out: &PipelineOutput, params: &VisionConfig, index: usize) -> Vec<Section> {
     let Some(s) = out.detections.springs.get(index) else {
         return Vec::new();
     };
@@ -637,9 +642,9 @@ pub fn spring(out: &PipelineOutput, params: &Params, index: usize) -> Vec<Sectio
             None if params.pose.fit_mirror_points => pose.notes.push(format!(
                 "not fitted to the mirror points (the fit did not explain the highlights \
                  better, to {} px RMS, within {} mm and {} deg of the first pose)",
-                super::pose::MIRROR_FIT_MAX_RMS_PX,
-                super::pose::MIRROR_FIT_MAX_SHIFT_MM,
-                super::pose::MIRROR_FIT_MAX_TURN_DEG
+                super::pose::mirror_fit::MIRROR_FIT_MAX_RMS_PX,
+                super::pose::mirror_fit::MIRROR_FIT_MAX_SHIFT_MM,
+                super::pose::mirror_fit::MIRROR_FIT_MAX_TURN_DEG
             )),
             None => {}
         }

@@ -1,7 +1,8 @@
 //! Stage 8: grasp point (paper Sec. VI-A) and pick order (highest first).
 
 use super::pose::Pose;
-use crate::params::{Check, FieldError, SpringSpec};
+use crate::config::{Check, FieldError};
+use crate::spring::SpringSpec;
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 

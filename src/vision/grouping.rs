@@ -11,7 +11,7 @@
 
 use super::ellipse::wrap_half_turn;
 use super::highlights::{Highlight, Highlights};
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
 use serde::{Deserialize, Serialize};
 
 /// Settings of the grouping stage.

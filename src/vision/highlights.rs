@@ -2,7 +2,7 @@
 //! parameters of equations (1)-(3), and the side / end-face classification (paper Sec. II-A).
 
 use super::VisionError;
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
 use image::GrayImage;
 use opencv::core::Mat;
 use opencv::prelude::*;

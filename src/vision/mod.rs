@@ -1,10 +1,11 @@
 //! The recognition and pose-estimation method of the paper as a headless pipeline:
 //! rectify -> binarize -> highlights -> grouping / ellipses -> stereo -> pose -> grasp.
 //!
-//! Every stage is a module with a documented `Config` (collected in [`crate::params::Params`])
+//! Every stage is a module with a documented `Config` (collected in [`VisionConfig`])
 //! and a function from the previous stage's domain structs to its own.
 
 pub mod binarize;
+pub mod config;
 pub mod dense;
 pub mod ellipse;
 pub mod end_turns;
@@ -13,15 +14,17 @@ pub mod explain;
 pub mod grasp;
 pub mod grouping;
 pub mod highlights;
+pub mod optics;
 pub mod output;
+pub mod plausibility;
 pub mod pose;
 pub mod specular;
 pub mod stereo;
 
+pub use config::VisionConfig;
 pub use output::{Detections, ImageRef, Spring, SpringKind, Timings};
 
 use crate::calib::{CalibError, RectifiedRig, StereoRig};
-use crate::params::Params;
 use ellipse::EndFace;
 use grouping::HighlightGroup;
 use highlights::Highlights;
@@ -45,7 +48,7 @@ pub enum VisionError {
     Calib(#[from] CalibError),
     /// The parameters are invalid.
     #[error("invalid parameters: {0}")]
-    Params(#[from] crate::params::FieldError),
+    Params(#[from] crate::config::FieldError),
     /// Left and right images differ in size.
     #[error(
         "left image is {left_width}x{left_height} but right image is {right_width}x{right_height}"
@@ -115,14 +118,14 @@ pub struct PipelineOutput {
     /// The springs found, in pick order, with timings.
     pub detections: Detections,
     /// Correspondences dropped as no spring, with the reason.
-    pub rejected: Vec<output::Rejected>,
+    pub rejected: Vec<plausibility::Rejected>,
 }
 
 /// The pipeline for one rig and one preset. Build once, run on many pairs.
 #[derive(Debug)]
 pub struct Pipeline {
     rig: RectifiedRig,
-    params: Params,
+    config: VisionConfig,
 }
 
 fn ms_since(t: Instant) -> f64 {
@@ -130,32 +133,32 @@ fn ms_since(t: Instant) -> f64 {
 }
 
 impl Pipeline {
-    /// Prepares rectification for `rig` and checks `params`.
+    /// Prepares rectification for `rig` and checks `config`.
     ///
     /// # Errors
-    /// [`VisionError::Params`] for invalid parameters, [`VisionError::Calib`] when the rig
+    /// [`VisionError::Params`] for invalid settings, [`VisionError::Calib`] when the rig
     /// cannot be rectified.
-    pub fn new(rig: &StereoRig, params: Params) -> Result<Self, VisionError> {
-        params.validate()?;
+    pub fn new(rig: &StereoRig, config: VisionConfig) -> Result<Self, VisionError> {
+        config.validate()?;
         Ok(Self {
             rig: RectifiedRig::new(rig)?,
-            params,
+            config,
         })
     }
 
-    /// The parameters in use.
+    /// The settings in use.
     #[must_use]
-    pub fn params(&self) -> &Params {
-        &self.params
+    pub fn config(&self) -> &VisionConfig {
+        &self.config
     }
 
-    /// Replaces the parameters, keeping the rectification (which depends on the rig only).
+    /// Replaces the settings, keeping the rectification (which depends on the rig only).
     ///
     /// # Errors
-    /// [`VisionError::Params`] when `params` are invalid; the old ones stay in use.
-    pub fn set_params(&mut self, params: Params) -> Result<(), VisionError> {
-        params.validate()?;
-        self.params = params;
+    /// [`VisionError::Params`] when `config` is invalid; the old one stays in use.
+    pub fn set_config(&mut self, config: VisionConfig) -> Result<(), VisionError> {
+        config.validate()?;
+        self.config = config;
         Ok(())
     }
 
@@ -175,13 +178,13 @@ impl Pipeline {
 
     fn one_side(&self, image: GrayImage) -> Result<(SideResult, f64), VisionError> {
         let t = Instant::now();
-        let (binary, threshold) = binarize::binarize(&image, &self.params.binarize)?;
+        let (binary, threshold) = binarize::binarize(&image, &self.config.binarize)?;
         let levels = self
-            .params
+            .config
             .highlights
             .weighted_centroid
             .then_some((&image, threshold));
-        let highlights = highlights::extract_with_levels(&binary, levels, &self.params.highlights)?;
+        let highlights = highlights::extract_with_levels(&binary, levels, &self.config.highlights)?;
         Ok((
             SideResult {
                 image,
@@ -196,8 +199,8 @@ impl Pipeline {
     }
 
     fn group_side(&self, side: &mut SideResult) -> Result<(), VisionError> {
-        side.groups = grouping::group(&side.highlights, &self.params.grouping);
-        side.end_faces = ellipse::fit_end_faces(&side.highlights, &self.params.ellipse)?;
+        side.groups = grouping::group(&side.highlights, &self.config.grouping);
+        side.end_faces = ellipse::fit_end_faces(&side.highlights, &self.config.ellipse)?;
         Ok(())
     }
 
@@ -243,21 +246,21 @@ impl Pipeline {
         let grouping_ms = ms_since(t);
 
         let t = Instant::now();
-        let expected = self.rig.disparity_px(self.params.stereo.median_depth_mm);
+        let expected = self.rig.disparity_px(self.config.stereo.median_depth_mm);
         let group_matches =
-            stereo::match_groups(lside.view(), rside.view(), expected, &self.params.stereo)?;
+            stereo::match_groups(lside.view(), rside.view(), expected, &self.config.stereo)?;
         let end_face_matches = stereo::match_end_faces(
             &lside.end_faces,
             &rside.end_faces,
             expected,
-            &self.params.stereo,
+            &self.config.stereo,
         );
         let stereo_ms = ms_since(t);
 
         let t = Instant::now();
         let (springs, rejected) = output::springs(
             &self.rig,
-            &self.params,
+            &self.config,
             (&lside, &rside),
             &group_matches,
             &end_face_matches,

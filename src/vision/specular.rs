@@ -7,10 +7,10 @@
 //! finds both mirror points on the turn of an observed highlight and returns how far the right
 //! camera's one lies from where the right camera sees the left one's: added to the measured
 //! parallax, it gives the parallax of the left camera's mirror point, whose depth
-//! [`super::pose::axis_center`] then takes to the axis.
+//! [`super::optics::axis_center`] then takes to the axis.
 
 use crate::calib::RectifiedRig;
-use crate::params::SpringSpec;
+use crate::spring::SpringSpec;
 use nalgebra::{Point2, Point3, Vector3};
 
 /// Samples per turn when bracketing the mirror condition's roots round a whole turn.
@@ -67,7 +67,7 @@ impl Turn {
         let mut surface = centre + self.radial(s) * self.wire_radius_mm;
         let mut h = Vector3::zeros();
         for _ in 0..2 {
-            h = super::pose::half_vector(&surface, camera, light)?;
+            h = super::optics::half_vector(&surface, camera, light)?;
             surface = centre + h * self.wire_radius_mm;
         }
         Some((h, surface))
@@ -196,7 +196,7 @@ pub fn mirror_points(
     light_mm: &Point3<f64>,
 ) -> Option<(Point3<f64>, Point3<f64>)> {
     let axis = axis.try_normalize(1e-9)?;
-    let (e1, _) = super::pose::across_axis(&axis);
+    let (e1, _) = super::optics::across_axis(&axis);
     let e2 = axis.cross(&e1);
     let lead_mm = spring.hand.sign() * spring.pitch_mm / std::f64::consts::TAU;
     let outside_mm = 0.5 * spring.outer_diameter_mm;
@@ -284,6 +284,7 @@ pub fn disparity_bias_px(
 mod tests {
     use super::*;
     use crate::calib::StereoRig;
+    use crate::vision::optics::testing::{both_hands, true_highlight};
 
     fn rig() -> RectifiedRig {
         RectifiedRig::new(&StereoRig::paper_env_a()).unwrap()
@@ -338,5 +339,57 @@ mod tests {
         let wire = disparity_bias_px(&rig, &spring, &center, &Vector3::x(), &top, &light).unwrap();
         assert!(coil > 2.0 * wire, "coil {coil} wire {wire}");
         assert!(wire > 0.0, "wire {wire}");
+    }
+
+    /// The optics model of `vision::specular` against the simulator's own wire: for each
+    /// camera, its mirror point found on the sampled centreline of `spring::Centreline` (the right
+    /// camera's by moving the scene so that camera sits at the origin) must be where
+    /// `mirror_points` puts it, given only the left highlight's pixel and the pose; and the
+    /// parallax error it gives must be the difference of the two views.
+    #[test]
+    fn the_specular_model_finds_the_simulated_wires_mirror_points() {
+        let rig = RectifiedRig::new(&StereoRig::paper_env_a()).unwrap();
+        let light = Point3::new(25.5, -70.0, 0.0);
+        let shift = Vector3::new(rig.baseline_mm, 0.0, 0.0);
+        let center = Point3::new(30.0, 10.0, 760.0);
+        for spec in both_hands() {
+            let hand = spec.hand;
+            for (theta_deg, heading_deg) in
+                [(0.0_f64, 0.0_f64), (0.0, 90.0), (25.0, 40.0), (50.0, -60.0)]
+            {
+                let (t, h) = (theta_deg.to_radians(), heading_deg.to_radians());
+                let tilt = nalgebra::Rotation3::rotation_between(
+                    &Vector3::z(),
+                    &Vector3::new(t.cos() * h.cos(), t.cos() * h.sin(), -t.sin()),
+                )
+                .unwrap();
+                let rotation = tilt * nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.7);
+                let axis = rotation * Vector3::z();
+                let left = true_highlight(&spec, &center, &rotation, Some(&light));
+                let right =
+                    true_highlight(&spec, &(center - shift), &rotation, Some(&(light - shift)))
+                        + shift;
+                let left_px = rig.project_left(&left);
+                let (l, r) = crate::vision::specular::mirror_points(
+                    &rig, &spec, &center, &axis, &left_px, &light,
+                )
+                .unwrap();
+                let what = format!("{hand:?} theta {theta_deg} heading {heading_deg}");
+                assert!((l - left).norm() < 0.02, "{what}: left {l:?} vs {left:?}");
+                assert!(
+                    (r - right).norm() < 0.02,
+                    "{what}: right {r:?} vs {right:?}"
+                );
+                let bias = crate::vision::specular::disparity_bias_px(
+                    &rig, &spec, &center, &axis, &left_px, &light,
+                )
+                .unwrap();
+                let expected = rig.project_right(&right).x - rig.project_right(&left).x;
+                assert!(
+                    (bias - expected).abs() < 0.05,
+                    "{what}: bias {bias} vs {expected}"
+                );
+            }
+        }
     }
 }

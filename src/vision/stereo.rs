@@ -6,7 +6,7 @@ use super::VisionError;
 use super::ellipse::{EndFace, wrap_half_turn};
 use super::grouping::HighlightGroup;
 use super::highlights::Highlight;
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
 use image::GrayImage;
 use opencv::core::{Mat, Point, Rect};
 use opencv::prelude::*;

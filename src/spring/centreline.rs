@@ -5,7 +5,7 @@
 //! Local frame of a spring: origin at the axis midpoint, z along the axis; the spring occupies
 //! `|z| <= free_length / 2`.
 
-use crate::params::{EndType, SpringSpec};
+use super::{EndType, SpringSpec};
 use nalgebra::{Point3, Vector3};
 
 /// The wire centreline as a polyline, with its tangents, in the spring's local frame.

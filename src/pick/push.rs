@@ -1,15 +1,63 @@
-//! Stirring the pile (beyond the paper): when no detected spring can be grasped without
-//! collision, the closed gripper sweeps once straight across the box through the crowded top
-//! of the pile, so the springs spread out and others come into view. Real bin-picking cells do
-//! the same (or shake the bin); the simulated cell pushes the springs with a kinematic body
-//! ([`crate::sim::physics::stir`]).
+//! Pushing the pile (beyond the paper) when no detected spring can be grasped without
+//! collision: a nudge of one blocked spring away from the wall or the neighbour that blocks it,
+//! a slide of a lying one lengthwise out from beside a neighbour, or a stir, one straight sweep
+//! of the closed gripper across the box through the crowded top of the pile, so the springs
+//! spread out and others come into view. Real bin-picking cells do the same (or shake the bin);
+//! the simulated cell pushes the springs with a force-limited servoed body
+//! (`sim::physics::stir`).
 
-use super::gripper::GripperConfig;
-use crate::params::SpringSpec;
-use crate::sim::cell::Cell;
-use crate::sim::physics::StirPath;
-use nalgebra::Point3;
-use serde::Serialize;
+use super::geometry::ObstacleKind;
+use super::planner::Planner;
+use super::targets::Target;
+use crate::spring::SpringSpec;
+use crate::workcell::GripperConfig;
+use crate::workcell::PartBox;
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// A tool pushed through the pile: boxes aligned with the cell's axes (centre offset from the
+/// tool's origin, half sizes), the origin moved along `path_mm` (cell frame) at `speed_mm_s`,
+/// as the closed gripper of an arm stirring the pile.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StirPath {
+    /// The tool's boxes: centre relative to the tool's origin and half sizes along the
+    /// tool's x, y, z (the cell's, turned by `yaw_rad` about the vertical), mm.
+    pub boxes_mm: Vec<([f64; 3], [f64; 3])>,
+    /// How far the tool is turned about the vertical, rad (0: its axes are the cell's).
+    pub yaw_rad: f64,
+    /// Way points of the tool's origin, cell frame, mm.
+    pub path_mm: Vec<Point3<f64>>,
+    /// Speed along the path, mm/s.
+    pub speed_mm_s: f64,
+    /// The largest force the arm pushes the tool with, N; `None`: the tool moves as commanded
+    /// whatever it meets (a kinematic body).
+    pub max_force_n: Option<f64>,
+    /// With a force limit: the sweep stops when the tool lags this far behind the commanded
+    /// path, mm (the arm's protective stop on a jam).
+    pub stall_lag_mm: f64,
+}
+
+impl StirPath {
+    /// Length of the path, mm.
+    #[must_use]
+    pub fn length_mm(&self) -> f64 {
+        self.path_mm.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+    }
+
+    /// Where the tool's centre is `s_mm` along the path (clamped to its ends).
+    #[must_use]
+    pub fn at(&self, s_mm: f64) -> Option<Point3<f64>> {
+        let mut left = s_mm.max(0.0);
+        for w in self.path_mm.windows(2) {
+            let d = (w[1] - w[0]).norm();
+            if left <= d && d > 0.0 {
+                return Some(w[0] + (w[1] - w[0]) * (left / d));
+            }
+            left -= d;
+        }
+        self.path_mm.last().copied()
+    }
+}
 
 /// Under this many points of steel in its band a sweep goes low: a spring radius above the
 /// floor.
@@ -20,7 +68,7 @@ const SPARSE_BAND: usize = 5;
 pub const STALL_LAG_MM: f64 = 5.0;
 
 /// A planned sweep of the closed gripper across the box, or a nudge of one spring.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StirPlan {
     /// A sweep across the box ([`plan_stir`]) or a nudge of one spring ([`plan_nudge`]).
     pub kind: StirKind,
@@ -91,7 +139,7 @@ pub struct SweepLine {
 }
 
 /// What a [`StirPlan`] does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StirKind {
     /// A sweep across the box through the crowded top of the pile.
@@ -187,12 +235,12 @@ impl StirPlan {
     pub fn path(
         &self,
         gripper: &GripperConfig,
-        cell: &Cell,
+        part_box: &PartBox,
         speed_mm_s: f64,
         max_force_n: Option<f64>,
     ) -> StirPath {
         let tips = self.tip_path();
-        let above = cell.part_box.wall_height_mm + 10.0;
+        let above = part_box.wall_height_mm + 10.0;
         let (s, e) = (tips[0], tips[tips.len() - 1]);
         let mut path = vec![Point3::new(s.x, s.y, above.max(s.z))];
         path.extend(tips.iter().copied());
@@ -237,7 +285,7 @@ impl StirPlan {
 /// gripper.
 #[must_use]
 pub fn plan_stir(
-    cell: &Cell,
+    part_box: &PartBox,
     spec: &SpringSpec,
     gripper: &GripperConfig,
     steel_mm: &[Point3<f64>],
@@ -245,7 +293,7 @@ pub fn plan_stir(
     margin_mm: f64,
     avoid: &[SweepLine],
 ) -> Option<StirPlan> {
-    let b = &cell.part_box;
+    let b = part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let along_x = k.is_multiple_of(2);
     let forward = (k / 2).is_multiple_of(2);
@@ -360,7 +408,7 @@ pub fn plan_stir(
 #[must_use]
 #[allow(clippy::too_many_arguments)]
 pub fn plan_nudge(
-    cell: &Cell,
+    part_box: &PartBox,
     spec: &SpringSpec,
     gripper: &GripperConfig,
     center_mm: &Point3<f64>,
@@ -374,7 +422,7 @@ pub fn plan_nudge(
     if !(along_x || along_y) {
         return None;
     }
-    let b = &cell.part_box;
+    let b = part_box;
     let (hx, hy) = (0.5 * b.inner_size_mm[0], 0.5 * b.inner_size_mm[1]);
     let closing = if along_x {
         [0.0, 1.0, 0.0]
@@ -437,7 +485,7 @@ pub const SLIDE_FREE_LENGTHS: f64 = 0.6;
 #[must_use]
 #[allow(clippy::too_many_arguments)]
 pub fn plan_slide(
-    cell: &Cell,
+    part_box: &PartBox,
     spec: &SpringSpec,
     gripper: &GripperConfig,
     center_mm: &Point3<f64>,
@@ -464,7 +512,7 @@ pub fn plan_slide(
         crowd: 1,
         entry_tip_mm: tip,
     };
-    let b = &cell.part_box;
+    let b = part_box;
     let [rx, ry] = plan.tool_reach_mm(gripper);
     let (lx, ly) = (
         0.5 * b.inner_size_mm[0] - rx - margin_mm,
@@ -516,25 +564,217 @@ impl StirPlan {
     }
 }
 
+/// How deep a push may start: where the guarded descent of the closed gripper at the start of
+/// a plan stops, as the fingertips' height above the floor, mm (at least the plan's
+/// `tip_height_mm`); `None` where the cell cannot tell before moving.
+pub type EntryProbe<'a> = &'a dyn Fn(&StirPlan) -> Option<f64>;
+
+/// The stir of a run ([`plan_stir`], the `k`-th, through `steel`, off the lines `swept` since
+/// the last pick that held): of the same line swept either way (stirs `k` and `k + 2`), the one
+/// from the end where the guarded descent gets lower. `None` when no sweep fits.
+#[must_use]
+pub fn plan_sweep(
+    part_box: &PartBox,
+    spec: &SpringSpec,
+    g: &GripperConfig,
+    steel: &[Point3<f64>],
+    k: usize,
+    swept: &[SweepLine],
+    entry: EntryProbe<'_>,
+) -> Option<StirPlan> {
+    let margin = g.min_clearance_mm.max(1.0) + 2.0;
+    let mut plan: Option<StirPlan> = None;
+    for k in [k, k + 2] {
+        if let Some(mut p) = plan_stir(part_box, spec, g, steel, k, margin, swept) {
+            p.entry_tip_mm = entry(&p).unwrap_or(p.tip_height_mm);
+            if plan
+                .as_ref()
+                .is_none_or(|b| p.entry_tip_mm < b.entry_tip_mm - 1e-9)
+            {
+                plan = Some(p);
+            }
+        }
+    }
+    plan
+}
+
+/// How far below an upright spring's measured top the guarded descent of a nudge may go, mm:
+/// more than the face's height error and the press.
+const UPRIGHT_NUDGE_DEPTH_MM: f64 = 6.0;
+
+/// How far a nudge presses the closed fingers into the spring under them, mm: the arm's
+/// force control then holds them down on it with a few newtons.
+pub const NUDGE_PRESS_MM: f64 = 2.0;
+
+/// A nudge of the detected spring `target` (cell frame) along `away` ([`plan_nudge`]): the
+/// closed gripper comes down on it, guarded, presses on it and draws it along. `None` when
+/// no nudge fits or the descent would touch nothing (or the cell cannot tell before moving).
+#[must_use]
+pub fn plan_nudge_of(
+    part_box: &PartBox,
+    spec: &SpringSpec,
+    g: &GripperConfig,
+    target: &Target,
+    away: &[f64; 3],
+    entry: EntryProbe<'_>,
+) -> Option<StirPlan> {
+    let margin = g.min_clearance_mm.max(1.0) + 2.0;
+    let r = 0.5 * spec.outer_diameter_mm;
+    // The top of the coil's cylinder along the detected axis.
+    let up = target.axis.z.abs().min(1.0);
+    let top = target.center.z + 0.5 * spec.free_length_mm * up + r * (1.0 - up * up).sqrt();
+    // An upright spring's top face is measured: the fingers need not search far below it,
+    // and press on its ring (the closed fingers fit inside the coil), on the side it is
+    // drawn toward.
+    let (press, depth) = if Planner::upright(target) {
+        let toward = Vector3::new(away[0], away[1], 0.0) * spec.coil_radius_mm();
+        (target.center + toward, UPRIGHT_NUDGE_DEPTH_MM)
+    } else {
+        (target.center, spec.outer_diameter_mm)
+    };
+    let mut plan = plan_nudge(part_box, spec, g, &press, top, depth, away, margin)?;
+    plan.entry_tip_mm = entry(&plan)?;
+    if plan.entry_tip_mm <= plan.tip_height_mm + 0.1 {
+        return None;
+    }
+    plan.press_below_entry(NUDGE_PRESS_MM);
+    Some(plan)
+}
+
+/// Springs lying this close to parallel (deg, between their axes) and side by side count as
+/// a pair to slide apart ([`slide_sense`]).
+const SLIDE_MAX_ANGLE_DEG: f64 = 25.0;
+
+/// Springs at most this inclined (deg) count as lying for a slide ([`slide_sense`]).
+const SLIDE_MAX_THETA_DEG: f64 = 20.0;
+
+/// Whether detection `i` lies alongside detection `j` that blocks its grasp, so that
+/// sliding it along its axis would free it, and in which sense of its axis: both lying (under
+/// [`SLIDE_MAX_THETA_DEG`]), their axes within [`SLIDE_MAX_ANGLE_DEG`], their axes less than a
+/// coil diameter and a finger's thickness apart across `i`'s axis, and overlapping along it.
+/// The sense moves `i` further out from beside `j` (where they lie level, toward the farther
+/// wall).
+#[must_use]
+pub fn slide_sense(
+    part_box: &PartBox,
+    spec: &SpringSpec,
+    targets: &[Target],
+    i: usize,
+    j: usize,
+) -> Option<f64> {
+    let (a, b) = (targets.get(i)?, targets.get(j)?);
+    if a.theta_deg >= SLIDE_MAX_THETA_DEG || b.theta_deg >= SLIDE_MAX_THETA_DEG {
+        return None;
+    }
+    let flat = |v: &Vector3<f64>| nalgebra::Vector2::new(v.x, v.y).try_normalize(1e-9);
+    let (ai, aj) = (flat(&a.axis)?, flat(&b.axis)?);
+    if ai.dot(&aj).abs() < SLIDE_MAX_ANGLE_DEG.to_radians().cos() {
+        return None;
+    }
+    let d = nalgebra::Vector2::new(b.center.x - a.center.x, b.center.y - a.center.y);
+    let along = d.dot(&ai);
+    let across = (d - ai * along).norm();
+    if across > spec.outer_diameter_mm + 3.0 || along.abs() >= spec.free_length_mm {
+        return None;
+    }
+    if along.abs() > 1.0 {
+        return Some(-along.signum());
+    }
+    // Level: toward the wall farther along the axis.
+    let (hx, hy) = (
+        0.5 * part_box.inner_size_mm[0],
+        0.5 * part_box.inner_size_mm[1],
+    );
+    let room = |s: f64| {
+        let v = ai * s;
+        room_along_mm(a.center.x, v.x, hx).min(room_along_mm(a.center.y, v.y, hy))
+    };
+    Some(if room(1.0) >= room(-1.0) { 1.0 } else { -1.0 })
+}
+
+/// How far beyond a spring's end the closed fingers come down for a slide, mm.
+const SLIDE_GAP_MM: f64 = 3.0;
+
+/// A slide of detection `target` along its axis ([`plan_slide`]) in `sense`, or, where the
+/// fingers cannot come down beyond that end (a wall, or the guarded descent stops on steel
+/// there), in the other. `None` when neither end is free (or the cell cannot tell).
+#[must_use]
+pub fn plan_slide_of(
+    part_box: &PartBox,
+    spec: &SpringSpec,
+    g: &GripperConfig,
+    target: &Target,
+    sense: f64,
+    entry: EntryProbe<'_>,
+) -> Option<StirPlan> {
+    let margin = g.min_clearance_mm.max(1.0) + 2.0;
+    [sense, -sense].into_iter().find_map(|s| {
+        let mut plan = plan_slide(
+            part_box,
+            spec,
+            g,
+            &target.center,
+            &target.axis,
+            s,
+            SLIDE_GAP_MM,
+            margin,
+        )?;
+        plan.entry_tip_mm = entry(&plan)?;
+        // Steel where the fingers come down: pushing from up there would not move the
+        // spring's end.
+        (plan.entry_tip_mm <= plan.tip_height_mm + 1.0).then_some(plan)
+    })
+}
+
+/// Which way to nudge detection `i` of `targets` (cell frame) when `blocker` blocks its
+/// grasp: off the nearest wall, or away from the neighbouring detection; along the box axis
+/// closest to that. `None` for other blockers.
+#[must_use]
+pub fn nudge_direction(
+    part_box: &PartBox,
+    targets: &[Target],
+    i: usize,
+    blocker: ObstacleKind,
+) -> Option<[f64; 3]> {
+    let c = targets.get(i)?.center;
+    let away = match blocker {
+        ObstacleKind::Wall => part_box.nearest_wall(&c).1,
+        ObstacleKind::Spring(j) => {
+            let d = c - targets.get(j)?.center;
+            Vector3::new(d.x, d.y, 0.0)
+        }
+        _ => return None,
+    };
+    if away.norm() < 1e-9 {
+        return None;
+    }
+    Some(if away.x.abs() >= away.y.abs() {
+        [away.x.signum(), 0.0, 0.0]
+    } else {
+        [0.0, away.y.signum(), 0.0]
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn the_sweep_goes_through_the_crowd_and_keeps_off_the_walls() {
-        let cell = Cell::paper();
+        let cell = crate::sim::cell::Cell::paper();
+        let part_box = &cell.part_box;
         let spec = SpringSpec::paper();
         let g = GripperConfig::default();
         let (hx, hy) = (
-            0.5 * cell.part_box.inner_size_mm[0],
-            0.5 * cell.part_box.inner_size_mm[1],
+            0.5 * part_box.inner_size_mm[0],
+            0.5 * part_box.inner_size_mm[1],
         );
         // A heap near y = 30 mm, 40 mm high; one spring elsewhere.
         let mut steel: Vec<Point3<f64>> = (0..10)
             .map(|i| Point3::new(-40.0 + 8.0 * f64::from(i), 30.0, 40.0))
             .collect();
         steel.push(Point3::new(0.0, -50.0, 18.0));
-        let s = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[]).unwrap();
+        let s = plan_stir(part_box, &spec, &g, &steel, 0, 3.0, &[]).unwrap();
         assert!(
             (s.start_mm[1] - 30.0).abs() <= 0.5 * spec.outer_diameter_mm,
             "{s:?}"
@@ -554,7 +794,7 @@ mod tests {
             across_mm: s.start_mm[1],
         };
         assert_eq!(s.line(), Some(done));
-        let again = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[done]).unwrap();
+        let again = plan_stir(part_box, &spec, &g, &steel, 0, 3.0, &[done]).unwrap();
         assert!(
             (again.start_mm[1] + 50.0).abs() <= 0.5 * spec.outer_diameter_mm,
             "{again:?}"
@@ -563,20 +803,20 @@ mod tests {
             along_x: false,
             across_mm: s.start_mm[1],
         };
-        let same = plan_stir(&cell, &spec, &g, &steel, 0, 3.0, &[other]).unwrap();
+        let same = plan_stir(part_box, &spec, &g, &steel, 0, 3.0, &[other]).unwrap();
         assert_eq!(same.start_mm, s.start_mm);
         // The next stir goes the other way across.
-        let s1 = plan_stir(&cell, &spec, &g, &steel, 1, 3.0, &[]).unwrap();
+        let s1 = plan_stir(part_box, &spec, &g, &steel, 1, 3.0, &[]).unwrap();
         assert!(s1.direction[1].abs() > 0.99);
         // A low pile: no lower than a spring radius above the floor.
         let flat: Vec<Point3<f64>> = (0..6)
             .map(|i| Point3::new(f64::from(i), 0.0, 18.0))
             .collect();
-        let s = plan_stir(&cell, &spec, &g, &flat, 0, 3.0, &[]).unwrap();
+        let s = plan_stir(part_box, &spec, &g, &flat, 0, 3.0, &[]).unwrap();
         assert!((s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9);
         // Two stray points high up say nothing of a pile: the sweep goes low.
         let stray = [Point3::new(0.0, 0.0, 64.0), Point3::new(5.0, 0.0, 63.0)];
-        let s = plan_stir(&cell, &spec, &g, &stray, 0, 3.0, &[]).unwrap();
+        let s = plan_stir(part_box, &spec, &g, &stray, 0, 3.0, &[]).unwrap();
         assert!(
             (s.tip_height_mm - 0.5 * spec.outer_diameter_mm).abs() < 1e-9,
             "{s:?}"
@@ -585,13 +825,14 @@ mod tests {
 
     #[test]
     fn a_slide_starts_beyond_the_end_pushes_along_the_axis_and_stops_short_of_the_wall() {
-        let cell = Cell::paper();
+        let cell = crate::sim::cell::Cell::paper();
+        let part_box = &cell.part_box;
         let spec = SpringSpec::paper();
         let g = GripperConfig::default();
         let yaw = 30f64.to_radians();
         let axis = nalgebra::Vector3::new(yaw.cos(), yaw.sin(), 0.0);
         let c = Point3::new(0.0, 0.0, 9.0);
-        let plan = plan_slide(&cell, &spec, &g, &c, &axis, -1.0, 3.0, 3.0).expect("room");
+        let plan = plan_slide(part_box, &spec, &g, &c, &axis, -1.0, 3.0, 3.0).expect("room");
         assert_eq!(plan.kind, StirKind::Slide);
         let (start, end) = (Point3::from(plan.start_mm), Point3::from(plan.end_mm));
         // Behind the +axis end (the push goes along -axis): half the length, the gap and
@@ -610,10 +851,10 @@ mod tests {
         let [rx, ry] = plan.tool_reach_mm(&g);
         assert!(rx > 0.5 * g.palm_size_mm[0] * yaw.cos() && ry > 0.0);
         // Near the wall it heads for, the push ends short of it; closer, there is no room.
-        let hx = 0.5 * cell.part_box.inner_size_mm[0];
+        let hx = 0.5 * part_box.inner_size_mm[0];
         let along_x = nalgebra::Vector3::x();
         let near = Point3::new(hx - 18.0, 0.0, 9.0);
-        let cut = plan_slide(&cell, &spec, &g, &near, &along_x, 1.0, 3.0, 3.0).expect("room");
+        let cut = plan_slide(part_box, &spec, &g, &near, &along_x, 1.0, 3.0, 3.0).expect("room");
         assert!(
             cut.end_mm[0] + cut.tool_reach_mm(&g)[0] <= hx - 3.0 + 1e-9,
             "{cut:?}"
@@ -621,13 +862,13 @@ mod tests {
         assert!(cut.end_mm[0] - cut.start_mm[0] < SLIDE_FREE_LENGTHS * 34.0 + 3.0);
         let closer = Point3::new(hx - 10.0, 0.0, 9.0);
         assert_eq!(
-            plan_slide(&cell, &spec, &g, &closer, &along_x, 1.0, 3.0, 3.0),
+            plan_slide(part_box, &spec, &g, &closer, &along_x, 1.0, 3.0, 3.0),
             None
         );
         // A steep spring is not slid.
         let steep = nalgebra::Vector3::new(0.5, 0.0, 0.866);
         assert_eq!(
-            plan_slide(&cell, &spec, &g, &c, &steep, 1.0, 3.0, 3.0),
+            plan_slide(part_box, &spec, &g, &c, &steep, 1.0, 3.0, 3.0),
             None
         );
     }

@@ -1,7 +1,7 @@
 //! The two-finger parallel gripper: its size and stroke, how the planner searches approaches
 //! and what the simulated cell accepts as a hold. Part of the preset (`gripper` section).
 
-use crate::params::{Check, FieldError};
+use crate::config::{Check, FieldError};
 use serde::{Deserialize, Serialize};
 
 /// The gripper and the search for a collision-free approach.

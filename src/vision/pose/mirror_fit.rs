@@ -1,0 +1,202 @@
+//! The side pose fitted to the optics model's mirror points ([`PoseConfig::fit_mirror_points`]):
+//! the centre across the axis and the axis' direction, Levenberg-Marquardt on each pair's
+//! distance from its modelled mirror points.
+
+use super::Pose;
+use crate::calib::RectifiedRig;
+use crate::spring::SpringSpec;
+use crate::vision::optics::{across_axis, across_px, axis_center, left_image_axis};
+use nalgebra::{Point2, Point3, Vector3};
+
+/// Largest RMS distance, px, of the kept pairs from their mirror points for the fit to be used.
+pub(crate) const MIRROR_FIT_MAX_RMS_PX: f64 = 1.0;
+/// Farthest, mm, the fit may move the centre across the axis.
+pub(crate) const MIRROR_FIT_MAX_SHIFT_MM: f64 = 3.0;
+/// Most, degrees, the fit may turn the axis.
+pub(crate) const MIRROR_FIT_MAX_TURN_DEG: f64 = 8.0;
+
+/// A side pose refined by [`fit_mirror_points`].
+pub struct MirrorFit {
+    /// The fitted axis midpoint, mm.
+    pub center: Point3<f64>,
+    /// The fitted unit axis.
+    pub axis: Vector3<f64>,
+    /// RMS distance of the modelled mirror points from the highlights after the fit, px.
+    pub rms_after_px: f64,
+}
+
+/// How far the optics model's mirror points, for a spring at `center` along `axis`, lie from
+/// the observed corresponding highlights, px: per pair, across the axis in the left image (along
+/// it, [`crate::vision::specular::mirror_points`] screws the turn onto the highlight) and in x and y in
+/// the right image. `None` where the model finds no mirror point for some pair.
+fn mirror_residuals(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    center: &Point3<f64>,
+    axis: &Vector3<f64>,
+    observed: &[([f64; 2], [f64; 2])],
+    light: &Point3<f64>,
+) -> Option<(Vec<f64>, Vec<Point3<f64>>)> {
+    let along = left_image_axis(rig, center, axis);
+    let mut residuals = Vec::with_capacity(3 * observed.len());
+    let mut mirrors = Vec::with_capacity(observed.len());
+    for (left, right) in observed {
+        let (ml, mr) = crate::vision::specular::mirror_points(
+            rig,
+            spring,
+            center,
+            axis,
+            &Point2::from(*left),
+            light,
+        )?;
+        let dl = Point2::from(*left) - rig.project_left(&ml);
+        let across = along.map_or(dl.y, |u| across_px(&dl, &u));
+        let dr = Point2::from(*right) - rig.project_right(&mr);
+        residuals.extend([across, dr.x, dr.y]);
+        mirrors.push(ml);
+    }
+    Some((residuals, mirrors))
+}
+
+/// Root mean square of `values` (0 for none).
+fn rms(values: &[f64]) -> f64 {
+    (values.iter().map(|v| v * v).sum::<f64>() / values.len().max(1) as f64).sqrt()
+}
+
+/// Levenberg-Marquardt on four unknowns with numeric derivatives, from `q` while `residuals`
+/// gives values; returns the last accepted unknowns and their residuals.
+fn least_squares_4(
+    residuals: &dyn Fn(&nalgebra::Vector4<f64>) -> Option<Vec<f64>>,
+    mut q: nalgebra::Vector4<f64>,
+) -> Option<(nalgebra::Vector4<f64>, Vec<f64>)> {
+    let steps = [0.01, 0.01, 2e-4, 2e-4];
+    let mut current = residuals(&q)?;
+    let mut lambda = 1e-3;
+    for _ in 0..MIRROR_FIT_ROUNDS {
+        let m = current.len();
+        let mut jacobian = nalgebra::DMatrix::<f64>::zeros(m, 4);
+        for (k, h) in steps.iter().enumerate() {
+            let mut dq = q;
+            dq[k] += h;
+            let moved = residuals(&dq)?;
+            for i in 0..m {
+                jacobian[(i, k)] = (moved[i] - current[i]) / h;
+            }
+        }
+        let r = nalgebra::DVector::from_column_slice(&current);
+        let jt = jacobian.transpose();
+        let mut normal = &jt * &jacobian;
+        for k in 0..4 {
+            normal[(k, k)] *= 1.0 + lambda;
+        }
+        let Some(step) = normal.lu().solve(&(-(&jt * r))) else {
+            break;
+        };
+        let trial = q + nalgebra::Vector4::new(step[0], step[1], step[2], step[3]);
+        match residuals(&trial) {
+            Some(next) if rms(&next) < rms(&current) => {
+                let gain = rms(&current) - rms(&next);
+                q = trial;
+                current = next;
+                lambda *= 0.3;
+                if gain < 1e-4 {
+                    break;
+                }
+            }
+            _ => lambda *= 10.0,
+        }
+    }
+    Some((q, current))
+}
+
+/// Rounds of [`least_squares_4`].
+const MIRROR_FIT_ROUNDS: usize = 8;
+
+/// A pair whose mirror points stay farther than this from it, px (and three times the median
+/// pair), is left out of the mirror-point fit: the closed end turns' pitch differs from the
+/// helix the model assumes.
+const MIRROR_OUTLIER_PX: f64 = 1.0;
+
+/// Beyond the paper: moves a side pose across its axis and turns the axis (four unknowns) until
+/// the optics model's mirror points of the corresponding highlights land on them in both images
+/// (Levenberg-Marquardt, numeric derivatives), leaving out up to two pairs the model does not
+/// explain. The highlights' image line says little about a steep spring's axis: on each turn
+/// the mirror point sits where the view meets the coil, which perspective shifts from turn to
+/// turn. Along the axis the centre keeps what the highlights put there: the mean of all the
+/// left mirror points, taken to the axis. `None` when the model fails for some pair, there are
+/// fewer than three pairs, or the fit explains the highlights no better, or not to
+/// [`MIRROR_FIT_MAX_RMS_PX`], or only beyond [`MIRROR_FIT_MAX_SHIFT_MM`] or
+/// [`MIRROR_FIT_MAX_TURN_DEG`] of the first pose.
+pub fn fit_mirror_points(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    pose: &Pose,
+    observed: &[([f64; 2], [f64; 2])],
+    light: &Point3<f64>,
+) -> Option<MirrorFit> {
+    if observed.len() < 3 {
+        return None;
+    }
+    let (e1, e2) = across_axis(&pose.axis);
+    let at = |q: &nalgebra::Vector4<f64>| {
+        let center = pose.center + e1 * q[0] + e2 * q[1];
+        let axis = (pose.axis + e1 * q[2] + e2 * q[3]).normalize();
+        (center, axis)
+    };
+    let residuals_of = |q: &nalgebra::Vector4<f64>, pairs: &[([f64; 2], [f64; 2])]| {
+        let (center, axis) = at(q);
+        mirror_residuals(rig, spring, &center, &axis, pairs, light)
+    };
+    let (first, _) = residuals_of(&nalgebra::Vector4::zeros(), observed)?;
+    let rms_before_px = rms(&first);
+    let mut kept: Vec<([f64; 2], [f64; 2])> = observed.to_vec();
+    let mut q = nalgebra::Vector4::zeros();
+    let mut current;
+    let mut dropped = 0;
+    loop {
+        let residuals = |q: &nalgebra::Vector4<f64>| residuals_of(q, &kept).map(|r| r.0);
+        (q, current) = least_squares_4(&residuals, q)?;
+        if dropped == 2 || kept.len() <= 4 {
+            break;
+        }
+        let per_pair: Vec<f64> = current.chunks(3).map(rms).collect();
+        let mut sorted = per_pair.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        let Some((worst, &worst_px)) = per_pair
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+        else {
+            break;
+        };
+        if worst_px <= MIRROR_OUTLIER_PX.max(3.0 * median) {
+            break;
+        }
+        kept.remove(worst);
+        dropped += 1;
+    }
+    let rms_after_px = rms(&current);
+    let (all, mirrors) = residuals_of(&q, observed)?;
+    let (center, axis) = at(&q);
+    // A fit that explains the highlights no better, or only far from where they put the
+    // spring, has found something else (a wrong correspondence, another spring's highlights).
+    if rms(&all) >= rms_before_px
+        || rms_after_px > MIRROR_FIT_MAX_RMS_PX
+        || (center - pose.center).norm() > MIRROR_FIT_MAX_SHIFT_MM
+        || axis.angle(&pose.axis).to_degrees() > MIRROR_FIT_MAX_TURN_DEG
+    {
+        return None;
+    }
+    let mean = mirrors
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.coords)
+        / mirrors.len() as f64;
+    let under = axis_center(&Point3::from(mean), &axis, spring, Some(light));
+    let center = center + axis * (under - center).dot(&axis);
+    Some(MirrorFit {
+        center,
+        axis,
+        rms_after_px,
+    })
+}
