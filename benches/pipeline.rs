@@ -9,7 +9,7 @@
 use coilpick::calib::{RectifiedRig, StereoRig};
 use coilpick::params::Params;
 use coilpick::sim::{Cell, physics, scene};
-use coilpick::vision::{Pipeline, binarize, ellipse, grouping, highlights, output, stereo};
+use coilpick::vision::{Pipeline, binarize, ellipse, estimate, grouping, highlights, stereo};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use image::GrayImage;
 use opencv::core::Mat;
@@ -140,7 +140,7 @@ fn benches(c: &mut Criterion) {
     });
     g.bench_function("pose+grasp", |b| {
         b.iter(|| {
-            output::springs(
+            estimate::springs(
                 &rect,
                 &params.vision,
                 (&out.left, &out.right),

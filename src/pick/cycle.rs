@@ -4,7 +4,8 @@
 //! and the cell judges), and remember what happened for the next cycle ([`RunMemory`]).
 
 use super::arm::CellArm;
-use super::geometry::{GripperPart, ObstacleKind};
+use super::geometry::{GripperPart, ObstacleKind, ToolFrame};
+use super::options::TrialOptions;
 use super::order::{RunMemory, pick_order, plausible_first};
 use super::planner::{GraspPlan, NoGrasp, ObstacleModel, Planner};
 use super::push::{
@@ -13,8 +14,7 @@ use super::push::{
 use super::report::{Attempt, Cause, CycleTimes, Outcome, RunEnd, StirRecord};
 use super::surface::{DenseSurface, SurfaceEvidence};
 use super::targets::{Target, highlight_points, resting, targets_in_cell};
-use super::trial::TrialOptions;
-use super::world::{PickWorld, WorldError};
+use super::world::{Contact, PickWorld, WorldError};
 use crate::params::Params;
 use crate::robot::{Gripper, Pose, RobotError};
 use crate::vision::{Pipeline, PipelineOutput, VisionError};
@@ -126,6 +126,13 @@ const DROP_HEIGHT_MM: f64 = 250.0;
 const ATTEMPTS_PER_SPRING: usize = 3;
 /// See [`ATTEMPTS_PER_SPRING`].
 const EXTRA_ATTEMPTS: usize = 10;
+
+/// The robot poses of a pick: the approach's start, the grasp, the lift.
+struct PickPoses {
+    approach: Pose,
+    grasp: Pose,
+    lift: Pose,
+}
 
 /// What one cycle did.
 pub enum CycleStep {
@@ -617,17 +624,21 @@ impl<'a, W: PickWorld> Run<'a, W> {
     ) -> Result<(Outcome, bool, f64), CycleError> {
         let g = &self.params.gripper;
         let robot_from_cell = self.world.robot_from_cell().clone();
-        let grasp_pose = robot_from_cell.pose(&plan.frame, &plan.frame.grasp);
-        let approach_pose = robot_from_cell.pose(
-            &plan.frame,
-            &plan.frame.approach_start(g.approach_distance_mm),
-        );
-        let lift_pose = grasp_pose.raised(g.lift_height_mm);
+        let poses = PickPoses {
+            approach: robot_from_cell.pose(
+                &plan.frame,
+                &plan.frame.approach_start(g.approach_distance_mm),
+            ),
+            grasp: robot_from_cell.pose(&plan.frame, &plan.frame.grasp),
+            lift: robot_from_cell
+                .pose(&plan.frame, &plan.frame.grasp)
+                .raised(g.lift_height_mm),
+        };
         let safety = &self.arm.safety;
         let limits = safety
-            .check_target(&approach_pose)
-            .and_then(|()| safety.check_target(&grasp_pose))
-            .and_then(|()| safety.check_target(&lift_pose));
+            .check_target(&poses.approach)
+            .and_then(|()| safety.check_target(&poses.grasp))
+            .and_then(|()| safety.check_target(&poses.lift));
         if let Err(e) = limits {
             let outcome = Outcome::Failed {
                 cause: Cause::OutsideLimits,
@@ -635,12 +646,50 @@ impl<'a, W: PickWorld> Run<'a, W> {
             };
             return Ok((outcome, false, 0.0));
         }
+        let (contact, mut motion_s) = self.descend(plan, &poses)?;
+        // The cell judges the grasp where the arm really is.
+        let stopped_at = robot_from_cell.tool_frame(&self.arm.pose()?);
+        if let Some(c) = contact {
+            self.remember_felt(&c, &stopped_at, plan.opening_mm);
+        }
+        let closes = contact.is_none_or(|c| c.short_mm <= g.guard_close_within_mm);
+        if closes {
+            self.arm.driver.set_gripper(Gripper::Closed)?;
+            motion_s += self.options.gripper_time_s;
+        }
+        let judgement = self.world.judge(
+            self.arm,
+            &stopped_at,
+            plan.opening_mm,
+            g.approach_distance_mm,
+            contact,
+        );
+        let closed_empty = judgement.closed_empty;
+        let outcome = match judgement.result {
+            Ok(j) => self.lift_and_put_down(j, &poses, &mut motion_s)?,
+            Err(failure) => {
+                let detail = self.failure_detail(failure.detail, judgement.hit, plan, targets);
+                self.retreat(closes, &poses, &judgement.touched, &mut motion_s)?;
+                Outcome::Failed {
+                    cause: failure.cause,
+                    detail,
+                }
+            }
+        };
+        Ok((outcome, closed_empty, motion_s))
+    }
+
+    /// Opens the gripper, goes to the approach's start and down it, guarded where the gripper
+    /// is (it stops at the first contact); where it stopped, and the motion time, s.
+    fn descend(
+        &mut self,
+        plan: &GraspPlan,
+        poses: &PickPoses,
+    ) -> Result<(Option<Contact>, f64), CycleError> {
+        let g = &self.params.gripper;
         let arm = self.arm;
-        let gripper_s = self.options.gripper_time_s;
-        let mut motion_s = 0.0;
         arm.driver.set_gripper(Gripper::Open)?;
-        motion_s += arm.go(&approach_pose, false)?;
-        // A guarded descent stops at the first contact.
+        let mut motion_s = arm.go(&poses.approach, false)?;
         let contact = if g.guarded_descent {
             let (contact, s) = self.world.descend_guarded(
                 arm,
@@ -651,72 +700,87 @@ impl<'a, W: PickWorld> Run<'a, W> {
             motion_s += s;
             contact
         } else {
-            motion_s += arm.go(&grasp_pose, true)?;
+            motion_s += arm.go(&poses.grasp, true)?;
             None
         };
-        // The cell judges the grasp where the arm really is.
-        let stopped_at = robot_from_cell.tool_frame(&arm.pose()?);
-        let closes = contact.is_none_or(|c| c.short_mm <= g.guard_close_within_mm);
-        // The arm felt where it stopped: the bottom of the part that touched.
-        if let Some(c) = contact
-            && !matches!(c.kind, ObstacleKind::Floor | ObstacleKind::Wall)
-        {
-            let x = 0.5 * plan.opening_mm + 0.5 * g.finger_thickness_mm;
-            let (x, z) = match c.part {
-                GripperPart::FingerMinus => (-x, g.tip_depth_mm),
-                GripperPart::FingerPlus => (x, g.tip_depth_mm),
-                GripperPart::Palm => (0.0, g.tip_depth_mm - g.finger_length_mm),
-            };
-            self.memory.felt.push(stopped_at.to_cell(x, 0.0, z));
+        Ok((contact, motion_s))
+    }
+
+    /// The arm felt steel where a guarded descent stopped on something that is not the box:
+    /// the bottom of the part that touched, which the planner keeps away from from then on.
+    fn remember_felt(&mut self, contact: &Contact, stopped_at: &ToolFrame, opening_mm: f64) {
+        if matches!(contact.kind, ObstacleKind::Floor | ObstacleKind::Wall) {
+            return;
         }
-        if closes {
-            arm.driver.set_gripper(Gripper::Closed)?;
-            motion_s += gripper_s;
-        }
-        let judgement = self.world.judge(
-            arm,
-            &stopped_at,
-            plan.opening_mm,
-            g.approach_distance_mm,
-            contact,
-        );
-        let outcome = match judgement.result {
-            Ok(j) => {
-                motion_s += arm.go(&lift_pose, true)?;
-                let spring = self.world.take_out(j);
-                motion_s += arm.go(&self.drop_pose, false)?;
-                arm.driver.set_gripper(Gripper::Open)?;
-                motion_s += gripper_s;
-                Outcome::Picked { spring }
-            }
-            Err(failure) => {
-                let mut detail = failure.detail;
-                let hit_center = judgement.hit.and_then(|j| {
-                    let known = self.world.known_springs()?;
-                    known.get(j).map(|s| s.center)
-                });
-                if let Some(c) = hit_center {
-                    let radius = 0.5 * self.params.vision.spring.outer_diameter_mm;
-                    let seen = targets.iter().any(|t| (t.center - c).norm() < radius);
-                    detail.push_str(&format!(
-                        " ({}, centre {:.0} mm below the grasp)",
-                        if seen { "detected" } else { "not detected" },
-                        plan.frame.grasp.z - c.z
-                    ));
-                }
-                if closes {
-                    arm.driver.set_gripper(Gripper::Open)?;
-                    motion_s += gripper_s;
-                }
-                motion_s += arm.go(&approach_pose, true)?;
-                self.world.disturb(&judgement.touched);
-                Outcome::Failed {
-                    cause: failure.cause,
-                    detail,
-                }
-            }
+        let g = &self.params.gripper;
+        let x = 0.5 * opening_mm + 0.5 * g.finger_thickness_mm;
+        let (x, z) = match contact.part {
+            GripperPart::FingerMinus => (-x, g.tip_depth_mm),
+            GripperPart::FingerPlus => (x, g.tip_depth_mm),
+            GripperPart::Palm => (0.0, g.tip_depth_mm - g.finger_length_mm),
         };
-        Ok((outcome, judgement.closed_empty, motion_s))
+        self.memory.felt.push(stopped_at.to_cell(x, 0.0, z));
+    }
+
+    /// Lifts the held spring `index`, puts it down and opens; the outcome. The motion time is
+    /// added to `motion_s`.
+    fn lift_and_put_down(
+        &mut self,
+        index: usize,
+        poses: &PickPoses,
+        motion_s: &mut f64,
+    ) -> Result<Outcome, CycleError> {
+        let arm = self.arm;
+        *motion_s += arm.go(&poses.lift, true)?;
+        let spring = self.world.take_out(index);
+        *motion_s += arm.go(&self.drop_pose, false)?;
+        arm.driver.set_gripper(Gripper::Open)?;
+        *motion_s += self.options.gripper_time_s;
+        Ok(Outcome::Picked { spring })
+    }
+
+    /// Opens the gripper if it closed, goes back up the approach, and lets the cell move what
+    /// the fingers touched. The motion time is added to `motion_s`.
+    fn retreat(
+        &mut self,
+        closed: bool,
+        poses: &PickPoses,
+        touched: &[usize],
+        motion_s: &mut f64,
+    ) -> Result<(), CycleError> {
+        let arm = self.arm;
+        if closed {
+            arm.driver.set_gripper(Gripper::Open)?;
+            *motion_s += self.options.gripper_time_s;
+        }
+        *motion_s += arm.go(&poses.approach, true)?;
+        self.world.disturb(touched);
+        Ok(())
+    }
+
+    /// A failure's words, with what the cell knows of the spring hit: whether it was
+    /// detected, and how far below the grasp its centre lay.
+    fn failure_detail(
+        &self,
+        mut detail: String,
+        hit: Option<usize>,
+        plan: &GraspPlan,
+        targets: &[Target],
+    ) -> String {
+        let hit_center = hit.and_then(|j| {
+            let known = self.world.known_springs()?;
+            known.get(j).map(|s| s.center)
+        });
+        if let Some(c) = hit_center {
+            let radius = 0.5 * self.params.vision.spring.outer_diameter_mm;
+            let seen = targets.iter().any(|t| (t.center - c).norm() < radius);
+            detail.push_str(&format!(
+                " ({}, centre {:.0} mm below the grasp)",
+                if seen { "detected" } else { "not detected" },
+                plan.frame.grasp.z - c.z
+            ));
+        }
+        detail
     }
 
     /// Moves the closed gripper along `plan` with the arm and pushes the pile with it; the
@@ -737,8 +801,7 @@ impl<'a, W: PickWorld> Run<'a, W> {
             .path_mm
             .iter()
             .map(|tip| {
-                super::geometry::ToolFrame::closed_at(tip, &closing, g)
-                    .map(|f| robot_from_cell.pose(&f, &f.grasp))
+                ToolFrame::closed_at(tip, &closing, g).map(|f| robot_from_cell.pose(&f, &f.grasp))
             })
             .collect::<Option<Vec<Pose>>>()
         else {

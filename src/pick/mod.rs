@@ -3,12 +3,13 @@
 //! collision-aware grasp planning ([`planner`], [`path`]) with the gripper's geometry
 //! ([`geometry`]), pushes of the pile when nothing is graspable ([`push`]), the pick order and
 //! what a run remembers ([`order`]), one picking cycle ([`cycle`]) with the arm behind its
-//! safety limits ([`arm`]), the paper's trial ([`trial`]) and its reports ([`report`]),
+//! safety limits ([`arm`]) and its settings ([`options`]), the paper's trial ([`trial`]) and its reports ([`report`]),
 //! recorded cycles ([`session`]) and Fig. 22 ([`plot`]).
 
 pub mod arm;
 pub mod cycle;
 pub mod geometry;
+pub mod options;
 pub mod order;
 pub mod path;
 pub mod planner;

@@ -10,6 +10,7 @@ pub mod dense;
 pub mod ellipse;
 pub mod end_turns;
 pub mod ends;
+pub mod estimate;
 pub mod explain;
 pub mod grasp;
 pub mod grouping;
@@ -258,7 +259,7 @@ impl Pipeline {
         let stereo_ms = ms_since(t);
 
         let t = Instant::now();
-        let (springs, rejected) = output::springs(
+        let (springs, rejected) = estimate::springs(
             &self.rig,
             &self.config,
             (&lside, &rside),
