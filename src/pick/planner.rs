@@ -199,6 +199,12 @@ pub struct Planner {
 }
 
 impl Planner {
+    /// The obstacles the gripper is kept away from.
+    #[must_use]
+    pub fn obstacles(&self) -> &[Placed] {
+        &self.obstacles
+    }
+
     /// A planner for `targets` in the box of `cell`.
     #[must_use]
     pub fn new(
