@@ -255,3 +255,213 @@ fn target_outside_the_workspace_is_refused_before_anything_is_sent() {
     safe.move_linear(&target()).unwrap();
     assert_eq!(emu.arm().pose(), target());
 }
+
+/// A raw R3 connection, for requests the client would never send.
+struct Raw {
+    stream: std::net::TcpStream,
+    reader: std::io::BufReader<std::net::TcpStream>,
+}
+
+impl Raw {
+    fn open(emu: &Emulator) -> Self {
+        let stream = std::net::TcpStream::connect(emu.addr()).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .unwrap();
+        let reader = std::io::BufReader::new(stream.try_clone().unwrap());
+        Self { stream, reader }
+    }
+
+    fn send(&mut self, bytes: &[u8]) {
+        use std::io::Write;
+        self.stream.write_all(bytes).unwrap();
+    }
+
+    /// Sends one request and returns its reply (without the CR).
+    fn ask(&mut self, line: &str) -> String {
+        self.send(format!("{line}\r").as_bytes());
+        self.reply()
+    }
+
+    fn reply(&mut self) -> String {
+        use std::io::BufRead;
+        let mut buf = Vec::new();
+        self.reader.read_until(b'\r', &mut buf).unwrap();
+        String::from_utf8(buf).unwrap().trim().to_owned()
+    }
+
+    /// Takes control and switches the servo on.
+    fn take_control(&mut self) {
+        assert_eq!(self.ask("1;1;OPEN=NARCUSR"), "QoK");
+        assert_eq!(self.ask("1;1;CNTLON"), "QoK");
+        assert_eq!(self.ask("1;1;SRVON"), "QoK");
+    }
+}
+
+#[test]
+fn only_the_controlling_connection_moves_the_robot_and_any_may_read_and_stop() {
+    let emu = emulator(0.2);
+    let mut a = Raw::open(&emu);
+    let mut b = Raw::open(&emu);
+    // Control needs OPEN first, then CNTLON; one owner at a time.
+    assert_eq!(b.ask("1;1;CNTLON"), "QeR3002");
+    a.take_control();
+    assert!(emu.controlled());
+    assert_eq!(b.ask("1;1;OPEN=NARCUSR"), "QoK");
+    assert_eq!(b.ask("1;1;CNTLON"), "QeR3001");
+    for refused in [
+        "1;1;SRVOFF",
+        "1;1;OVRD=100",
+        "1;1;HNDON1",
+        "1;9;EXECP1=(450.000,0.000,200.000,180.000,0.000,0.000)(7,0)",
+        "1;9;EXECMVS P1",
+        "1;1;CNTLOFF",
+    ] {
+        assert_eq!(b.ask(refused), "QeR3000", "{refused}");
+    }
+    // The reason, for whoever asks.
+    assert!(b.ask("1;1;ERRORMES3000").contains("does not control"));
+    // The owner moves; the other reads the state, and its hanging up changes nothing.
+    assert_eq!(
+        a.ask("1;9;EXECP1=(450.000,-100.000,150.000,180.000,0.000,0.000)(7,0)"),
+        "QoK"
+    );
+    assert_eq!(a.ask("1;9;EXECMVS P1"), "QoK");
+    assert!(b.ask("1;1;STATE").contains("MOV=1"));
+    assert!(b.ask("1;1;PPOSF").starts_with("QoKX;"));
+    let c = std::net::TcpStream::connect(emu.addr()).unwrap();
+    drop(c);
+    drop(b);
+    std::thread::sleep(Duration::from_millis(150));
+    assert!(
+        emu.arm().is_moving(),
+        "another client's hang-up stopped the move"
+    );
+    // A second move while the first runs is refused.
+    assert_eq!(a.ask("1;9;EXECMVS P1"), "QeR2001");
+    // STOP from any connection stops it, as a teach pendant's stop does.
+    let mut pendant = Raw::open(&emu);
+    assert_eq!(pendant.ask("1;1;STOP"), "QoK");
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(!emu.arm().is_moving());
+    assert_ne!(emu.arm().pose().y_mm, -100.0, "stopped short of the target");
+}
+
+#[test]
+fn the_owners_disconnect_stops_its_move_and_frees_control() {
+    let emu = emulator(0.2);
+    let mut a = Raw::open(&emu);
+    a.take_control();
+    assert_eq!(
+        a.ask("1;9;EXECP1=(450.000,-100.000,150.000,180.000,0.000,0.000)(7,0)"),
+        "QoK"
+    );
+    assert_eq!(a.ask("1;9;EXECMVS P1"), "QoK");
+    drop(a);
+    let t0 = Instant::now();
+    while emu.arm().is_moving() && t0.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!emu.arm().is_moving());
+    assert!(!emu.controlled());
+    let mut b = Raw::open(&emu);
+    b.take_control();
+}
+
+#[test]
+fn the_emulator_refuses_what_a_controller_refuses() {
+    let emu = emulator(0.001);
+    let mut a = Raw::open(&emu);
+    a.take_control();
+    // Robot and slot fields: robot 1, slots 1 to 32.
+    assert_eq!(a.ask("2;1;STATE"), "QeR1002");
+    assert_eq!(a.ask("1;99;STATE"), "QeR1002");
+    assert_eq!(a.ask("x;1;STATE"), "QeR1002");
+    assert_eq!(a.ask("STATE"), "QeR1001");
+    // Targets beyond the arm's reach or with absurd angles never reach the arm.
+    for (line, code) in [
+        ("1;9;EXECP1=(100000,0,0,180,0,0)(7,0)", "QeR2004"),
+        ("1;9;EXECP1=(0,0,200,180,0,0)(7,0)", "QeR2004"),
+        ("1;9;EXECP1=(450,0,5000,180,0,0)(7,0)", "QeR2004"),
+        ("1;9;EXECP1=(450,0,200,1e308,0,0)(7,0)", "QeR2005"),
+        ("1;9;EXECP1=(450,0,200,NaN,0,0)(7,0)", "QeR1001"),
+        ("1;9;EXECP1=(450,0,200)(7,0)", "QeR1001"),
+        ("1;9;EXECQ1=(450,0,200,180,0,0)(7,0)", "QeR1000"),
+        ("1;9;EXECMVS P7", "QeR2002"),
+        ("1;1;OVRD=0", "QeR2003"),
+        ("1;1;OVRD=1e9", "QeR2003"),
+        ("1;1;FLY", "QeR1000"),
+    ] {
+        assert_eq!(a.ask(line), code, "{line}");
+    }
+    assert_eq!(emu.arm().pose(), SimArmConfig::default().home);
+    // Servo off: no move.
+    assert_eq!(a.ask("1;9;EXECP1=(450,0,200,180,0,0)(7,0)"), "QoK");
+    assert_eq!(a.ask("1;1;SRVOFF"), "QoK");
+    assert_eq!(a.ask("1;9;EXECMVS P1"), "QeR2000");
+}
+
+#[test]
+fn over_long_lines_and_request_floods_are_bounded() {
+    let arm = Arc::new(SimArm::new(SimArmConfig {
+        time_scale: 0.001,
+        tick_s: 0.001,
+        ..SimArmConfig::default()
+    }));
+    let config = coilpick::robot::emu::EmuConfig {
+        max_logged_commands: 100,
+        max_positions: 4,
+        max_connections: 3,
+        ..coilpick::robot::emu::EmuConfig::default()
+    };
+    let emu = Emulator::start_with("127.0.0.1:0", arm, config).unwrap();
+    let mut a = Raw::open(&emu);
+    // 4 MB without a CR: refused once, skipped to its end, fast; the connection still works.
+    let t0 = Instant::now();
+    a.send(&vec![b'X'; 4 << 20]);
+    a.send(b"\r");
+    assert_eq!(a.reply(), "QeR1001");
+    assert!(t0.elapsed() < Duration::from_secs(3), "{:?}", t0.elapsed());
+    assert!(a.ask("1;1;STATE").starts_with("QoKSRV="));
+    // The log keeps the newest requests only.
+    for _ in 0..300 {
+        a.ask("1;1;STATE");
+    }
+    assert_eq!(emu.commands().len(), 100);
+    // A connection holds a bounded number of position variables.
+    a.take_control();
+    for k in 1..=4 {
+        assert_eq!(
+            a.ask(&format!("1;9;EXECP{k}=(450,0,200,180,0,0)(7,0)")),
+            "QoK"
+        );
+    }
+    assert_eq!(a.ask("1;9;EXECP5=(450,0,200,180,0,0)(7,0)"), "QeR2006");
+    assert_eq!(a.ask("1;9;EXECP4=(460,0,200,180,0,0)(7,0)"), "QoK");
+    // Connections beyond the limit are closed at once.
+    let _b = Raw::open(&emu);
+    let _c = Raw::open(&emu);
+    std::thread::sleep(Duration::from_millis(50));
+    let mut d = Raw::open(&emu);
+    use std::io::Read;
+    let mut byte = [0u8; 1];
+    d.send(b"1;1;STATE\r");
+    let n = d.stream.read(&mut byte).unwrap_or(0);
+    assert_eq!(n, 0, "a fourth connection is served");
+    assert!(a.ask("1;1;STATE").starts_with("QoKSRV="));
+}
+
+#[test]
+fn the_safety_limits_refuse_absurd_orientations_on_the_client_side() {
+    let safety = Safety::default();
+    let ok = Pose::new(450.0, 0.0, 200.0, 180.0, 0.0, -90.0);
+    assert!(safety.check_target(&ok).is_ok());
+    for bad in [
+        Pose::new(450.0, 0.0, 200.0, 1e308, 0.0, 0.0),
+        Pose::new(450.0, 0.0, 200.0, 180.0, -361.0, 0.0),
+        Pose::new(450.0, 0.0, 200.0, 180.0, 0.0, f64::NAN),
+    ] {
+        let e = safety.check_target(&bad).unwrap_err();
+        assert!(matches!(e, RobotError::OutsideLimits(_)), "{e}");
+    }
+}

@@ -11,6 +11,10 @@ use crate::config::{Check, ConfigFileError, FieldError};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// Orientation angles A, B, C of a target are accepted within this magnitude, deg (what a
+/// controller accepts; anything beyond is a wrong number, not a pose).
+pub const MAX_ANGLE_DEG: f64 = 360.0;
+
 /// The limits, as stored in a safety file (JSON, `docs/formats.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -100,7 +104,8 @@ impl Safety {
         crate::config::save_config(self, path, Self::validate)
     }
 
-    /// Whether `target` lies inside the workspace box (angles must be finite).
+    /// Whether `target` lies inside the workspace box (angles must be finite, within
+    /// [`MAX_ANGLE_DEG`]).
     ///
     /// # Errors
     /// [`RobotError::OutsideLimits`] naming the axis, the value and the limit.
@@ -132,6 +137,11 @@ impl Safety {
             if !v.is_finite() {
                 return Err(RobotError::OutsideLimits(format!(
                     "target {name} = {v} is not a number"
+                )));
+            }
+            if v.abs() > MAX_ANGLE_DEG {
+                return Err(RobotError::OutsideLimits(format!(
+                    "target {name} = {v:.2} deg is outside -{MAX_ANGLE_DEG} to {MAX_ANGLE_DEG} deg"
                 )));
             }
         }
