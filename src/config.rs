@@ -26,6 +26,18 @@ impl FieldError {
     }
 }
 
+/// A number for a message: plain where that reads well, in scientific notation where it is very
+/// large or very small (`1e308`, not three hundred digits).
+#[must_use]
+pub fn show(value: f64) -> String {
+    let a = value.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e7).contains(&a) {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
+}
+
 /// Small validation helpers used by every `Config::validate`.
 pub struct Check;
 
@@ -40,7 +52,7 @@ impl Check {
         } else {
             Err(FieldError {
                 field: field.to_owned(),
-                problem: format!("must be a positive number, got {value}"),
+                problem: format!("must be a positive number, got {}", show(value)),
             })
         }
     }
@@ -55,7 +67,7 @@ impl Check {
         } else {
             Err(FieldError {
                 field: field.to_owned(),
-                problem: format!("must be zero or a positive number, got {value}"),
+                problem: format!("must be zero or a positive number, got {}", show(value)),
             })
         }
     }
@@ -70,7 +82,7 @@ impl Check {
         } else {
             Err(FieldError {
                 field: field.to_owned(),
-                problem: format!("must be a finite number, got {value}"),
+                problem: format!("must be a finite number, got {}", show(value)),
             })
         }
     }
@@ -85,7 +97,7 @@ impl Check {
         } else {
             Err(FieldError {
                 field: field.to_owned(),
-                problem: format!("must lie between {min} and {max}, got {value}"),
+                problem: format!("must lie between {min} and {max}, got {}", show(value)),
             })
         }
     }
@@ -105,7 +117,11 @@ impl Check {
         } else {
             Err(FieldError {
                 field: high_field.to_owned(),
-                problem: format!("must not be smaller than `{low_field}` ({low}), got {high}"),
+                problem: format!(
+                    "must not be smaller than `{low_field}` ({}), got {}",
+                    show(low),
+                    show(high)
+                ),
             })
         }
     }

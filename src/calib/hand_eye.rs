@@ -86,8 +86,8 @@ pub enum RigidFitError {
     /// Fewer than [`MIN_POINTS`] pairs.
     #[error("need at least {MIN_POINTS} point pairs to fit robot_from_camera, got {0}")]
     TooFewPoints(usize),
-    /// A coordinate is NaN or infinite.
-    #[error("point {index}: coordinates must be finite numbers")]
+    /// A coordinate is NaN, infinite or beyond [`MAX_COORDINATE_MM`].
+    #[error("point {index}: coordinates must be finite numbers within {MAX_COORDINATE_MM} mm")]
     NotFinite {
         /// 0-based index of the pair.
         index: usize,
@@ -97,6 +97,22 @@ pub enum RigidFitError {
     Coincident {
         /// RMS distance of the camera points from their centroid, mm.
         spread_mm: f64,
+    },
+    /// The robot points (nearly) coincide.
+    #[error("the robot points all coincide (spread {spread_mm:.3} mm): nothing to fit")]
+    RobotCoincident {
+        /// RMS distance of the robot points from their centroid, mm.
+        spread_mm: f64,
+    },
+    /// The robot points lie (nearly) on one line.
+    #[error(
+        "the robot points are nearly collinear (second to largest singular value {ratio:.4}, \
+         below {MIN_SPREAD_RATIO}): the rotation about their line is undetermined; touch points \
+         off the line"
+    )]
+    RobotCollinear {
+        /// Second-largest over largest singular value of the centred robot points.
+        ratio: f64,
     },
     /// The camera points lie (nearly) on one line.
     #[error(
@@ -123,18 +139,44 @@ pub struct RigidFit {
     pub max_mm: f64,
 }
 
+/// The largest coordinate of a point accepted, mm.
+pub const MAX_COORDINATE_MM: f64 = 100_000.0;
+
+/// How far points spread about `mean`: their RMS distance from it, mm, and the ratio of the
+/// second-largest to the largest singular value of the centred set (0 on a line).
+fn spread_of(points: impl Iterator<Item = Point3<f64>>, mean: &Vector3<f64>) -> (f64, f64) {
+    let mut n = 0.0;
+    let scatter = points.fold(Matrix3::zeros(), |s, p| {
+        n += 1.0;
+        let c = p.coords - mean;
+        s + c * c.transpose()
+    });
+    let mut spread = scatter.symmetric_eigenvalues().map(|v| v.max(0.0).sqrt());
+    spread.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+    let rms = (spread.iter().map(|s| s * s).sum::<f64>() / f64::max(n, 1.0)).sqrt();
+    let ratio = if spread[0] > 0.0 {
+        spread[1] / spread[0]
+    } else {
+        0.0
+    };
+    (rms, ratio)
+}
+
 /// Fits `robot_from_camera` to point pairs by least squares (Kabsch / Umeyama without scale).
 ///
 /// # Errors
-/// [`RigidFitError`] for fewer than three pairs, non-finite coordinates, or camera points that
-/// coincide or are nearly collinear (see [`MIN_SPREAD_RATIO`]).
+/// [`RigidFitError`] for fewer than three pairs, coordinates that are not finite or beyond
+/// [`MAX_COORDINATE_MM`], or camera or robot points that coincide or are nearly collinear (see
+/// [`MIN_SPREAD_RATIO`]).
 pub fn fit_robot_from_camera(pairs: &[PointPair]) -> Result<RigidFit, RigidFitError> {
     if pairs.len() < MIN_POINTS {
         return Err(RigidFitError::TooFewPoints(pairs.len()));
     }
-    if let Some(index) = pairs.iter().position(|p| {
-        !(p.camera_mm.iter().all(|v| v.is_finite()) && p.robot_mm.iter().all(|v| v.is_finite()))
-    }) {
+    let sane = |v: &f64| v.is_finite() && v.abs() <= MAX_COORDINATE_MM;
+    if let Some(index) = pairs
+        .iter()
+        .position(|p| !(p.camera_mm.iter().all(sane) && p.robot_mm.iter().all(sane)))
+    {
         return Err(RigidFitError::NotFinite { index });
     }
     let n = pairs.len() as f64;
@@ -160,6 +202,15 @@ pub fn fit_robot_from_camera(pairs: &[PointPair]) -> Result<RigidFit, RigidFitEr
     let ratio = spread[1] / spread[0];
     if ratio < MIN_SPREAD_RATIO {
         return Err(RigidFitError::Collinear { ratio });
+    }
+    let (robot_spread_mm, robot_ratio) = spread_of(pairs.iter().map(|p| p.robot_mm), &robot_mean);
+    if robot_spread_mm < 1e-9 {
+        return Err(RigidFitError::RobotCoincident {
+            spread_mm: robot_spread_mm,
+        });
+    }
+    if robot_ratio < MIN_SPREAD_RATIO {
+        return Err(RigidFitError::RobotCollinear { ratio: robot_ratio });
     }
     // Cross-covariance H = sum (c - c_mean) (r - r_mean)^T; R = V diag(1, 1, d) U^T.
     let h = pairs.iter().fold(Matrix3::zeros(), |s, p| {
@@ -443,5 +494,40 @@ mod tests {
             msg.contains("points.csv") && msg.contains("line 3, column 5 (`robot_y_mm`)"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn refuses_robot_points_that_coincide_or_lie_on_a_line_and_absurd_coordinates() {
+        let camera = [
+            Point3::new(0.0, 0.0, 700.0),
+            Point3::new(100.0, 0.0, 710.0),
+            Point3::new(0.0, 80.0, 720.0),
+            Point3::new(60.0, 60.0, 650.0),
+        ];
+        let with_robot = |robot: &dyn Fn(usize) -> Point3<f64>| -> Vec<PointPair> {
+            camera
+                .iter()
+                .enumerate()
+                .map(|(i, c)| PointPair {
+                    camera_mm: *c,
+                    robot_mm: robot(i),
+                })
+                .collect()
+        };
+        let same = with_robot(&|_| Point3::new(400.0, 0.0, 50.0));
+        let err = fit_robot_from_camera(&same).unwrap_err();
+        assert!(
+            matches!(err, RigidFitError::RobotCoincident { .. }),
+            "{err}"
+        );
+        assert!(err.to_string().contains("robot points all coincide"));
+        let line = with_robot(&|i| Point3::new(400.0 + 30.0 * i as f64, 0.0, 50.0));
+        let err = fit_robot_from_camera(&line).unwrap_err();
+        assert!(matches!(err, RigidFitError::RobotCollinear { .. }), "{err}");
+        let mut huge = with_robot(&|i| Point3::new(400.0 + 30.0 * i as f64, 10.0 * i as f64, 50.0));
+        huge[2].camera_mm.x = 1e308;
+        let err = fit_robot_from_camera(&huge).unwrap_err();
+        assert_eq!(err, RigidFitError::NotFinite { index: 2 });
+        assert!(err.to_string().contains("within 100000 mm"));
     }
 }

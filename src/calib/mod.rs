@@ -343,8 +343,17 @@ impl StereoRig {
             field: field.to_owned(),
             problem: problem.to_owned(),
         };
-        if self.image_size[0] == 0 || self.image_size[1] == 0 {
-            return Err(bad("image_size", "width and height must be positive"));
+        let [w, h] = self.image_size;
+        if !(MIN_IMAGE_SIDE_PX..=MAX_IMAGE_SIDE_PX).contains(&w)
+            || !(MIN_IMAGE_SIDE_PX..=MAX_IMAGE_SIDE_PX).contains(&h)
+        {
+            return Err(bad(
+                "image_size",
+                &format!(
+                    "width and height must lie between {MIN_IMAGE_SIDE_PX} and \
+                     {MAX_IMAGE_SIDE_PX} px, got {w}x{h}"
+                ),
+            ));
         }
         if let Some(p) = self.pixel_size_um
             && !(p.is_finite() && p > 0.0)
@@ -352,19 +361,8 @@ impl StereoRig {
             return Err(bad("pixel_size_um", "must be a positive number"));
         }
         for (side, cam) in [("left", &self.left), ("right", &self.right)] {
-            for (name, value) in [("fx_px", cam.fx_px), ("fy_px", cam.fy_px)] {
-                if !(value.is_finite() && value > 0.0) {
-                    return Err(bad(&format!("{side}.{name}"), "must be a positive number"));
-                }
-            }
-            for (name, value) in [("cx_px", cam.cx_px), ("cy_px", cam.cy_px)] {
-                if !value.is_finite() {
-                    return Err(bad(&format!("{side}.{name}"), "must be a finite number"));
-                }
-            }
-            if cam.distortion.iter().any(|k| !k.is_finite()) {
-                return Err(bad(&format!("{side}.distortion"), "must be finite numbers"));
-            }
+            validate_camera(cam, [f64::from(w), f64::from(h)])
+                .map_err(|(field, problem)| bad(&format!("{side}.{field}"), &problem))?;
         }
         let r = self.right_from_left.stored_rotation();
         if r.iter().any(|v| !v.is_finite()) {
@@ -382,11 +380,49 @@ impl StereoRig {
                 ),
             ));
         }
+        let turn_deg = ((r.trace() - 1.0) * 0.5)
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees();
+        if turn_deg > MAX_CAMERA_TURN_DEG {
+            return Err(bad(
+                "right_from_left.rotation",
+                &format!(
+                    "turns the right camera {turn_deg:.1} deg from the left one; a stereo pair \
+                     faces the same way (at most {MAX_CAMERA_TURN_DEG} deg)"
+                ),
+            ));
+        }
         let t = self.right_from_left.translation();
         if t.iter().any(|v| !v.is_finite()) || t.norm() < 1e-6 {
             return Err(bad(
                 "right_from_left.translation_mm",
                 "must be finite and non-zero (it is the baseline)",
+            ));
+        }
+        if !(MIN_BASELINE_MM..=MAX_BASELINE_MM).contains(&t.norm()) {
+            return Err(bad(
+                "right_from_left.translation_mm",
+                &format!(
+                    "gives a baseline of {:.3} mm; it must lie between {MIN_BASELINE_MM} and \
+                     {MAX_BASELINE_MM} mm",
+                    t.norm()
+                ),
+            ));
+        }
+        // OpenCV's T maps left-camera points into the right camera: the right camera lies to
+        // the right of the left one when T's x is negative, and the pair is side by side when
+        // x carries most of it.
+        if t.x > -0.5 * t.norm() {
+            return Err(bad(
+                "right_from_left.translation_mm",
+                &format!(
+                    "[{:.3}, {:.3}, {:.3}] does not put the right camera to the right of the left \
+                     one (x must be negative and the larger part: OpenCV's T maps left-camera \
+                     points into the right camera; were the images swapped, or the sign of \
+                     --mm-per-unit?)",
+                    t.x, t.y, t.z
+                ),
             ));
         }
         let n = self.reference_plane.normal_vector();
@@ -400,10 +436,13 @@ impl StereoRig {
             ));
         }
         let d = self.reference_plane.distance_mm;
-        if !(d.is_finite() && d > 0.0) {
+        if !(MIN_FLOOR_MM..=MAX_FLOOR_MM).contains(&d) {
             return Err(bad(
                 "reference_plane.distance_mm",
-                "must be a positive number",
+                &format!(
+                    "must lie between {MIN_FLOOR_MM} and {MAX_FLOOR_MM} mm, got {}",
+                    crate::config::show(d)
+                ),
             ));
         }
         if let Some(robot) = &self.robot_from_camera {
@@ -421,15 +460,96 @@ impl StereoRig {
                     ),
                 ));
             }
-            if robot.translation_mm.iter().any(|v| !v.is_finite()) {
+            if robot
+                .translation_mm
+                .iter()
+                .any(|v| !(v.is_finite() && v.abs() <= MAX_ROBOT_OFFSET_MM))
+            {
                 return Err(bad(
                     "robot_from_camera.translation_mm",
-                    "must be finite numbers",
+                    &format!("must be finite numbers within {MAX_ROBOT_OFFSET_MM} mm"),
                 ));
             }
         }
         Ok(())
     }
+}
+
+/// Checks one camera's intrinsics against an image of `image_size` px (see
+/// `StereoRig::validate`): the failing field of the camera and the problem.
+///
+/// # Errors
+/// The field (`fx_px`, `cx_px`, `distortion`, ...) and what is wrong with it.
+pub fn check_camera(cam: &CameraIntrinsics, image_size: [u32; 2]) -> Result<(), (String, String)> {
+    validate_camera(cam, [f64::from(image_size[0]), f64::from(image_size[1])])
+}
+
+/// The smallest image side a rig may have, px.
+pub const MIN_IMAGE_SIDE_PX: u32 = 16;
+/// The largest image side a rig may have, px (images are checked against it before decoding).
+pub const MAX_IMAGE_SIDE_PX: u32 = 10_000;
+/// The most the right camera may be turned from the left one, deg.
+pub const MAX_CAMERA_TURN_DEG: f64 = 45.0;
+/// The shortest baseline accepted, mm.
+pub const MIN_BASELINE_MM: f64 = 1.0;
+/// The longest baseline accepted, mm.
+pub const MAX_BASELINE_MM: f64 = 5000.0;
+/// The nearest reference plane accepted, mm from the left camera.
+pub const MIN_FLOOR_MM: f64 = 10.0;
+/// The farthest reference plane accepted, mm from the left camera.
+pub const MAX_FLOOR_MM: f64 = 20_000.0;
+/// The farthest the robot's base may be from the camera, mm.
+pub const MAX_ROBOT_OFFSET_MM: f64 = 100_000.0;
+
+/// Checks one camera's intrinsics against an image of `size` px: focal lengths from 0.05 to 100
+/// image widths with an aspect within 2, the principal point within half an image of it,
+/// distortion finite and below 1000. The failing field (within the camera) and the problem.
+fn validate_camera(cam: &CameraIntrinsics, size: [f64; 2]) -> Result<(), (String, String)> {
+    let [w, h] = size;
+    for (name, value) in [("fx_px", cam.fx_px), ("fy_px", cam.fy_px)] {
+        if !(value.is_finite() && (0.05 * w..=100.0 * w).contains(&value)) {
+            return Err((
+                name.to_owned(),
+                format!(
+                    "must lie between {:.0} and {:.0} px for a {w}x{h} image, got {}",
+                    0.05 * w,
+                    100.0 * w,
+                    crate::config::show(value)
+                ),
+            ));
+        }
+    }
+    let aspect = cam.fy_px / cam.fx_px;
+    if !(0.5..=2.0).contains(&aspect) {
+        return Err((
+            "fy_px".to_owned(),
+            format!("must lie within a factor 2 of fx_px, got fy/fx = {aspect:.3}"),
+        ));
+    }
+    for (name, value, side) in [("cx_px", cam.cx_px, w), ("cy_px", cam.cy_px, h)] {
+        if !(value.is_finite() && (-0.5 * side..=1.5 * side).contains(&value)) {
+            return Err((
+                name.to_owned(),
+                format!(
+                    "must lie within half an image of it ({:.0} to {:.0} px), got {}",
+                    -0.5 * side,
+                    1.5 * side,
+                    crate::config::show(value)
+                ),
+            ));
+        }
+    }
+    if cam
+        .distortion
+        .iter()
+        .any(|k| !(k.is_finite() && k.abs() < 1000.0))
+    {
+        return Err((
+            "distortion".to_owned(),
+            "must be finite numbers below 1000 in magnitude".to_owned(),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -458,13 +578,68 @@ mod tests {
     }
 
     #[test]
+    fn implausible_rigs_are_refused_with_the_reason() {
+        let path = std::path::Path::new("rig.json");
+        let refused = |change: &dyn Fn(&mut StereoRig), field: &str, words: &str| {
+            let mut rig = StereoRig::paper_env_a();
+            change(&mut rig);
+            let err = rig.validate(path).unwrap_err().to_string();
+            assert!(
+                err.contains(&format!("field `{field}`")) && err.contains(words),
+                "{err}"
+            );
+        };
+        // The right camera turned 180 deg about the optical axis: it faces the same way but
+        // its image is upside down, and rectification would give a negative focal length.
+        refused(
+            &|r| r.right_from_left.rotation = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]],
+            "right_from_left.rotation",
+            "180.0 deg",
+        );
+        refused(
+            &|r| r.right_from_left.translation_mm = [51.0, 0.0, 0.0],
+            "right_from_left.translation_mm",
+            "to the right of the left one",
+        );
+        refused(
+            &|r| r.right_from_left.translation_mm = [-1e-3, 0.0, 0.0],
+            "right_from_left.translation_mm",
+            "baseline",
+        );
+        refused(&|r| r.left.cx_px = -1e6, "left.cx_px", "got -1000000");
+        refused(&|r| r.left.fx_px = 1e12, "left.fx_px", "got 1e12");
+        refused(
+            &|r| r.right.fy_px = 3.0 * r.right.fx_px,
+            "right.fy_px",
+            "factor 2",
+        );
+        refused(
+            &|r| r.left.distortion[0] = 1e9,
+            "left.distortion",
+            "below 1000",
+        );
+        refused(
+            &|r| r.reference_plane.distance_mm = 1e308,
+            "reference_plane.distance_mm",
+            "got 1e308",
+        );
+        refused(
+            &|r| r.image_size = [12_000, 12_000],
+            "image_size",
+            "12000x12000",
+        );
+        StereoRig::paper_env_a().validate(path).unwrap();
+    }
+
+    #[test]
     fn validation_names_the_field() {
         let mut rig = StereoRig::paper_env_a();
         rig.right.fy_px = f64::NAN;
         let err = rig.validate(std::path::Path::new("rig.json")).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "rig.json: field `right.fy_px`: must be a positive number"
+            "rig.json: field `right.fy_px`: must lie between 65 and 129600 px for a 1296x964 \
+             image, got NaN"
         );
         let mut rig = StereoRig::paper_env_a();
         rig.right_from_left.rotation[0][1] = 0.5;

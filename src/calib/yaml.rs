@@ -32,6 +32,18 @@ fn read_matrix(fs: &FileStorage, key: &str, path: &Path) -> Result<Mat, CalibErr
         return Err(invalid("is missing".to_owned()));
     }
     let mat = node.mat().map_err(|e| invalid(e.to_string()))?;
+    // Integer matrices saturate (a focal length of 530 read as `dt: u` is 255): calibration
+    // numbers are floating point.
+    let depth = mat.depth();
+    if depth != opencv::core::CV_64F && depth != opencv::core::CV_32F {
+        let dt = ["u", "c", "w", "s", "i", "f", "d", "h"]
+            .get(usize::try_from(depth).unwrap_or(usize::MAX))
+            .copied()
+            .unwrap_or("?");
+        return Err(invalid(format!(
+            "must be a floating-point matrix (`dt: d` or `dt: f`), got `dt: {dt}`"
+        )));
+    }
     let mut as_f64 = Mat::default();
     mat.convert_to(&mut as_f64, opencv::core::CV_64F, 1.0, 0.0)
         .map_err(|e| invalid(e.to_string()))?;
@@ -51,7 +63,21 @@ fn values(mat: &Mat, key: &str, path: &Path, expected: &[usize]) -> Result<Vec<f
         return Err(CalibError::Invalid {
             path: path.to_owned(),
             field: key.to_owned(),
-            problem: format!("has {} values, expected {expected:?}", data.len()),
+            problem: format!(
+                "has {} values, expected {}{}",
+                data.len(),
+                expected
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join(" or "),
+                if key.starts_with('D') && data.len() > 5 {
+                    " (OpenCV's rational and thin-prism models are not supported: calibrate \
+                     with the five-coefficient model)"
+                } else {
+                    ""
+                }
+            ),
         });
     }
     Ok(data)
@@ -145,6 +171,24 @@ pub fn import_opencv_yaml(
         &[3],
     )?;
     let s = options.mm_per_unit;
+    if !(s.is_finite() && s > 0.0) {
+        return Err(CalibError::Invalid {
+            path: extrinsics_path.to_owned(),
+            field: "T".to_owned(),
+            problem: format!("the scale to millimetres must be a positive number, got {s}"),
+        });
+    }
+    let (left, right) = (intrinsics(&k1, &d1), intrinsics(&k2, &d2));
+    // The intrinsics are checked against the file they came from.
+    for (key, cam) in [("M1", &left), ("M2", &right)] {
+        super::check_camera(cam, options.image_size).map_err(|(field, problem)| {
+            CalibError::Invalid {
+                path: intrinsics_path.to_owned(),
+                field: format!("{key} ({field})"),
+                problem,
+            }
+        })?;
+    }
     let rig = StereoRig {
         name: options.name.clone(),
         description: format!(
@@ -154,8 +198,8 @@ pub fn import_opencv_yaml(
         ),
         image_size: options.image_size,
         pixel_size_um: None,
-        left: intrinsics(&k1, &d1),
-        right: intrinsics(&k2, &d2),
+        left,
+        right,
         right_from_left: RightFromLeft {
             rotation: [[r[0], r[1], r[2]], [r[3], r[4], r[5]], [r[6], r[7], r[8]]],
             translation_mm: [t[0] * s, t[1] * s, t[2] * s],
@@ -313,5 +357,57 @@ mod tests {
         back.description.clone_from(&rig.description);
         back.pixel_size_um = rig.pixel_size_um;
         assert_eq!(back, rig);
+    }
+
+    #[test]
+    fn bad_intrinsics_are_blamed_on_their_own_file_and_key() {
+        let dir = crate::fsutil::test_dir("yaml-bad");
+        let (i, e) = (dir.join("intrinsics.yml"), dir.join("extrinsics.yml"));
+        std::fs::write(&e, EXTRINSICS).unwrap();
+        let options = ImportOptions {
+            name: "lab".to_owned(),
+            image_size: [640, 480],
+            mm_per_unit: 30.0,
+            floor_distance_mm: 600.0,
+        };
+        let m1 = "data: [ 5.3e+02, 0., 3.2e+02,";
+        for (text, words) in [
+            // An integer matrix saturates 530 to 255: refused, not read.
+            (INTRINSICS.replacen("dt: d", "dt: u", 1), "`dt: u`"),
+            (
+                INTRINSICS.replace(m1, "data: [ .nan, 0., 3.2e+02,"),
+                "M1 (fx_px)",
+            ),
+            (
+                INTRINSICS.replace(m1, "data: [ 0., 0., 3.2e+02,"),
+                "M1 (fx_px)",
+            ),
+            (
+                INTRINSICS.replace(
+                    "cols: 5\n   dt: d\n   data: [ -0.28, 0.09, 0.001, -0.0002, 0. ]",
+                    "cols: 8\n   dt: d\n   data: [ -0.28, 0.09, 0.001, -0.0002, 0., 0., 0., 0. ]",
+                ),
+                "rational",
+            ),
+        ] {
+            std::fs::write(&i, &text).unwrap();
+            let msg = import_opencv_yaml(&i, &e, &options)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("intrinsics.yml") && msg.contains(words),
+                "{msg}"
+            );
+        }
+        std::fs::write(&i, INTRINSICS).unwrap();
+        let negative = ImportOptions {
+            mm_per_unit: -30.0,
+            ..options
+        };
+        let msg = import_opencv_yaml(&i, &e, &negative)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("positive number, got -30"), "{msg}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -58,6 +58,12 @@ pub struct LoadedImage {
     pub conversions: Vec<String>,
 }
 
+/// The largest width or height of an image that is read, px (the largest image side a rig may
+/// have, `calib::MAX_IMAGE_SIDE_PX`).
+pub const MAX_IMAGE_SIDE_PX: u32 = 10_000;
+/// The most memory decoding one image may take, bytes: a 16-bit colour image of 8192 x 8192.
+pub const MAX_DECODE_BYTES: u64 = 8192 * 8192 * 6;
+
 /// Loads an image file as 8-bit grayscale. Colour images are converted to luma, 16-bit and
 /// float images scaled to 8 bits; each conversion is reported in `conversions`.
 ///
@@ -68,17 +74,30 @@ pub fn load_gray(path: &Path) -> Result<LoadedImage, ImageLoadError> {
         path: path.to_owned(),
         source,
     })?;
-    let decoded = image::ImageReader::new(std::io::Cursor::new(bytes))
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|source| ImageLoadError::Io {
             path: path.to_owned(),
             source,
-        })?
-        .decode()
-        .map_err(|e| ImageLoadError::Decode {
-            path: path.to_owned(),
-            message: e.to_string(),
         })?;
+    // The size is checked from the header, before anything is decoded, and decoding may
+    // allocate no more than such an image needs.
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE_PX);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE_PX);
+    limits.max_alloc = Some(MAX_DECODE_BYTES);
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(|e| ImageLoadError::Decode {
+        path: path.to_owned(),
+        message: match e {
+            image::ImageError::Limits(_) => format!(
+                "larger than {MAX_IMAGE_SIDE_PX} x {MAX_IMAGE_SIDE_PX} px (or needs more than \
+                 {} MiB to decode): not a camera image this workbench reads ({e})",
+                MAX_DECODE_BYTES >> 20
+            ),
+            other => other.to_string(),
+        },
+    })?;
     let mut conversions = Vec::new();
     let name = path.display();
     let image = match decoded {
@@ -200,5 +219,17 @@ mod tests {
         );
         let msg = load_gray(&dir.join("missing.png")).unwrap_err().to_string();
         assert!(msg.contains("missing.png"), "{msg}");
+    }
+
+    #[test]
+    fn an_image_larger_than_any_camera_gives_is_refused_before_decoding() {
+        let dir = crate::fsutil::test_dir("camera-limits");
+        let path = dir.join("huge.png");
+        // A 12000 x 1 image: small on disk, too wide for any rig.
+        let wide = image::GrayImage::new(12_000, 1);
+        wide.save(&path).unwrap();
+        let err = load_gray(&path).unwrap_err().to_string();
+        assert!(err.contains("huge.png") && err.contains("10000"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -178,10 +178,30 @@ impl SpringSpec {
     /// # Errors
     /// The first field with a bad value.
     pub fn validate(&self) -> Result<(), FieldError> {
-        Check::positive("outer_diameter_mm", self.outer_diameter_mm)?;
-        Check::positive("wire_diameter_mm", self.wire_diameter_mm)?;
-        Check::positive("free_length_mm", self.free_length_mm)?;
-        Check::positive("pitch_mm", self.pitch_mm)?;
+        Check::range(
+            "outer_diameter_mm",
+            self.outer_diameter_mm,
+            Self::MIN_SIZE_MM,
+            Self::MAX_SIZE_MM,
+        )?;
+        Check::range(
+            "wire_diameter_mm",
+            self.wire_diameter_mm,
+            Self::MIN_WIRE_MM,
+            Self::MAX_SIZE_MM,
+        )?;
+        Check::range(
+            "free_length_mm",
+            self.free_length_mm,
+            Self::MIN_SIZE_MM,
+            Self::MAX_SIZE_MM,
+        )?;
+        Check::range(
+            "pitch_mm",
+            self.pitch_mm,
+            Self::MIN_WIRE_MM,
+            Self::MAX_SIZE_MM,
+        )?;
         if self.wire_diameter_mm * 2.0 >= self.outer_diameter_mm {
             return Err(FieldError {
                 field: "wire_diameter_mm".to_owned(),
@@ -194,6 +214,68 @@ impl SpringSpec {
                 problem: "must not be smaller than wire_diameter_mm".to_owned(),
             });
         }
+        if self.free_length_mm < self.wire_diameter_mm {
+            return Err(FieldError {
+                field: "free_length_mm".to_owned(),
+                problem: "must not be smaller than wire_diameter_mm".to_owned(),
+            });
+        }
+        let turns = self.free_length_mm / self.pitch_mm;
+        if turns > Self::MAX_TURNS {
+            return Err(FieldError {
+                field: "free_length_mm".to_owned(),
+                problem: format!(
+                    "gives {turns:.0} turns of pitch {} mm; a spring has at most {} turns",
+                    self.pitch_mm,
+                    Self::MAX_TURNS
+                ),
+            });
+        }
         Ok(())
+    }
+
+    /// The smallest outer diameter and free length accepted, mm: below it the cameras of a
+    /// bin-picking cell see no turns.
+    pub const MIN_SIZE_MM: f64 = 1.0;
+    /// The largest size of any dimension accepted, mm: more than any bin holds.
+    pub const MAX_SIZE_MM: f64 = 1000.0;
+    /// The thinnest wire (and smallest pitch) accepted, mm.
+    pub const MIN_WIRE_MM: f64 = 0.1;
+    /// The most turns a spring may have (free length over pitch): the wire's model is sampled
+    /// per turn, so this bounds the work and memory of the simulator and the end turns.
+    pub const MAX_TURNS: f64 = 200.0;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn implausible_springs_are_refused_naming_the_field() {
+        let refused = |change: &dyn Fn(&mut SpringSpec), field: &str| {
+            let mut s = SpringSpec::paper();
+            change(&mut s);
+            let err = s.validate().unwrap_err();
+            assert_eq!(err.field, field, "{err}");
+        };
+        refused(&|s| s.free_length_mm = 1e308, "free_length_mm");
+        refused(&|s| s.free_length_mm = 1e6, "free_length_mm");
+        refused(&|s| s.wire_diameter_mm = 1e-6, "wire_diameter_mm");
+        refused(&|s| s.pitch_mm = f64::NAN, "pitch_mm");
+        // 34 mm at a pitch of 0.1 mm is 340 turns: more than a spring has.
+        refused(
+            &|s| {
+                s.wire_diameter_mm = 0.1;
+                s.pitch_mm = 0.1;
+            },
+            "free_length_mm",
+        );
+        refused(&|s| s.free_length_mm = 1.0, "free_length_mm");
+        SpringSpec::paper().validate().unwrap();
+        // The turn limit bounds the wire's model.
+        let mut long = SpringSpec::paper();
+        long.free_length_mm = long.pitch_mm * SpringSpec::MAX_TURNS;
+        long.validate().unwrap();
+        assert!(long.wire_profile(720).heights_mm.len() < 200_000);
     }
 }

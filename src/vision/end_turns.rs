@@ -37,6 +37,9 @@ const MATCH_ROUNDS: usize = 4;
 const MIN_STATIONS: usize = 4;
 /// Another phase counts as a rival when it puts the centre this far from the best, mm.
 const RIVAL_MM: f64 = 1.0;
+/// More highlights than this per turn near a spring's line (and as many again) is no spring
+/// but a texture: the end turns are not read there.
+const MAX_HIGHLIGHTS_PER_TURN: usize = 8;
 
 /// One highlight's station: its wire's height along the axis from the pose's centre, mm, for
 /// the local pitch whose mirror point lands on it (across the axis, in the left image).
@@ -182,14 +185,36 @@ pub fn refine_along_axis(
     let light = config.model_light_mm(rig);
     let image_axis = super::optics::left_image_axis(rig, &pose.center, &pose.axis)?;
     let half = 0.5 * spring.free_length_mm;
-    // Only highlights near the spring in the image are looked at.
+    // Only highlights near the spring's line in the image are looked at: within its length
+    // and an end's reach along it, and across it no farther than a mirror point on its coil
+    // can lie (the coil's outer radius at the spring's nearest end, and the across tolerance).
     let centre_px = rig.project_left(&pose.center);
+    let nearest_mm = (pose.center.z - half).max(1.0);
     let reach_px = (half + spring.outer_diameter_mm) * rig.focal_px / pose.center.z.max(1.0);
-    let mut stations: Vec<f64> = left_highlights
+    let across_limit_px =
+        2.0 * 0.5 * spring.outer_diameter_mm * rig.focal_px / nearest_mm + MAX_ACROSS_PX;
+    let near: Vec<[f64; 2]> = left_highlights
         .iter()
         .filter(|h| h.class == HighlightClass::Side)
-        .filter(|h| (Point2::from(h.centroid_px) - centre_px).norm() <= reach_px)
-        .filter_map(|h| station_mm(rig, spring, pose, &light, &image_axis, h.centroid_px))
+        .filter(|h| {
+            let d = Point2::from(h.centroid_px) - centre_px;
+            d.norm() <= reach_px
+                && super::optics::across_px(&d, &image_axis).abs() <= across_limit_px
+        })
+        .map(|h| h.centroid_px)
+        .collect();
+    // A coil shows a highlight or two per turn on its line (the turns' tops, the inner wall
+    // through the gaps); many more is no spring but a texture, and the end turns are not read
+    // there (this also bounds the work).
+    let max_near = MAX_HIGHLIGHTS_PER_TURN
+        * (spring.free_length_mm / spring.pitch_mm).ceil() as usize
+        + MAX_HIGHLIGHTS_PER_TURN;
+    if near.len() > max_near {
+        return None;
+    }
+    let mut stations: Vec<f64> = near
+        .iter()
+        .filter_map(|&at| station_mm(rig, spring, pose, &light, &image_axis, at))
         .filter(|s| s.abs() <= half + spring.wire_diameter_mm)
         .collect();
     if stations.len() < MIN_STATIONS {

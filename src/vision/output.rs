@@ -120,16 +120,18 @@ pub struct Spring {
     /// Depth of the corresponding point (highlight surface), equation (6), mm.
     pub surface_depth_mm: f64,
     /// Theta from the image alone, degrees: equation (10) for side springs, `asin(minor /
-    /// major)` of the ellipse for end faces.
+    /// major)` of the ellipse for end faces; absent when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub theta_acos_deg: Option<f64>,
     /// Theta from stereo, degrees: the triangulated axis (side springs with 3+ pairs) or the
-    /// triangulated rim's normal (end faces).
+    /// triangulated rim's normal (end faces); absent when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub theta_stereo_deg: Option<f64>,
     /// Whether stereo told which end is higher; otherwise `axis` may point the other way.
     pub axis_sign_known: bool,
     /// How far the silhouette's two ends moved the centre along `axis`, mm
-    /// (`pose.refine_ends`); `null` when they were not used.
-    #[serde(default)]
+    /// (`pose.refine_ends`); absent when they were not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ends_shift_mm: Option<f64>,
     /// The optics' parallax error added to `disparity_px` before equation (8), px
     /// (`pose.specular_parallax`); absent when not used.
@@ -147,6 +149,47 @@ pub struct Spring {
     pub left: ImageRef,
     /// The spring in the right image.
     pub right: ImageRef,
+}
+
+impl Spring {
+    /// The names of the fields whose numbers are not finite (a pose the estimation could not
+    /// give): such a spring is never reported, but rejected with them named.
+    #[must_use]
+    pub fn non_finite_fields(&self) -> Vec<&'static str> {
+        let scalars = [
+            ("height_mm", Some(self.height_mm)),
+            ("theta_deg", Some(self.theta_deg)),
+            ("phi_deg", Some(self.phi_deg)),
+            ("confidence", Some(self.confidence)),
+            ("disparity_px", Some(self.disparity_px)),
+            ("corrected_disparity_px", Some(self.corrected_disparity_px)),
+            ("surface_depth_mm", Some(self.surface_depth_mm)),
+            ("theta_acos_deg", self.theta_acos_deg),
+            ("theta_stereo_deg", self.theta_stereo_deg),
+            ("ends_shift_mm", self.ends_shift_mm),
+            ("specular_parallax_px", self.specular_parallax_px),
+            ("mirror_fit_rms_px", self.mirror_fit_rms_px),
+            ("end_turns_shift_mm", self.end_turns_shift_mm),
+        ];
+        let vectors = [
+            ("center_mm", self.center_mm.to_vec()),
+            ("axis", self.axis.to_vec()),
+            ("grasp_mm", self.grasp_mm.to_vec()),
+            ("left.centroid_px", self.left.centroid_px.to_vec()),
+            ("right.centroid_px", self.right.centroid_px.to_vec()),
+        ];
+        scalars
+            .iter()
+            .filter(|(_, v)| v.is_some_and(|x| !x.is_finite()))
+            .map(|(name, _)| *name)
+            .chain(
+                vectors
+                    .iter()
+                    .filter(|(_, v)| v.iter().any(|x| !x.is_finite()))
+                    .map(|(name, _)| *name),
+            )
+            .collect()
+    }
 }
 
 /// The output of one run of the pipeline.

@@ -59,9 +59,18 @@ pub fn body_heights_mm(s: &Spring, spring: &crate::spring::SpringSpec) -> (f64, 
     (s.height_mm - reach, s.height_mm + reach)
 }
 
-/// Why a detected spring cannot be one, if it cannot: its body would reach into the floor
-/// (`pose.max_below_floor_mm`) or higher than the box allows (`pose.max_above_floor_mm`).
+/// Why a detected spring cannot be one, if it cannot: its pose has numbers that are not finite,
+/// its body would reach into the floor (`pose.max_below_floor_mm`) or higher than the box
+/// allows (`pose.max_above_floor_mm`).
 pub fn implausible_reason(s: &Spring, params: &VisionConfig) -> Option<String> {
+    let bad = s.non_finite_fields();
+    if !bad.is_empty() {
+        return Some(format!(
+            "no finite pose: {} not a finite number (the parallax correction or the rig's \
+             numbers put it out of reach)",
+            bad.join(", ")
+        ));
+    }
     let (lowest, highest) = body_heights_mm(s, &params.spring);
     let below = params.pose.max_below_floor_mm;
     if lowest < -below {
@@ -321,5 +330,22 @@ mod tests {
             low.abs() < 1e-9 && (high - 34.0).abs() < 1e-9,
             "{low} {high}"
         );
+    }
+
+    #[test]
+    fn a_spring_with_a_number_that_is_not_finite_is_no_spring() {
+        let params = VisionConfig::paper();
+        let (_, mut s) = side([0.0, 0.0, 770.0], Vector3::x());
+        assert!(implausible_reason(&s, &params).is_none());
+        s.center_mm[2] = f64::NAN;
+        s.theta_stereo_deg = Some(f64::INFINITY);
+        let reason = implausible_reason(&s, &params).expect("refused");
+        assert!(
+            reason.contains("center_mm") && reason.contains("theta_stereo_deg"),
+            "{reason}"
+        );
+        let (kept, rejected) = drop_implausible(vec![(0.0, s)], &params);
+        assert!(kept.is_empty());
+        assert_eq!(rejected.len(), 1);
     }
 }

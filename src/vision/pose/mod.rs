@@ -17,6 +17,10 @@ pub mod side;
 pub use end_face::end_face_pose;
 pub use side::side_pose;
 
+/// The largest correction a term of equation (8) may add, px (`a` times 90 deg, `c`, `e`, `g`,
+/// `h`).
+pub const MAX_PARALLAX_TERM_PX: f64 = 500.0;
+
 /// Settings of pose estimation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -169,12 +173,20 @@ impl PoseConfig {
     /// # Errors
     /// The first field with a bad value.
     pub fn validate(&self) -> Result<(), FieldError> {
-        Check::finite("parallax_a_px_per_deg", self.parallax_a_px_per_deg)?;
+        // Corrections beyond these move the parallax by more than any rig's disparity: a
+        // wrong number, not a fit.
+        let px = MAX_PARALLAX_TERM_PX;
+        Check::range(
+            "parallax_a_px_per_deg",
+            self.parallax_a_px_per_deg,
+            -px / 90.0,
+            px / 90.0,
+        )?;
         Check::range("parallax_b", self.parallax_b, -0.9, 10.0)?;
-        Check::finite("parallax_c_px", self.parallax_c_px)?;
-        Check::finite("parallax_e_px", self.parallax_e_px)?;
-        Check::finite("parallax_g_px", self.parallax_g_px)?;
-        Check::finite("parallax_h_px", self.parallax_h_px)?;
+        Check::range("parallax_c_px", self.parallax_c_px, -px, px)?;
+        Check::range("parallax_e_px", self.parallax_e_px, -px, px)?;
+        Check::range("parallax_g_px", self.parallax_g_px, -px, px)?;
+        Check::range("parallax_h_px", self.parallax_h_px, -px, px)?;
         Check::positive("span_sigma_mm", self.span_sigma_mm)?;
         Check::positive("point_sigma_mm", self.point_sigma_mm)?;
         Check::range(
@@ -216,6 +228,11 @@ impl PoseConfig {
             0.0,
             90.0,
         )?;
+        if let Some(light) = self.light_mm {
+            for (i, v) in light.iter().enumerate() {
+                Check::range(&format!("light_mm[{i}]"), *v, -1e5, 1e5)?;
+            }
+        }
         Ok(())
     }
 
