@@ -72,6 +72,35 @@ impl Check {
         }
     }
 
+    /// `value` must be positive and at most `max`.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `field`.
+    pub fn positive_at_most(field: &str, value: f64, max: f64) -> Result<(), FieldError> {
+        Self::positive(field, value)?;
+        Self::at_most(field, value, max)
+    }
+
+    /// `value` must be zero or positive and at most `max`.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming `field`.
+    pub fn non_negative_at_most(field: &str, value: f64, max: f64) -> Result<(), FieldError> {
+        Self::non_negative(field, value)?;
+        Self::at_most(field, value, max)
+    }
+
+    fn at_most(field: &str, value: f64, max: f64) -> Result<(), FieldError> {
+        if value <= max {
+            Ok(())
+        } else {
+            Err(FieldError {
+                field: field.to_owned(),
+                problem: format!("must be at most {}, got {}", show(max), show(value)),
+            })
+        }
+    }
+
     /// `value` must be finite.
     ///
     /// # Errors

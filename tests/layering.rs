@@ -2,6 +2,7 @@
 //! library's non-test code must name a module its module may import (the table between the
 //! `layers` markers of `docs/architecture.md`), no module's files may import each other in a
 //! circle, and only the workbench may use the GUI toolkit.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

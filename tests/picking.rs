@@ -258,7 +258,7 @@ fn the_trial_picks_over_a_real_socket_through_the_emulated_controller() {
 fn a_real_cell_of_recorded_pairs_and_the_emulated_controller_runs_the_same_cycle() {
     use coilpick::camera::source::FolderSource;
     use coilpick::pick::arm::CellArm;
-    use coilpick::pick::cycle::{CycleStep, Run};
+    use coilpick::pick::cycle::{CycleStep, Run, Setup};
     use coilpick::pick::geometry::RobotFromCell;
     use coilpick::pick::real_cell::RealCell;
     use coilpick::pick::session::SessionWriter;
@@ -286,16 +286,14 @@ fn a_real_cell_of_recorded_pairs_and_the_emulated_controller_runs_the_same_cycle
     let (world, _) = coilpick::sim::pick_cell::pour(&rig, &cell, &params, options.springs, 11);
     let offset = world.robot_from_cell.translation_mm;
     let sim_arm = CellArm::simulated(&cell.part_box, &offset, 50.0).unwrap();
-    let mut sim = Run::new(
-        world,
-        &sim_arm,
-        &pipeline,
-        &params,
-        &cell.part_box,
+    let setup = Setup {
+        pipeline: &pipeline,
+        params: &params,
+        part_box: &cell.part_box,
         frame,
-        &options,
-        11,
-    );
+        options: &options,
+    };
+    let mut sim = Run::new(world, &sim_arm, setup, 11);
     let mut writer = SessionWriter::create(&dir).unwrap();
     let mut decisions = Vec::new();
     for _ in 0..3 {
@@ -329,16 +327,7 @@ fn a_real_cell_of_recorded_pairs_and_the_emulated_controller_runs_the_same_cycle
     let cameras = FolderSource::open(&dir).unwrap();
     assert_eq!(cameras.len(), 3);
     let real = RealCell::new(Box::new(cameras), RobotFromCell::simulated());
-    let mut run = Run::new(
-        real,
-        &arm,
-        &pipeline,
-        &params,
-        &cell.part_box,
-        frame,
-        &options,
-        11,
-    );
+    let mut run = Run::new(real, &arm, setup, 11);
     for (k, expected) in decisions.iter().enumerate() {
         let (step, _) = run.step().unwrap();
         let got = match step {

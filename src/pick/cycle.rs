@@ -93,6 +93,22 @@ struct Planned {
     blocked_by: Vec<(usize, ObstacleKind)>,
 }
 
+/// What a run picks with: the pipeline (whose rig is the cell's), the preset, the box and its
+/// frame, the policy.
+#[derive(Clone, Copy)]
+pub struct Setup<'a> {
+    /// The pipeline.
+    pub pipeline: &'a Pipeline,
+    /// The preset.
+    pub params: &'a Params,
+    /// The part box.
+    pub part_box: &'a PartBox,
+    /// The cell frame of the rig and the box.
+    pub frame: CellFrame,
+    /// The picking policy.
+    pub options: &'a TrialOptions,
+}
+
 /// One run of cycles on one cell: its settings, the arm, what it remembers.
 pub struct Run<'a, W: PickWorld> {
     /// The cell.
@@ -145,18 +161,16 @@ pub enum CycleStep {
 }
 
 impl<'a, W: PickWorld> Run<'a, W> {
-    /// A run on `world` with `arm`, detecting with `pipeline` (whose rig is the cell's).
+    /// A run on `world` with `arm` and `setup`; `seed` numbers its captures.
     #[must_use]
-    pub fn new(
-        world: W,
-        arm: &'a CellArm,
-        pipeline: &'a Pipeline,
-        params: &'a Params,
-        part_box: &'a PartBox,
-        frame: CellFrame,
-        options: &'a TrialOptions,
-        seed: u64,
-    ) -> Self {
+    pub fn new(world: W, arm: &'a CellArm, setup: Setup<'a>, seed: u64) -> Self {
+        let Setup {
+            pipeline,
+            params,
+            part_box,
+            frame,
+            options,
+        } = setup;
         let offset = world.robot_from_cell().translation_mm;
         let drop_pose = Pose::new(
             offset.x,
@@ -239,19 +253,21 @@ impl<'a, W: PickWorld> Run<'a, W> {
             settle_s: 0.0,
         };
         if let Some((plan, model)) = planned.chosen {
-            let attempt = self.pick(&seen, &ranking, planned.blocked, plan, model, times)?;
+            let attempt = self.pick(&seen, &ranking, planned.blocked, &plan, model, times)?;
             self.attempts.push(attempt);
             return Ok((CycleStep::Picked(self.attempts.len() - 1), Some(seen)));
         }
         let why = self.why_nothing(&seen, &ranking, &planned, too_many_failures);
         let o = self.options;
         let detected = seen.targets.len();
-        if o.collision_check && o.nudge && !too_many_failures {
-            if let Some((plan, how, center)) = self.nudge(&seen, &planned) {
-                self.memory.nudged.push(center);
-                if let Some(record) = self.push(plan, format!("{why}: {how}"), detected)? {
-                    return Ok((self.pushed(record), Some(seen)));
-                }
+        if o.collision_check
+            && o.nudge
+            && !too_many_failures
+            && let Some((plan, how, center)) = self.nudge(&seen, &planned)
+        {
+            self.memory.nudged.push(center);
+            if let Some(record) = self.push(plan, format!("{why}: {how}"), detected)? {
+                return Ok((self.pushed(record), Some(seen)));
             }
         }
         let plan = (o.collision_check && self.memory.stirs_in_a_row < o.max_stirs)
@@ -578,7 +594,7 @@ impl<'a, W: PickWorld> Run<'a, W> {
         seen: &Observation,
         ranking: &Ranking,
         blocked: usize,
-        plan: GraspPlan,
+        plan: &GraspPlan,
         model: ObstacleModel,
         times: CycleTimes,
     ) -> Result<Attempt, CycleError> {
@@ -600,7 +616,7 @@ impl<'a, W: PickWorld> Run<'a, W> {
             },
             times,
         };
-        let (outcome, closed_empty, motion_s) = self.execute_pick(&plan, &seen.targets)?;
+        let (outcome, closed_empty, motion_s) = self.execute_pick(plan, &seen.targets)?;
         match &outcome {
             Outcome::Picked { .. } => self.memory.pick_held(),
             Outcome::Failed { .. } => self.memory.pick_failed(

@@ -4,13 +4,12 @@
 //! (`sim::pick_cell::run_trial`); any [`PickWorld`] can be run.
 
 use super::arm::{ArmError, CellArm};
-use super::cycle::{CycleError, CycleStep, Run};
+use super::cycle::{CycleError, CycleStep, Run, Setup};
 use super::report::{Decision, LeftSpring, RunEnd, RunReport, TrialReport};
 use super::world::{PickWorld, WorldError};
-use crate::params::Params;
 use crate::robot::RobotError;
-use crate::vision::{Detections, Pipeline, VisionError};
-use crate::workcell::{CellFrame, PartBox};
+use crate::vision::{Detections, VisionError};
+use crate::workcell::PartBox;
 use image::GrayImage;
 
 pub use super::options::{DEFAULT_MAX_STIRS, STIR_MAX_FORCE_N, TrialOptions};
@@ -70,30 +69,24 @@ impl From<CycleError> for TrialError {
 }
 
 /// Runs one pile: cycles on `world` (a freshly poured pile, which took `pour_s` to pour) with
-/// the arm of `options` until the run ends; `progress` sees every cycle.
+/// `setup` and the arm its options name, until the run ends; `progress` sees every cycle.
 ///
 /// # Errors
 /// [`TrialError`] when detection fails or the arm refuses a valid request.
-#[allow(clippy::too_many_arguments)]
 pub fn run_once<W: PickWorld>(
     world: W,
     pour_s: f64,
-    pipeline: &Pipeline,
-    params: &Params,
-    part_box: &PartBox,
-    frame: CellFrame,
-    options: &TrialOptions,
+    setup: Setup<'_>,
     seed: u64,
     mut progress: impl FnMut(&CycleView<'_>) -> Result<Step, TrialError>,
 ) -> Result<RunReport, TrialError> {
+    let (part_box, options) = (setup.part_box, setup.options);
     let offset = world.robot_from_cell().translation_mm;
     let arm = match &options.robot_address {
         None => CellArm::simulated(part_box, &offset, options.override_percent)?,
         Some(addr) => CellArm::melfa(part_box, &offset, addr, options.override_percent)?,
     };
-    let mut run = Run::new(
-        world, &arm, pipeline, params, part_box, frame, options, seed,
-    );
+    let mut run = Run::new(world, &arm, setup, seed);
     let end = loop {
         let (step, seen) = run.step()?;
         let decision = match step {
@@ -169,31 +162,17 @@ fn report<W: PickWorld>(
 ///
 /// # Errors
 /// As [`run_once`].
-#[allow(clippy::too_many_arguments)]
 pub fn run<W: PickWorld>(
-    pipeline: &Pipeline,
-    params: &Params,
-    part_box: &PartBox,
-    frame: CellFrame,
-    options: &TrialOptions,
+    setup: Setup<'_>,
     mut pour: impl FnMut(u64) -> (W, f64),
     mut progress: impl FnMut(usize, &CycleView<'_>) -> Result<Step, TrialError>,
 ) -> Result<TrialReport, TrialError> {
+    let options = setup.options;
     let mut runs = Vec::with_capacity(options.runs);
     for k in 0..options.runs {
         let seed = options.seed + k as u64;
         let (world, pour_s) = pour(seed);
-        let run = run_once(
-            world,
-            pour_s,
-            pipeline,
-            params,
-            part_box,
-            frame,
-            options,
-            seed,
-            |c| progress(k, c),
-        )?;
+        let run = run_once(world, pour_s, setup, seed, |c| progress(k, c))?;
         let stopped = run.end == RunEnd::Stopped;
         runs.push(run);
         if stopped {

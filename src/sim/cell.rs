@@ -145,13 +145,15 @@ impl Cell {
         self.part_box.validate().map_err(|e| e.within("part_box"))?;
         let l = &self.light;
         for (i, v) in l.position_mm.iter().chain(&l.target_mm).enumerate() {
-            Check::finite(
+            Check::range(
                 if i < 3 {
                     "light.position_mm"
                 } else {
                     "light.target_mm"
                 },
                 *v,
+                -1e5,
+                1e5,
             )?;
         }
         if l.position_mm == l.target_mm {
@@ -167,18 +169,18 @@ impl Cell {
             89.0,
         )?;
         Check::range("light.falloff_deg", l.falloff_deg, 0.0, 89.0)?;
-        Check::non_negative("light.intensity", l.intensity)?;
-        Check::non_negative("light.ambient", l.ambient)?;
+        Check::non_negative_at_most("light.intensity", l.intensity, 1e3)?;
+        Check::non_negative_at_most("light.ambient", l.ambient, 1.0)?;
         Check::range("steel.roughness", self.steel.roughness, 0.005, 1.0)?;
         Check::range("steel.f0", self.steel.f0, 0.0, 1.0)?;
         Check::range("steel.diffuse_albedo", self.steel.diffuse_albedo, 0.0, 1.0)?;
         let s = &self.sensor;
-        Check::positive("sensor.exposure", s.exposure)?;
+        Check::positive_at_most("sensor.exposure", s.exposure, 1e3)?;
         Check::range("sensor.gamma", s.gamma, 0.2, 5.0)?;
-        Check::non_negative("sensor.read_noise", s.read_noise)?;
-        Check::non_negative("sensor.shot_noise", s.shot_noise)?;
-        Check::non_negative("sensor.bloom_strength", s.bloom_strength)?;
-        Check::positive("sensor.bloom_sigma_px", s.bloom_sigma_px)?;
+        Check::non_negative_at_most("sensor.read_noise", s.read_noise, 255.0)?;
+        Check::non_negative_at_most("sensor.shot_noise", s.shot_noise, 255.0)?;
+        Check::non_negative_at_most("sensor.bloom_strength", s.bloom_strength, 100.0)?;
+        Check::positive_at_most("sensor.bloom_sigma_px", s.bloom_sigma_px, 50.0)?;
         if !(4..=256).contains(&self.render.segments_per_turn) {
             return Err(FieldError {
                 field: "render.segments_per_turn".to_owned(),

@@ -4,6 +4,9 @@
 use crate::config::{Check, FieldError};
 use serde::{Deserialize, Serialize};
 
+/// The largest size or distance of the gripper's settings, mm: more than any arm carries.
+pub const MAX_GRIPPER_MM: f64 = 1000.0;
+
 /// The gripper and the search for a collision-free approach.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -95,28 +98,52 @@ impl GripperConfig {
     /// # Errors
     /// The first field with a bad value.
     pub fn validate(&self) -> Result<(), FieldError> {
-        Check::positive("finger_width_mm", self.finger_width_mm)?;
-        Check::positive("finger_thickness_mm", self.finger_thickness_mm)?;
-        Check::positive("finger_length_mm", self.finger_length_mm)?;
-        Check::positive("max_opening_mm", self.max_opening_mm)?;
-        Check::non_negative("approach_clearance_mm", self.approach_clearance_mm)?;
-        Check::non_negative("tip_depth_mm", self.tip_depth_mm)?;
+        Check::positive_at_most("finger_width_mm", self.finger_width_mm, MAX_GRIPPER_MM)?;
+        Check::positive_at_most(
+            "finger_thickness_mm",
+            self.finger_thickness_mm,
+            MAX_GRIPPER_MM,
+        )?;
+        Check::positive_at_most("finger_length_mm", self.finger_length_mm, MAX_GRIPPER_MM)?;
+        Check::positive_at_most("max_opening_mm", self.max_opening_mm, MAX_GRIPPER_MM)?;
+        Check::non_negative_at_most(
+            "approach_clearance_mm",
+            self.approach_clearance_mm,
+            MAX_GRIPPER_MM,
+        )?;
+        Check::non_negative_at_most("tip_depth_mm", self.tip_depth_mm, MAX_GRIPPER_MM)?;
         for (i, v) in self.palm_size_mm.iter().enumerate() {
-            Check::positive(&format!("palm_size_mm[{i}]"), *v)?;
+            Check::positive_at_most(&format!("palm_size_mm[{i}]"), *v, MAX_GRIPPER_MM)?;
         }
-        Check::non_negative("approach_distance_mm", self.approach_distance_mm)?;
-        Check::non_negative("lift_height_mm", self.lift_height_mm)?;
-        Check::non_negative("min_clearance_mm", self.min_clearance_mm)?;
-        Check::non_negative("enough_clearance_mm", self.enough_clearance_mm)?;
+        Check::non_negative_at_most(
+            "approach_distance_mm",
+            self.approach_distance_mm,
+            MAX_GRIPPER_MM,
+        )?;
+        Check::non_negative_at_most("lift_height_mm", self.lift_height_mm, MAX_GRIPPER_MM)?;
+        Check::non_negative_at_most("min_clearance_mm", self.min_clearance_mm, MAX_GRIPPER_MM)?;
+        Check::non_negative_at_most(
+            "enough_clearance_mm",
+            self.enough_clearance_mm,
+            MAX_GRIPPER_MM,
+        )?;
         Check::range("max_tilt_deg", self.max_tilt_deg, 0.0, 80.0)?;
         Check::range("tilt_step_deg", self.tilt_step_deg, 1.0, 90.0)?;
         Check::range("yaw_step_deg", self.yaw_step_deg, 1.0, 180.0)?;
-        Check::non_negative("axis_shift_mm", self.axis_shift_mm)?;
-        Check::non_negative("end_margin_mm", self.end_margin_mm)?;
+        Check::non_negative_at_most("axis_shift_mm", self.axis_shift_mm, MAX_GRIPPER_MM)?;
+        Check::non_negative_at_most("end_margin_mm", self.end_margin_mm, MAX_GRIPPER_MM)?;
         Check::range("max_misalignment_deg", self.max_misalignment_deg, 0.0, 90.0)?;
-        Check::non_negative("min_hold_depth_mm", self.min_hold_depth_mm)?;
-        Check::non_negative("min_hold_length_mm", self.min_hold_length_mm)?;
-        Check::non_negative("guard_close_within_mm", self.guard_close_within_mm)?;
+        Check::non_negative_at_most("min_hold_depth_mm", self.min_hold_depth_mm, MAX_GRIPPER_MM)?;
+        Check::non_negative_at_most(
+            "min_hold_length_mm",
+            self.min_hold_length_mm,
+            MAX_GRIPPER_MM,
+        )?;
+        Check::non_negative_at_most(
+            "guard_close_within_mm",
+            self.guard_close_within_mm,
+            MAX_GRIPPER_MM,
+        )?;
         if self.tip_depth_mm >= self.finger_length_mm {
             return Err(FieldError {
                 field: "tip_depth_mm".to_owned(),

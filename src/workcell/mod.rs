@@ -25,18 +25,22 @@ pub struct PartBox {
     pub albedo: f64,
 }
 
+/// The largest size of a part box, and the farthest its centre may lie from the camera's
+/// axis, mm.
+pub const MAX_BOX_MM: f64 = 5000.0;
+
 impl PartBox {
     /// Checks that the box has a size, walls and an albedo in range.
     ///
     /// # Errors
     /// A [`FieldError`] naming the field.
     pub fn validate(&self) -> Result<(), FieldError> {
-        Check::positive("inner_size_mm[0]", self.inner_size_mm[0])?;
-        Check::positive("inner_size_mm[1]", self.inner_size_mm[1])?;
-        Check::non_negative("wall_height_mm", self.wall_height_mm)?;
-        Check::positive("wall_thickness_mm", self.wall_thickness_mm)?;
-        Check::finite("center_mm[0]", self.center_mm[0])?;
-        Check::finite("center_mm[1]", self.center_mm[1])?;
+        Check::positive_at_most("inner_size_mm[0]", self.inner_size_mm[0], MAX_BOX_MM)?;
+        Check::positive_at_most("inner_size_mm[1]", self.inner_size_mm[1], MAX_BOX_MM)?;
+        Check::non_negative_at_most("wall_height_mm", self.wall_height_mm, MAX_BOX_MM)?;
+        Check::positive_at_most("wall_thickness_mm", self.wall_thickness_mm, MAX_BOX_MM)?;
+        Check::range("center_mm[0]", self.center_mm[0], -MAX_BOX_MM, MAX_BOX_MM)?;
+        Check::range("center_mm[1]", self.center_mm[1], -MAX_BOX_MM, MAX_BOX_MM)?;
         Check::range("albedo", self.albedo, 0.0, 1.0)?;
         Ok(())
     }

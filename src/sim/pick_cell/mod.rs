@@ -12,6 +12,7 @@ use super::render::{Scene, SpringPose, render_pair};
 use crate::calib::StereoRig;
 use crate::params::Params;
 use crate::pick::arm::CellArm;
+use crate::pick::cycle::Setup;
 use crate::pick::geometry::{
     GripperPart, ObstacleKind, Placed, RobotFromCell, ToolFrame, box_obstacles, clearance,
     swept_gripper,
@@ -666,12 +667,15 @@ pub fn run_trial(
 ) -> Result<TrialReport, TrialError> {
     let pipeline = Pipeline::new(rig, params.vision.clone())?;
     let frame = CellFrame::new(rig, &cell.part_box);
-    trial::run(
-        &pipeline,
+    let setup = Setup {
+        pipeline: &pipeline,
         params,
-        &cell.part_box,
+        part_box: &cell.part_box,
         frame,
         options,
+    };
+    trial::run(
+        setup,
         |seed| pour(rig, cell, params, options.springs, seed),
         progress,
     )
