@@ -1,5 +1,4 @@
-//! CLI handler for the robot: `coilpick robot-emu` (the MELFA R3 emulator backed by the
-//! simulated arm). Kept out of `main.rs` so that file stays a short dispatcher.
+//! `coilpick robot-emu`: the MELFA R3 emulator backed by the simulated arm.
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -26,7 +25,7 @@ pub struct RobotEmuArgs {
 }
 
 /// Runs the emulator until the process is interrupted.
-pub fn robot_emu(args: &RobotEmuArgs) -> Result<()> {
+pub fn run(args: &RobotEmuArgs) -> Result<()> {
     anyhow::ensure!(
         args.speed_mm_s.is_finite() && args.speed_mm_s > 0.0,
         "--speed-mm-s must be a positive number, got {}",

@@ -1,5 +1,7 @@
 //! `coilpick trial`: the paper's 45-spring bin-picking experiment in the simulated cell.
 
+use crate::output::write_stdout;
+use crate::setup::load_cell;
 use anyhow::{Context, Result};
 use clap::Args;
 use coilpick::calib::{self, StereoRig};
@@ -7,7 +9,6 @@ use coilpick::params::Params;
 use coilpick::pick::report::{Decision, Outcome};
 use coilpick::pick::session::SessionWriter;
 use coilpick::pick::trial::{Step, TrialOptions};
-use coilpick::sim::Cell;
 use std::path::PathBuf;
 
 /// Arguments of `coilpick trial`.
@@ -117,10 +118,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
     if args.unguarded {
         params.gripper.guarded_descent = false;
     }
-    let cell = match &args.cell {
-        Some(path) => Cell::load(path)?,
-        None => Cell::paper(),
-    };
+    let cell = load_cell(args.cell.as_ref())?;
     let options = TrialOptions {
         springs: args.springs,
         runs: args.runs,
@@ -238,9 +236,9 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         eprintln!("coilpick trial: wrote {}", path.display());
     }
     if args.json {
-        super::write_stdout(&serde_json::to_string_pretty(&report)?)?;
+        write_stdout(&serde_json::to_string_pretty(&report)?)?;
     } else {
-        super::write_stdout(report.table().trim_end())?;
+        write_stdout(report.table().trim_end())?;
     }
     Ok(())
 }

@@ -1,13 +1,70 @@
-//! CLI handlers for calibration: `coilpick calibrate` (stereo, from chessboard pairs) and
-//! `coilpick calib robot` (camera to robot from point pairs). Kept out of `main.rs` so that
-//! file stays a short dispatcher.
+//! The calibration commands: `coilpick calib import | show | robot` (OpenCV files, a rig's
+//! rectified geometry, camera to robot from point pairs), `coilpick calibrate` (stereo, from
+//! chessboard pairs) and `coilpick defaults` (the built-in files written out).
 
+use crate::output::write_stdout;
 use anyhow::{Context, Result};
-use clap::Args;
+use clap::{Args, Subcommand};
 use coilpick::calib::chessboard::{Board, CalibrationOptions, CalibrationReport, calibrate_pairs};
-use coilpick::calib::{self, hand_eye};
+use coilpick::calib::{self, StereoRig, hand_eye};
+use coilpick::params::Params;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// `coilpick calib`.
+#[derive(Subcommand)]
+pub enum CalibCommand {
+    /// Import OpenCV's stereo_calib output (intrinsics.yml with M1 D1 M2 D2, extrinsics.yml
+    /// with R T) into a coilpick calibration file.
+    Import(ImportArgs),
+    /// Check a calibration file and print its rectified geometry.
+    Show {
+        /// The calibration file.
+        file: PathBuf,
+    },
+    /// Fit robot_from_camera to points measured in both frames and store it in the file.
+    Robot(RobotArgs),
+}
+
+/// `coilpick calib import`.
+#[derive(Args)]
+pub struct ImportArgs {
+    /// intrinsics.yml written by OpenCV.
+    #[arg(long)]
+    intrinsics: PathBuf,
+    /// extrinsics.yml written by OpenCV.
+    #[arg(long)]
+    extrinsics: PathBuf,
+    /// Image size as WIDTHxHEIGHT (OpenCV's files do not store it).
+    #[arg(long, value_parser = parse_size)]
+    image_size: [u32; 2],
+    /// Millimetres per unit of T (the square size stereo_calib was given; its default is 1).
+    #[arg(long, default_value_t = 1.0)]
+    mm_per_unit: f64,
+    /// Distance from the left camera to the bin floor, mm.
+    #[arg(long)]
+    floor_mm: f64,
+    /// Name of the rig.
+    #[arg(long, default_value = "imported")]
+    name: String,
+    /// Output calibration file.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `coilpick defaults`.
+#[derive(Args)]
+pub struct DefaultsArgs {
+    /// Output calibration file.
+    #[arg(long, default_value = "calib/paper-env-a.json")]
+    calib: PathBuf,
+    /// Output preset file.
+    #[arg(long, default_value = "presets/paper-spring.json")]
+    preset: PathBuf,
+    /// Output cell file of the simulated cell.
+    #[arg(long, default_value = "cells/paper-cell.json")]
+    cell: PathBuf,
+}
 
 /// `coilpick calibrate`.
 #[derive(Args)]
@@ -58,6 +115,77 @@ pub struct RobotArgs {
     /// Print the fit as JSON.
     #[arg(long)]
     json: bool,
+}
+
+fn parse_size(text: &str) -> Result<[u32; 2], String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{text}` is not WIDTHxHEIGHT"))?;
+    let w = w
+        .trim()
+        .parse::<u32>()
+        .map_err(|e| format!("width `{w}`: {e}"))?;
+    let h = h
+        .trim()
+        .parse::<u32>()
+        .map_err(|e| format!("height `{h}`: {e}"))?;
+    if w == 0 || h == 0 {
+        return Err("width and height must be positive".to_owned());
+    }
+    Ok([w, h])
+}
+
+/// Runs `coilpick defaults`.
+pub fn write_defaults(args: &DefaultsArgs) -> Result<()> {
+    calib::save_rig(&StereoRig::paper_env_a(), &args.calib)?;
+    Params::paper().save(&args.preset)?;
+    coilpick::sim::Cell::paper().save(&args.cell)?;
+    write_stdout(&format!(
+        "wrote {}, {} and {}",
+        args.calib.display(),
+        args.preset.display(),
+        args.cell.display()
+    ))
+}
+
+/// Runs `coilpick calib import`, `show` or `robot`.
+pub fn run(cmd: &CalibCommand) -> Result<()> {
+    match cmd {
+        CalibCommand::Import(a) => {
+            let options = calib::ImportOptions {
+                name: a.name.clone(),
+                image_size: a.image_size,
+                mm_per_unit: a.mm_per_unit,
+                floor_distance_mm: a.floor_mm,
+            };
+            let rig = calib::import_opencv_yaml(&a.intrinsics, &a.extrinsics, &options)?;
+            calib::save_rig(&rig, &a.out)?;
+            write_stdout(&format!(
+                "wrote {} (ideal rig: {})",
+                a.out.display(),
+                rig.is_ideal()
+            ))
+        }
+        CalibCommand::Show { file } => {
+            let rig = calib::load_rig(file)?;
+            let rect = calib::RectifiedRig::new(&rig)?;
+            write_stdout(&format!(
+                "{}: {}x{}, rectified focal {:.2} px, baseline {:.3} mm, floor at {:.1} mm, {}",
+                file.display(),
+                rig.image_size[0],
+                rig.image_size[1],
+                rect.focal_px,
+                rect.baseline_mm,
+                rig.reference_plane.distance_mm,
+                if rect.is_identity() {
+                    "ideal (no rectification)"
+                } else {
+                    "rectified with OpenCV"
+                }
+            ))
+        }
+        CalibCommand::Robot(a) => robot(a),
+    }
 }
 
 fn parse_board(text: &str) -> Result<[u32; 2], String> {
@@ -227,18 +355,18 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
             yaml,
             report: &cal.report,
         };
-        return crate::write_stdout(&serde_json::to_string_pretty(&out)?);
+        return write_stdout(&serde_json::to_string_pretty(&out)?);
     }
     let mut text = report_text(&cal.report);
     let _ = write!(text, "\nwrote {}", args.out.display());
     if let Some([i, e]) = &yaml {
         let _ = write!(text, ", {} and {}", i.display(), e.display());
     }
-    crate::write_stdout(&text)
+    write_stdout(&text)
 }
 
 /// Runs `coilpick calib robot`.
-pub fn robot(args: &RobotArgs) -> Result<()> {
+fn robot(args: &RobotArgs) -> Result<()> {
     let mut rig = calib::load_rig(&args.calib)?;
     let pairs = hand_eye::load_point_pairs(&args.points)?;
     let fit = hand_eye::fit_robot_from_camera(&pairs)
@@ -252,7 +380,7 @@ pub fn robot(args: &RobotArgs) -> Result<()> {
             "points": args.points,
             "robot_from_camera": fit.transform,
         });
-        return crate::write_stdout(&serde_json::to_string_pretty(&value)?);
+        return write_stdout(&serde_json::to_string_pretty(&value)?);
     }
     let mut s = String::new();
     let _ = writeln!(
@@ -299,7 +427,7 @@ pub fn robot(args: &RobotArgs) -> Result<()> {
         fit.max_mm,
         out.display()
     );
-    crate::write_stdout(&s)
+    write_stdout(&s)
 }
 
 #[cfg(test)]
