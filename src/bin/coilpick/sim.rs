@@ -6,7 +6,7 @@ use crate::setup::{RigArgs, load_cell, load_rig_and_params};
 use anyhow::{Context, Result};
 use clap::Args;
 use coilpick::sim::sketch;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// `coilpick sketch`.
 #[derive(Args)]
@@ -97,31 +97,6 @@ pub fn sketch(args: &SketchArgs) -> Result<()> {
     ))
 }
 
-/// Writes a rendered scene as `coilpick sim` does: `dir/left.png`, `dir/right.png` and
-/// `dir/truth.json`, creating `dir`.
-pub fn write_scene(dir: &Path, rendered: &coilpick::sim::scene::Rendered) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("{}: cannot create folder", dir.display()))?;
-    for (name, image) in [("left.png", &rendered.left), ("right.png", &rendered.right)] {
-        let path = dir.join(name);
-        let mut bytes = Vec::new();
-        image
-            .write_to(
-                &mut std::io::Cursor::new(&mut bytes),
-                image::ImageFormat::Png,
-            )
-            .with_context(|| format!("{}: cannot encode", path.display()))?;
-        coilpick::fsutil::write_atomically(&path, &bytes)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
-    }
-    let path = dir.join("truth.json");
-    coilpick::fsutil::write_atomically(
-        &path,
-        coilpick::fsutil::pretty_json(&rendered.truth)?.as_bytes(),
-    )
-    .with_context(|| format!("{}: cannot write", path.display()))
-}
-
 /// Runs `coilpick sim`.
 pub fn run(args: &SimArgs) -> Result<()> {
     use coilpick::sim::scene;
@@ -175,7 +150,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         kind,
         args.seed,
     )?;
-    write_scene(&args.out, &rendered)?;
+    coilpick::eval::experiment::save_scene(&args.out, &rendered)?;
     write_stdout(&format!(
         "wrote {} ({} springs): rendered in {:.2} s, truth in {:.2} s{settle_note}",
         args.out.display(),

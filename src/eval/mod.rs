@@ -1,5 +1,8 @@
 //! Judging detections against the ground truth of simulated scenes: recall, precision and the
-//! errors of height, horizontal position, axis and theta (per paper category).
+//! errors of height, horizontal position, axis and theta (per paper category). [`experiment`]
+//! runs the whole experiment: scenes generated or read, detected, judged and summed up.
+
+pub mod experiment;
 
 use crate::sim::scene::SpringTruth;
 use crate::vision::{Detections, Spring};
