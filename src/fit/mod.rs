@@ -6,10 +6,13 @@
 //! depth. Equation (8) adds `a phi + b d_p + c`, so the fit solves
 //! `target - d_p = a phi + b d_p + c`; optionally also `e sin^2 phi` and the tilt terms
 //! `g sin^2 theta + h sin^2 theta sin^2 phi` (beyond the paper, see
-//! `PoseConfig::parallax_e_px` and `parallax_g_px`).
+//! `PoseConfig::parallax_e_px` and `parallax_g_px`). [`report`] fits measured samples and
+//! checks the fit as `coilpick fit` reports it.
 
+pub mod report;
 mod samples;
 
+pub use report::{CheckFileError, FitReport, apply_to_preset, check_on_file, fit_samples};
 pub use samples::{
     FOCAL_BASELINE_COLUMN, MeasuredSample, SAMPLE_COLUMNS, THETA_COLUMN, load_samples, save_samples,
 };
