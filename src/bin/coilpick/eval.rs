@@ -1,7 +1,7 @@
 //! `coilpick eval`: detection judged against the truth of simulated scenes.
 
 use crate::output::write_stdout;
-use crate::setup::{RigArgs, load_cell, load_rig_and_params};
+use crate::setup::{PILE_SPRINGS, RigArgs, load_cell, load_rig_and_params};
 use anyhow::{Result, bail};
 use clap::Args;
 use coilpick::eval::experiment::{Experiment, ReadPair, Scenes};
@@ -20,7 +20,7 @@ pub struct EvalArgs {
     #[arg(long)]
     singles: Option<usize>,
     /// Springs per generated pile.
-    #[arg(long, default_value_t = 45)]
+    #[arg(long, default_value_t = PILE_SPRINGS)]
     springs: usize,
     /// Seed of the first generated scene (the others follow).
     #[arg(long, default_value_t = 1)]

@@ -5,8 +5,12 @@ use anyhow::Result;
 use clap::Args;
 use coilpick::calib::{self, StereoRig};
 use coilpick::params::Params;
+use coilpick::pick::trial::TrialOptions;
 use coilpick::sim::Cell;
 use std::path::PathBuf;
+
+/// Springs in a generated pile unless told otherwise: the paper's pile, as a trial pours it.
+pub const PILE_SPRINGS: usize = TrialOptions::DEFAULT.springs;
 
 /// `--calib` and `--preset`.
 #[derive(Args)]

@@ -2,7 +2,7 @@
 //! schematic drawing of springs at known poses).
 
 use crate::output::write_stdout;
-use crate::setup::{RigArgs, load_cell, load_rig_and_params};
+use crate::setup::{PILE_SPRINGS, RigArgs, load_cell, load_rig_and_params};
 use anyhow::{Context, Result};
 use clap::Args;
 use coilpick::sim::sketch;
@@ -12,7 +12,7 @@ use std::path::PathBuf;
 #[derive(Args)]
 pub struct SketchArgs {
     /// Number of springs.
-    #[arg(long, default_value_t = 45)]
+    #[arg(long, default_value_t = PILE_SPRINGS)]
     springs: usize,
     /// Random seed of the pile and the noise.
     #[arg(long, default_value_t = 1)]
@@ -28,7 +28,7 @@ pub struct SketchArgs {
 #[derive(Args)]
 pub struct SimArgs {
     /// Number of springs in the pile.
-    #[arg(long, default_value_t = 45)]
+    #[arg(long, default_value_t = PILE_SPRINGS)]
     springs: usize,
     /// Random seed of the pile, the spin of the springs and the sensor noise.
     #[arg(long, default_value_t = 1)]

@@ -6,22 +6,26 @@ use anyhow::{Context, Result};
 use clap::Args;
 use coilpick::calib::{self, StereoRig};
 use coilpick::params::Params;
-use coilpick::pick::report::{Decision, Outcome};
+use coilpick::pick::push::StirKind;
+use coilpick::pick::report::{Attempt, Decision, Outcome, StirRecord, TrialReport};
 use coilpick::pick::session::SessionWriter;
-use coilpick::pick::trial::{Step, TrialOptions};
-use std::path::PathBuf;
+use coilpick::pick::trial::{STIR_MAX_FORCE_N, Step, TrialOptions};
+use std::path::{Path, PathBuf};
+
+/// The trial's defaults, which the arguments' defaults are.
+const DEFAULT: TrialOptions = TrialOptions::DEFAULT;
 
 /// Arguments of `coilpick trial`.
 #[derive(Args)]
 pub struct TrialArgs {
     /// Springs poured into the box per run.
-    #[arg(long, default_value_t = 45)]
+    #[arg(long, default_value_t = DEFAULT.springs)]
     springs: usize,
     /// Runs (piles).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = DEFAULT.runs)]
     runs: usize,
     /// Seed of the first pile (run k uses seed + k).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = DEFAULT.seed)]
     seed: u64,
     /// Use the paper's straight-down grasp without checking for collisions.
     #[arg(long)]
@@ -44,19 +48,19 @@ pub struct TrialArgs {
     #[arg(long)]
     no_last_resort: bool,
     /// A run stops after this many failed picks in a row.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = DEFAULT.max_consecutive_failures)]
     max_failures: usize,
     /// A place where grasps failed is tried at most this many times in a run.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = DEFAULT.max_tries_per_place)]
     max_tries_per_place: usize,
     /// When nothing detected can be grasped, or after `--max-failures` failed picks in a row,
     /// stir the pile with the closed gripper up to this many times in a row (0: never, as the
     /// paper); a pick that holds resets the count.
-    #[arg(long, default_value_t = coilpick::pick::trial::DEFAULT_MAX_STIRS)]
+    #[arg(long, default_value_t = DEFAULT.max_stirs)]
     max_stirs: usize,
     /// The largest force the arm stirs the pile with, N; where the pile holds the gripper
     /// back harder it rises over the jam.
-    #[arg(long, default_value_t = coilpick::pick::trial::STIR_MAX_FORCE_N)]
+    #[arg(long, default_value_t = DEFAULT.stir_max_force_n.unwrap_or(STIR_MAX_FORCE_N))]
     stir_force: f64,
     /// Stir as hard as it takes (a kinematic tool), as before the force limit: the gripper
     /// can squeeze springs into each other against the walls.
@@ -70,7 +74,7 @@ pub struct TrialArgs {
     /// Try detections with a confidence under this (few of their highlights paired), and
     /// those that could only float, only once `--max-stirs` stirs in a row brought nothing
     /// else within reach (0: only the floating ones wait).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = DEFAULT.min_confidence)]
     min_confidence: f64,
     /// Descend unguarded, as the paper's arm: through whatever is in the way instead of
     /// stopping at the first contact (the preset's `gripper.guarded_descent`).
@@ -119,24 +123,7 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         params.gripper.guarded_descent = false;
     }
     let cell = load_cell(args.cell.as_ref())?;
-    let options = TrialOptions {
-        springs: args.springs,
-        runs: args.runs,
-        seed: args.seed,
-        collision_check: !args.no_collision_check,
-        highlight_points: !args.no_highlight_points,
-        dense_surface: !args.no_dense_surface,
-        fallback: args.fallback,
-        last_resort: !args.no_last_resort,
-        robot_address: args.robot.clone(),
-        max_consecutive_failures: args.max_failures.max(1),
-        max_tries_per_place: args.max_tries_per_place.max(1),
-        max_stirs: args.max_stirs,
-        stir_max_force_n: (!args.kinematic_stir).then_some(args.stir_force.max(0.1)),
-        nudge: !args.no_nudge,
-        min_confidence: args.min_confidence,
-        ..TrialOptions::default()
-    };
+    let options = options(args);
     eprintln!(
         "coilpick trial: {} runs of {} springs, seeds {}..{}, collision check {}",
         options.runs,
@@ -154,69 +141,9 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         if let Some(rec) = recorder.as_mut() {
             rec.record(run + 1, c.left, c.right, c.detections, &c.decision)?;
         }
-        if !verbose {
-            return Ok(Step::Continue);
+        if verbose {
+            eprintln!("{}", describe(run + 1, &c.decision));
         }
-        let a = match c.decision {
-            Decision::Pick(a) => a,
-            Decision::Stir(s) => {
-                let p = &s.plan;
-                eprintln!(
-                    "run {} | {:2} in box | {} from ({:.0}, {:.0}) to ({:.0}, {:.0}) mm, \
-                     fingertips {:.0} mm above the floor (entered at {:.0}) | {} | \
-                     pushed up to {:.1} N, rose up to {:.0} mm over jams{} | physics {:.1} s",
-                    run + 1,
-                    s.springs_in_box,
-                    match p.kind {
-                        coilpick::pick::push::StirKind::Sweep => "STIR",
-                        coilpick::pick::push::StirKind::Nudge => "NUDGE",
-                        coilpick::pick::push::StirKind::Slide => "SLIDE",
-                    },
-                    p.start_mm[0],
-                    p.start_mm[1],
-                    p.end_mm[0],
-                    p.end_mm[1],
-                    p.tip_height_mm,
-                    p.entry_tip_mm,
-                    s.why,
-                    s.peak_force_n,
-                    s.max_lift_mm,
-                    if s.stalled { ", stopped on a jam" } else { "" },
-                    s.physics_s
-                );
-                return Ok(Step::Continue);
-            }
-        };
-        let what = match &a.outcome {
-            Outcome::Picked { spring } => format!("picked spring {spring}"),
-            Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),
-        };
-        eprintln!(
-            "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {}, confidence {:.2}{}{} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
-            run + 1,
-            a.springs_in_box,
-            a.detected,
-            a.blocked,
-            a.model,
-            a.detection,
-            a.grasp_mm[0],
-            a.grasp_mm[1],
-            a.grasp_mm[2],
-            a.tilt_deg,
-            a.clearance_mm
-                .map_or_else(|| "-".to_owned(), |c| format!("{c:.1} mm")),
-            a.confidence,
-            if a.resting { "" } else { ", floating" },
-            a.surface.map_or_else(String::new, |e| format!(
-                ", surface {} on / {} through",
-                e.on, e.through
-            )),
-            what,
-            a.times.render_s,
-            a.times.detect_s,
-            a.times.plan_s,
-            a.times.motion_s
-        );
         Ok(Step::Continue)
     })?;
     if let Some(rec) = &recorder {
@@ -227,18 +154,115 @@ pub fn run(args: &TrialArgs) -> Result<()> {
         );
     }
     if let Some(path) = &args.plot {
-        let img = coilpick::pick::plot::fig22(&report);
-        let mut png = Vec::new();
-        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .context("encoding the plot")?;
-        coilpick::fsutil::write_atomically(path, &png)
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_plot(&report, path)?;
         eprintln!("coilpick trial: wrote {}", path.display());
     }
     if args.json {
-        write_stdout(&serde_json::to_string_pretty(&report)?)?;
+        write_stdout(&serde_json::to_string_pretty(&report)?)
     } else {
-        write_stdout(report.table().trim_end())?;
+        write_stdout(report.table().trim_end())
     }
-    Ok(())
+}
+
+/// The trial's options from the arguments (counts of at least 1, a stir force of at least
+/// 0.1 N), the rest [`TrialOptions::DEFAULT`].
+fn options(args: &TrialArgs) -> TrialOptions {
+    TrialOptions {
+        springs: args.springs,
+        runs: args.runs,
+        seed: args.seed,
+        collision_check: !args.no_collision_check,
+        highlight_points: !args.no_highlight_points,
+        dense_surface: !args.no_dense_surface,
+        fallback: args.fallback,
+        last_resort: !args.no_last_resort,
+        robot_address: args.robot.clone(),
+        max_consecutive_failures: args.max_failures.max(1),
+        max_tries_per_place: args.max_tries_per_place.max(1),
+        max_stirs: args.max_stirs,
+        stir_max_force_n: (!args.kinematic_stir).then_some(args.stir_force.max(0.1)),
+        nudge: !args.no_nudge,
+        min_confidence: args.min_confidence,
+        ..TrialOptions::DEFAULT
+    }
+}
+
+/// Fig. 22 of the report as a PNG file.
+fn write_plot(report: &TrialReport, path: &Path) -> Result<()> {
+    let img = coilpick::pick::plot::fig22(report);
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .context("encoding the plot")?;
+    coilpick::fsutil::write_atomically(path, &png)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// The `--verbose` line of a cycle of run `run` (1-based).
+fn describe(run: usize, decision: &Decision<'_>) -> String {
+    match decision {
+        Decision::Pick(a) => describe_attempt(run, a),
+        Decision::Stir(s) => describe_stir(run, s),
+    }
+}
+
+/// A stir, nudge or slide: its path, why, the force and the time the physics took.
+fn describe_stir(run: usize, s: &StirRecord) -> String {
+    let p = &s.plan;
+    format!(
+        "run {} | {:2} in box | {} from ({:.0}, {:.0}) to ({:.0}, {:.0}) mm, \
+         fingertips {:.0} mm above the floor (entered at {:.0}) | {} | \
+         pushed up to {:.1} N, rose up to {:.0} mm over jams{} | physics {:.1} s",
+        run,
+        s.springs_in_box,
+        match p.kind {
+            StirKind::Sweep => "STIR",
+            StirKind::Nudge => "NUDGE",
+            StirKind::Slide => "SLIDE",
+        },
+        p.start_mm[0],
+        p.start_mm[1],
+        p.end_mm[0],
+        p.end_mm[1],
+        p.tip_height_mm,
+        p.entry_tip_mm,
+        s.why,
+        s.peak_force_n,
+        s.max_lift_mm,
+        if s.stalled { ", stopped on a jam" } else { "" },
+        s.physics_s
+    )
+}
+
+/// A pick attempt: what was seen, the grasp, the outcome and the times.
+fn describe_attempt(run: usize, a: &Attempt) -> String {
+    let what = match &a.outcome {
+        Outcome::Picked { spring } => format!("picked spring {spring}"),
+        Outcome::Failed { cause, detail } => format!("FAILED ({}): {detail}", cause.name()),
+    };
+    format!(
+        "run {} | {:2} in box, {:2} detected, {} blocked, {:?} | #{} at ({:.0}, {:.0}, {:.0}) mm tilt {:4.1} deg, clearance {}, confidence {:.2}{}{} | {} | render {:.2} s detect {:.2} s plan {:.3} s motion {:.2} s",
+        run,
+        a.springs_in_box,
+        a.detected,
+        a.blocked,
+        a.model,
+        a.detection,
+        a.grasp_mm[0],
+        a.grasp_mm[1],
+        a.grasp_mm[2],
+        a.tilt_deg,
+        a.clearance_mm
+            .map_or_else(|| "-".to_owned(), |c| format!("{c:.1} mm")),
+        a.confidence,
+        if a.resting { "" } else { ", floating" },
+        a.surface.map_or_else(String::new, |e| format!(
+            ", surface {} on / {} through",
+            e.on, e.through
+        )),
+        what,
+        a.times.render_s,
+        a.times.detect_s,
+        a.times.plan_s,
+        a.times.motion_s
+    )
 }
