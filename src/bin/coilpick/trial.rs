@@ -44,7 +44,7 @@ pub struct TrialArgs {
     fallback: bool,
     /// Do not try the less cautious models (half-size bodies, the highlights alone, the
     /// recognised springs alone) when stirring has brought nothing within reach
-    /// (`--max-stirs` stirs in a row): end the run there, as before.
+    /// (`--max-stirs` stirs in a row): the run ends there.
     #[arg(long)]
     no_last_resort: bool,
     /// A run stops after this many failed picks in a row.
@@ -62,8 +62,8 @@ pub struct TrialArgs {
     /// back harder it rises over the jam.
     #[arg(long, default_value_t = DEFAULT.stir_max_force_n.unwrap_or(STIR_MAX_FORCE_N))]
     stir_force: f64,
-    /// Stir as hard as it takes (a kinematic tool), as before the force limit: the gripper
-    /// can squeeze springs into each other against the walls.
+    /// Stir as hard as it takes (a kinematic tool, no force limit): the gripper can squeeze
+    /// springs into each other against the walls.
     #[arg(long, conflicts_with = "stir_force")]
     kinematic_stir: bool,
     /// Do not nudge a detected spring whose grasp a wall or neighbour blocks (press the closed
