@@ -7,10 +7,12 @@
 //! `target - d_p = a phi + b d_p + c`; optionally also `e sin^2 phi` and the tilt terms
 //! `g sin^2 theta + h sin^2 theta sin^2 phi` (beyond the paper, see
 //! `PoseConfig::parallax_e_px` and `parallax_g_px`). [`report`] fits measured samples and
-//! checks the fit as `coilpick fit` reports it.
+//! checks the fit as `coilpick fit` reports it; [`simulate`] makes samples in the simulated
+//! cell.
 
 pub mod report;
 mod samples;
+pub mod simulate;
 
 pub use report::{CheckFileError, FitReport, apply_to_preset, check_on_file, fit_samples};
 pub use samples::{
