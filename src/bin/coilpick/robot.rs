@@ -1,5 +1,4 @@
-//! CLI handler for the robot: `coilpick robot-emu` (the MELFA R3 emulator backed by the
-//! simulated arm). Kept out of `main.rs` so that file stays a short dispatcher.
+//! `coilpick robot-emu`: the MELFA R3 emulator backed by the simulated arm.
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -18,15 +17,15 @@ pub struct RobotEmuArgs {
     #[arg(long, default_value = "127.0.0.1")]
     bind: String,
     /// Cartesian speed of the simulated arm at 100 % override, mm/s.
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = SimArmConfig::default().max_speed_mm_s)]
     speed_mm_s: f64,
     /// Real seconds per simulated second (0.1 runs moves ten times faster).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = SimArmConfig::default().time_scale)]
     time_scale: f64,
 }
 
 /// Runs the emulator until the process is interrupted.
-pub fn robot_emu(args: &RobotEmuArgs) -> Result<()> {
+pub fn run(args: &RobotEmuArgs) -> Result<()> {
     anyhow::ensure!(
         args.speed_mm_s.is_finite() && args.speed_mm_s > 0.0,
         "--speed-mm-s must be a positive number, got {}",
