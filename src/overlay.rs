@@ -2,8 +2,10 @@
 //! with highlights, groups, end-face ellipses, correspondences and pose labels drawn
 //! (OpenCV's drawing functions).
 
+use crate::vision::ellipse::EndFace;
+use crate::vision::grouping::HighlightGroup;
 use crate::vision::highlights::HighlightClass;
-use crate::vision::{PipelineOutput, SideResult, SpringKind, VisionError};
+use crate::vision::{PipelineOutput, SideResult, Spring, SpringKind, VisionError};
 use image::RgbImage;
 use opencv::core::{Mat, Point, RotatedRect, Scalar, Size2f, Vector};
 use opencv::prelude::*;
@@ -104,6 +106,7 @@ pub fn render(output: &PipelineOutput) -> Result<RgbImage, VisionError> {
     render_cv(output).map_err(VisionError::opencv("drawing the overlay"))
 }
 
+/// Draws every layer of the overlay onto the two images side by side and returns it as RGB.
 fn render_cv(output: &PipelineOutput) -> opencv::Result<RgbImage> {
     let (left, right) = (&output.left, &output.right);
     let mut pair: Vector<Mat> = Vector::new();
@@ -112,115 +115,116 @@ fn render_cv(output: &PipelineOutput) -> opencv::Result<RgbImage> {
     let mut canvas = Mat::default();
     opencv::core::hconcat(&pair, &mut canvas)?;
     let width = i32::try_from(left.image.width()).unwrap_or(0);
-    let aa = opencv::imgproc::LINE_AA;
-    let white = Scalar::all(230.0);
 
     // Unmatched groups and end faces in gray.
+    let gray = Scalar::all(150.0);
     for (side, dx) in [(left, 0), (right, width)] {
         for g in &side.groups {
-            let pts: Vector<Point> = g
-                .members
-                .iter()
-                .map(|&m| pt(side.highlights.items[m].centroid_px, dx))
-                .collect();
-            let mut all: Vector<Vector<Point>> = Vector::new();
-            all.push(pts);
-            opencv::imgproc::polylines(&mut canvas, &all, false, Scalar::all(150.0), 1, aa, 0)?;
+            draw_group(&mut canvas, side, g, dx, gray, 1)?;
         }
         for f in &side.end_faces {
-            let rect = RotatedRect::new(
-                opencv::core::Point2f::new(
-                    f.center_px[0] as f32 + dx as f32,
-                    f.center_px[1] as f32,
-                ),
-                Size2f::new(2.0 * f.semi_major_px as f32, 2.0 * f.semi_minor_px as f32),
-                f.major_axis_rad.to_degrees() as f32,
-            )?;
-            opencv::imgproc::ellipse_rotated_rect(&mut canvas, rect, Scalar::all(150.0), 1, aa)?;
+            draw_end_face(&mut canvas, f, dx, gray, 1)?;
         }
     }
     // Detected springs in their own colour in both images.
     for s in &output.detections.springs {
-        let color = bgr(PALETTE[s.id % PALETTE.len()]);
-        for (side, r, dx) in [(left, &s.left, 0), (right, &s.right, width)] {
-            match s.kind {
-                SpringKind::Side => {
-                    let g = &side.groups[r.source_id];
-                    let pts: Vector<Point> = g
-                        .members
-                        .iter()
-                        .map(|&m| pt(side.highlights.items[m].centroid_px, dx))
-                        .collect();
-                    let mut all: Vector<Vector<Point>> = Vector::new();
-                    all.push(pts);
-                    opencv::imgproc::polylines(&mut canvas, &all, false, color, 2, aa, 0)?;
-                    for &m in &r.highlights {
-                        opencv::imgproc::circle(
-                            &mut canvas,
-                            pt(side.highlights.items[m].centroid_px, dx),
-                            3,
-                            color,
-                            1,
-                            aa,
-                            0,
-                        )?;
-                    }
-                }
-                SpringKind::EndFace => {
-                    let f = &side.end_faces[r.source_id];
-                    let rect = RotatedRect::new(
-                        opencv::core::Point2f::new(
-                            f.center_px[0] as f32 + dx as f32,
-                            f.center_px[1] as f32,
-                        ),
-                        Size2f::new(2.0 * f.semi_major_px as f32, 2.0 * f.semi_minor_px as f32),
-                        f.major_axis_rad.to_degrees() as f32,
-                    )?;
-                    opencv::imgproc::ellipse_rotated_rect(&mut canvas, rect, color, 2, aa)?;
+        draw_spring(&mut canvas, output, s, width)?;
+    }
+    draw_summary(&mut canvas, output)?;
+    canvas_to_rgb(&canvas)
+}
+
+/// Line type of every stroke and text of the overlay.
+const AA: i32 = opencv::imgproc::LINE_AA;
+
+/// Draws a group as the open polyline through its members' centroids, shifted right by `dx`.
+fn draw_group(
+    canvas: &mut Mat,
+    side: &SideResult,
+    group: &HighlightGroup,
+    dx: i32,
+    color: Scalar,
+    thickness: i32,
+) -> opencv::Result<()> {
+    let pts: Vector<Point> = group
+        .members
+        .iter()
+        .map(|&m| pt(side.highlights.items[m].centroid_px, dx))
+        .collect();
+    let mut all: Vector<Vector<Point>> = Vector::new();
+    all.push(pts);
+    opencv::imgproc::polylines(canvas, &all, false, color, thickness, AA, 0)
+}
+
+/// Draws an end face's fitted ellipse, shifted right by `dx`.
+fn draw_end_face(
+    canvas: &mut Mat,
+    face: &EndFace,
+    dx: i32,
+    color: Scalar,
+    thickness: i32,
+) -> opencv::Result<()> {
+    let rect = RotatedRect::new(
+        opencv::core::Point2f::new(
+            face.center_px[0] as f32 + dx as f32,
+            face.center_px[1] as f32,
+        ),
+        Size2f::new(
+            2.0 * face.semi_major_px as f32,
+            2.0 * face.semi_minor_px as f32,
+        ),
+        face.major_axis_rad.to_degrees() as f32,
+    )?;
+    opencv::imgproc::ellipse_rotated_rect(canvas, rect, color, thickness, AA)
+}
+
+/// Draws one detected spring in its palette colour: its group (with the used highlights
+/// circled) or end face and its centroid in both images, the line joining the two
+/// centroids, and its label (id, height, angles) beside the left centroid.
+fn draw_spring(
+    canvas: &mut Mat,
+    output: &PipelineOutput,
+    s: &Spring,
+    width: i32,
+) -> opencv::Result<()> {
+    let color = bgr(PALETTE[s.id % PALETTE.len()]);
+    for (side, r, dx) in [(&output.left, &s.left, 0), (&output.right, &s.right, width)] {
+        match s.kind {
+            SpringKind::Side => {
+                draw_group(canvas, side, &side.groups[r.source_id], dx, color, 2)?;
+                for &m in &r.highlights {
+                    let at = pt(side.highlights.items[m].centroid_px, dx);
+                    opencv::imgproc::circle(canvas, at, 3, color, 1, AA, 0)?;
                 }
             }
-            opencv::imgproc::circle(&mut canvas, pt(r.centroid_px, dx), 4, color, -1, aa, 0)?;
+            SpringKind::EndFace => {
+                draw_end_face(canvas, &side.end_faces[r.source_id], dx, color, 2)?;
+            }
         }
-        opencv::imgproc::line(
-            &mut canvas,
-            pt(s.left.centroid_px, 0),
-            pt(s.right.centroid_px, width),
-            color,
-            1,
-            aa,
-            0,
-        )?;
-        let label = format!(
-            "#{} h{:.1} t{:.0} p{:.0}",
-            s.id, s.height_mm, s.theta_deg, s.phi_deg
-        );
-        let at = pt(
-            [s.left.centroid_px[0] + 8.0, s.left.centroid_px[1] - 8.0],
-            0,
-        );
-        opencv::imgproc::put_text(
-            &mut canvas,
-            &label,
-            at,
-            opencv::imgproc::FONT_HERSHEY_SIMPLEX,
-            0.45,
-            Scalar::all(0.0),
-            3,
-            aa,
-            false,
-        )?;
-        opencv::imgproc::put_text(
-            &mut canvas,
-            &label,
-            at,
-            opencv::imgproc::FONT_HERSHEY_SIMPLEX,
-            0.45,
-            white,
-            1,
-            aa,
-            false,
-        )?;
+        opencv::imgproc::circle(canvas, pt(r.centroid_px, dx), 4, color, -1, AA, 0)?;
     }
+    opencv::imgproc::line(
+        canvas,
+        pt(s.left.centroid_px, 0),
+        pt(s.right.centroid_px, width),
+        color,
+        1,
+        AA,
+        0,
+    )?;
+    let label = format!(
+        "#{} h{:.1} t{:.0} p{:.0}",
+        s.id, s.height_mm, s.theta_deg, s.phi_deg
+    );
+    let at = pt(
+        [s.left.centroid_px[0] + 8.0, s.left.centroid_px[1] - 8.0],
+        0,
+    );
+    put_outlined_text(canvas, &label, at, 0.45, 3)
+}
+
+/// Writes the summary line (spring count, thresholds, run time) at the top left.
+fn draw_summary(canvas: &mut Mat, output: &PipelineOutput) -> opencv::Result<()> {
     let summary = format!(
         "{} springs | threshold {}/{} | {:.1} ms",
         output.detections.springs.len(),
@@ -228,29 +232,44 @@ fn render_cv(output: &PipelineOutput) -> opencv::Result<RgbImage> {
         output.detections.thresholds[1],
         output.detections.timings_ms.total
     );
-    opencv::imgproc::put_text(
-        &mut canvas,
-        &summary,
-        Point::new(10, 24),
-        opencv::imgproc::FONT_HERSHEY_SIMPLEX,
-        0.7,
-        Scalar::all(0.0),
-        4,
-        aa,
-        false,
-    )?;
-    opencv::imgproc::put_text(
-        &mut canvas,
-        &summary,
-        Point::new(10, 24),
-        opencv::imgproc::FONT_HERSHEY_SIMPLEX,
-        0.7,
-        white,
-        1,
-        aa,
-        false,
-    )?;
+    put_outlined_text(canvas, &summary, Point::new(10, 24), 0.7, 4)
+}
 
+/// Writes light text over a black outline of `outline` pixels so it reads on any background.
+fn put_outlined_text(
+    canvas: &mut Mat,
+    text: &str,
+    at: Point,
+    scale: f64,
+    outline: i32,
+) -> opencv::Result<()> {
+    let font = opencv::imgproc::FONT_HERSHEY_SIMPLEX;
+    opencv::imgproc::put_text(
+        canvas,
+        text,
+        at,
+        font,
+        scale,
+        Scalar::all(0.0),
+        outline,
+        AA,
+        false,
+    )?;
+    opencv::imgproc::put_text(
+        canvas,
+        text,
+        at,
+        font,
+        scale,
+        Scalar::all(230.0),
+        1,
+        AA,
+        false,
+    )
+}
+
+/// Copies a BGR canvas into an RGB image.
+fn canvas_to_rgb(canvas: &Mat) -> opencv::Result<RgbImage> {
     let (w, h) = (
         u32::try_from(canvas.cols()).unwrap_or(0),
         u32::try_from(canvas.rows()).unwrap_or(0),
