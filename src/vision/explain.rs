@@ -5,8 +5,11 @@
 use super::PipelineOutput;
 use super::VisionConfig;
 use super::ellipse::wrap_half_turn;
-use super::grouping::HighlightGroup;
+use super::grouping::{GroupingConfig, HighlightGroup};
 use super::highlights::{Highlight, HighlightClass};
+use super::pose::PoseConfig;
+use super::stereo::StereoConfig;
+use super::{Spring, SpringKind};
 
 /// Which image of the pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -70,6 +73,16 @@ impl Condition {
             limit,
             kind,
         }
+    }
+
+    /// A condition that `value` must not exceed `limit`.
+    fn at_most(name: &str, field: &'static str, value: f64, limit: f64) -> Self {
+        Self::new(name, field, value, Limit::AtMost, limit)
+    }
+
+    /// A condition that `value` must be at least `limit`.
+    fn at_least(name: &str, field: &'static str, value: f64, limit: f64) -> Self {
+        Self::new(name, field, value, Limit::AtLeast, limit)
     }
 
     /// Whether the value satisfies the limit.
@@ -147,28 +160,45 @@ pub fn highlight(
     let Some(h) = s.highlights.items.get(id) else {
         return Vec::new();
     };
+    let mut sections = vec![class_section(out, params, side, id, h)];
+    if h.class != HighlightClass::Side {
+        return sections;
+    }
+    let g = &params.grouping;
+    for (o, d) in nearest_side_highlights(&s.highlights.items, id, h, g) {
+        sections.push(neighbour_section(h, o, d, g));
+    }
+    sections
+}
+
+/// The class of highlight `id` of `side`: the area limits of its class, its shape numbers and
+/// the group it is in.
+fn class_section(
+    out: &PipelineOutput,
+    params: &VisionConfig,
+    side: Side,
+    id: usize,
+    h: &Highlight,
+) -> Section {
     let hc = &params.highlights;
     let mut class = Section::new(format!("{} highlight {id}: {:?}", side.name(), h.class));
-    class.conditions.push(Condition::new(
+    class.conditions.push(Condition::at_least(
         "h_area above noise",
         "highlights.min_area_px",
         h.area_px,
-        Limit::AtLeast,
         hc.min_area_px,
     ));
     match h.class {
-        HighlightClass::EndFace => class.conditions.push(Condition::new(
+        HighlightClass::EndFace => class.conditions.push(Condition::at_least(
             "h_area of an end face",
             "highlights.min_end_face_area_px",
             h.area_px,
-            Limit::AtLeast,
             hc.min_end_face_area_px,
         )),
-        _ => class.conditions.push(Condition::new(
+        _ => class.conditions.push(Condition::at_most(
             "h_area of a side highlight",
             "highlights.max_side_area_px",
             h.area_px,
-            Limit::AtMost,
             hc.max_side_area_px,
         )),
     }
@@ -184,15 +214,18 @@ pub fn highlight(
         Some(g) => class.notes.push(format!("member of group {g}")),
         None => class.notes.push("in no group".to_owned()),
     }
-    let mut sections = vec![class];
-    if h.class != HighlightClass::Side {
-        return sections;
-    }
-    // The nearest side highlights within the grouping reach: would they pair with this one?
-    let g = &params.grouping;
-    let mut near: Vec<(&Highlight, f64)> = s
-        .highlights
-        .items
+    class
+}
+
+/// The (at most three) nearest other side highlights within the grouping reach of `h`
+/// (highlight `id`), nearest first, with their centroid distances in pixels.
+fn nearest_side_highlights<'a>(
+    items: &'a [Highlight],
+    id: usize,
+    h: &Highlight,
+    g: &GroupingConfig,
+) -> Vec<(&'a Highlight, f64)> {
+    let mut near: Vec<(&Highlight, f64)> = items
         .iter()
         .filter(|o| o.id != id && o.class == HighlightClass::Side)
         .map(|o| {
@@ -203,50 +236,38 @@ pub fn highlight(
         .filter(|(_, d)| *d <= g.max_spacing_px * f64::from(g.max_gap_multiple.max(1)))
         .collect();
     near.sort_by(|a, b| a.1.total_cmp(&b.1));
-    for (o, d) in near.into_iter().take(3) {
-        let mut sec = Section::new(format!("with neighbour {} at {d:.1} px", o.id));
-        sec.conditions = vec![
-            Condition::new(
-                "spacing",
-                "grouping.min_spacing_px",
-                d,
-                Limit::AtLeast,
-                g.min_spacing_px,
-            ),
-            Condition::new(
-                "spacing",
-                "grouping.max_spacing_px",
-                d,
-                Limit::AtMost,
-                g.max_spacing_px,
-            ),
-            Condition::new(
-                "area ratio of neighbours",
-                "grouping.max_step_area_ratio",
-                ratio(h.area_px, o.area_px),
-                Limit::AtMost,
-                g.max_step_area_ratio,
-            ),
-            Condition::new(
-                "h_laxis difference of neighbours",
-                "grouping.max_step_axis_diff_deg",
-                wrap_half_turn(h.long_axis_rad - o.long_axis_rad)
-                    .abs()
-                    .to_degrees(),
-                Limit::AtMost,
-                g.max_step_axis_diff_deg,
-            ),
-            Condition::new(
-                "h_cm difference",
-                "grouping.max_curvature_diff",
-                (h.curvature - o.curvature).abs(),
-                Limit::AtMost,
-                g.max_curvature_diff,
-            ),
-        ];
-        sections.push(sec);
-    }
-    sections
+    near.truncate(3);
+    near
+}
+
+/// Whether `h` and its neighbour `o` at distance `d` (px) would pair as neighbours of a group.
+fn neighbour_section(h: &Highlight, o: &Highlight, d: f64, g: &GroupingConfig) -> Section {
+    let mut sec = Section::new(format!("with neighbour {} at {d:.1} px", o.id));
+    sec.conditions = vec![
+        Condition::at_least("spacing", "grouping.min_spacing_px", d, g.min_spacing_px),
+        Condition::at_most("spacing", "grouping.max_spacing_px", d, g.max_spacing_px),
+        Condition::at_most(
+            "area ratio of neighbours",
+            "grouping.max_step_area_ratio",
+            ratio(h.area_px, o.area_px),
+            g.max_step_area_ratio,
+        ),
+        Condition::at_most(
+            "h_laxis difference of neighbours",
+            "grouping.max_step_axis_diff_deg",
+            wrap_half_turn(h.long_axis_rad - o.long_axis_rad)
+                .abs()
+                .to_degrees(),
+            g.max_step_axis_diff_deg,
+        ),
+        Condition::at_most(
+            "h_cm difference",
+            "grouping.max_curvature_diff",
+            (h.curvature - o.curvature).abs(),
+            g.max_curvature_diff,
+        ),
+    ];
+    sec
 }
 
 /// The grouping conditions of an adopted group, measured over its members.
@@ -269,37 +290,8 @@ fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &Vision
         .reference
         .and_then(|r| items.get(r))
         .unwrap_or(members[0]);
-    let (mut worst_area, mut worst_axis, mut worst_curv) = (1.0_f64, 0.0_f64, 0.0_f64);
-    let (mut max_step_area, mut max_step_axis) = (1.0_f64, 0.0_f64);
-    for (i, m) in members.iter().enumerate() {
-        worst_area = worst_area.max(ratio(reference.area_px, m.area_px));
-        worst_axis = worst_axis.max(
-            wrap_half_turn(m.long_axis_rad - reference.long_axis_rad)
-                .abs()
-                .to_degrees(),
-        );
-        worst_curv = worst_curv.max((m.curvature - reference.curvature).abs());
-        if i > 0 {
-            let p = members[i - 1];
-            max_step_area = max_step_area.max(ratio(p.area_px, m.area_px));
-            max_step_axis = max_step_axis.max(
-                wrap_half_turn(p.long_axis_rad - m.long_axis_rad)
-                    .abs()
-                    .to_degrees(),
-            );
-        }
-    }
-    let (sn, cs) = group.direction_rad.sin_cos();
-    let max_offset = members
-        .iter()
-        .map(|m| {
-            let (dx, dy) = (
-                m.centroid_px[0] - group.centroid_px[0],
-                m.centroid_px[1] - group.centroid_px[1],
-            );
-            (-sn * dx + cs * dy).abs()
-        })
-        .fold(0.0_f64, f64::max);
+    let spread = MemberSpread::of(reference, &members);
+    let max_offset = max_line_offset(group, &members);
     let worst_interval = steps
         .iter()
         .map(|s| {
@@ -307,77 +299,18 @@ fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &Vision
             (s / k - group.spacing_px).abs() / group.spacing_px
         })
         .fold(0.0_f64, f64::max);
-    sec.conditions = vec![
-        Condition::new(
-            "highlights in the group",
-            "grouping.min_highlights",
-            members.len() as f64,
-            Limit::AtLeast,
-            g.min_highlights as f64,
-        ),
-        Condition::new(
-            "highlights in the group",
-            "grouping.max_highlights",
-            members.len() as f64,
-            Limit::AtMost,
-            g.max_highlights as f64,
-        ),
-        Condition::new(
-            "h_area ratio to the reference",
-            "grouping.max_area_ratio",
-            worst_area,
-            Limit::AtMost,
-            g.max_area_ratio,
-        ),
-        Condition::new(
-            "h_laxis difference to the reference, deg",
-            "grouping.max_axis_diff_deg",
-            worst_axis,
-            Limit::AtMost,
-            g.max_axis_diff_deg,
-        ),
-        Condition::new(
-            "h_cm difference to the reference",
-            "grouping.max_curvature_diff",
-            worst_curv,
-            Limit::AtMost,
-            g.max_curvature_diff,
-        ),
-        Condition::new(
-            "neighbour area ratio",
-            "grouping.max_step_area_ratio",
-            max_step_area,
-            Limit::AtMost,
-            g.max_step_area_ratio,
-        ),
-        Condition::new(
-            "neighbour h_laxis difference, deg",
-            "grouping.max_step_axis_diff_deg",
-            max_step_axis,
-            Limit::AtMost,
-            g.max_step_axis_diff_deg,
-        ),
-        Condition::new(
-            "in line: largest offset, px",
-            "grouping.max_line_offset_px",
-            max_offset,
-            Limit::AtMost,
-            g.max_line_offset_px,
-        ),
-    ];
+    sec.conditions = group_conditions(members.len(), &spread, max_offset, g);
     if min_step.is_finite() {
-        sec.conditions.push(Condition::new(
+        sec.conditions.push(Condition::at_least(
             "smallest step, px",
             "grouping.min_spacing_px",
             min_step,
-            Limit::AtLeast,
             g.min_spacing_px,
         ));
-        sec.conditions.push(Condition::new(
+        sec.conditions.push(Condition::at_most(
             "largest step / gaps allowed, px",
             "grouping.max_spacing_px",
             max_step / f64::from(g.max_gap_multiple.max(1)),
-            Limit::AtMost,
             g.max_spacing_px,
         ));
     }
@@ -395,6 +328,127 @@ fn grouping_section(group: &HighlightGroup, items: &[Highlight], params: &Vision
     sec
 }
 
+/// How far a group's members stray from its reference highlight and from each other.
+struct MemberSpread {
+    /// Largest area ratio of a member to the reference.
+    worst_area: f64,
+    /// Largest long-axis difference of a member to the reference, degrees.
+    worst_axis: f64,
+    /// Largest curvature difference of a member to the reference.
+    worst_curv: f64,
+    /// Largest area ratio of two neighbouring members.
+    max_step_area: f64,
+    /// Largest long-axis difference of two neighbouring members, degrees.
+    max_step_axis: f64,
+}
+
+impl MemberSpread {
+    /// Measures `members` (in chain order) against `reference` and their neighbours.
+    fn of(reference: &Highlight, members: &[&Highlight]) -> Self {
+        let (mut worst_area, mut worst_axis, mut worst_curv) = (1.0_f64, 0.0_f64, 0.0_f64);
+        let (mut max_step_area, mut max_step_axis) = (1.0_f64, 0.0_f64);
+        for (i, m) in members.iter().enumerate() {
+            worst_area = worst_area.max(ratio(reference.area_px, m.area_px));
+            worst_axis = worst_axis.max(
+                wrap_half_turn(m.long_axis_rad - reference.long_axis_rad)
+                    .abs()
+                    .to_degrees(),
+            );
+            worst_curv = worst_curv.max((m.curvature - reference.curvature).abs());
+            if i > 0 {
+                let p = members[i - 1];
+                max_step_area = max_step_area.max(ratio(p.area_px, m.area_px));
+                max_step_axis = max_step_axis.max(
+                    wrap_half_turn(p.long_axis_rad - m.long_axis_rad)
+                        .abs()
+                        .to_degrees(),
+                );
+            }
+        }
+        Self {
+            worst_area,
+            worst_axis,
+            worst_curv,
+            max_step_area,
+            max_step_axis,
+        }
+    }
+}
+
+/// The largest distance (px) of a member's centroid from the group's line.
+fn max_line_offset(group: &HighlightGroup, members: &[&Highlight]) -> f64 {
+    let (sn, cs) = group.direction_rad.sin_cos();
+    members
+        .iter()
+        .map(|m| {
+            let (dx, dy) = (
+                m.centroid_px[0] - group.centroid_px[0],
+                m.centroid_px[1] - group.centroid_px[1],
+            );
+            (-sn * dx + cs * dy).abs()
+        })
+        .fold(0.0_f64, f64::max)
+}
+
+/// The count, similarity and line conditions of a group of `count` members.
+fn group_conditions(
+    count: usize,
+    spread: &MemberSpread,
+    max_offset: f64,
+    g: &GroupingConfig,
+) -> Vec<Condition> {
+    vec![
+        Condition::at_least(
+            "highlights in the group",
+            "grouping.min_highlights",
+            count as f64,
+            g.min_highlights as f64,
+        ),
+        Condition::at_most(
+            "highlights in the group",
+            "grouping.max_highlights",
+            count as f64,
+            g.max_highlights as f64,
+        ),
+        Condition::at_most(
+            "h_area ratio to the reference",
+            "grouping.max_area_ratio",
+            spread.worst_area,
+            g.max_area_ratio,
+        ),
+        Condition::at_most(
+            "h_laxis difference to the reference, deg",
+            "grouping.max_axis_diff_deg",
+            spread.worst_axis,
+            g.max_axis_diff_deg,
+        ),
+        Condition::at_most(
+            "h_cm difference to the reference",
+            "grouping.max_curvature_diff",
+            spread.worst_curv,
+            g.max_curvature_diff,
+        ),
+        Condition::at_most(
+            "neighbour area ratio",
+            "grouping.max_step_area_ratio",
+            spread.max_step_area,
+            g.max_step_area_ratio,
+        ),
+        Condition::at_most(
+            "neighbour h_laxis difference, deg",
+            "grouping.max_step_axis_diff_deg",
+            spread.max_step_axis,
+            g.max_step_axis_diff_deg,
+        ),
+        Condition::at_most(
+            "in line: largest offset, px",
+            "grouping.max_line_offset_px",
+            max_offset,
+            g.max_line_offset_px,
+        ),
+    ]
+}
+
 /// Conditions 1-1 to 2-2 of the paper between one group and a candidate of the other image.
 fn correspondence_section(
     out: &PipelineOutput,
@@ -403,7 +457,6 @@ fn correspondence_section(
     right: &HighlightGroup,
 ) -> Section {
     let st = &params.stereo;
-    let g_dis = (left.centroid_px[0] - out.expected_disparity_px - right.centroid_px[0]).abs();
     let matched = out
         .group_matches
         .iter()
@@ -412,45 +465,7 @@ fn correspondence_section(
         "left group {} with right group {}",
         left.id, right.id
     ));
-    sec.conditions = vec![
-        Condition::new(
-            "1-1 mean area ratio",
-            "stereo.max_mean_area_ratio",
-            ratio(left.mean_area_px, right.mean_area_px),
-            Limit::AtMost,
-            st.max_mean_area_ratio,
-        ),
-        Condition::new(
-            "1-2 g_dis, px",
-            "stereo.max_group_distance_px",
-            g_dis,
-            Limit::AtMost,
-            st.max_group_distance_px,
-        ),
-        Condition::new(
-            "1-3 direction difference, deg",
-            "stereo.max_direction_diff_deg",
-            wrap_half_turn(left.direction_rad - right.direction_rad)
-                .abs()
-                .to_degrees(),
-            Limit::AtMost,
-            st.max_direction_diff_deg,
-        ),
-        Condition::new(
-            "2-1 highlight count difference (whole-group match)",
-            "stereo.max_count_diff",
-            left.members.len().abs_diff(right.members.len()) as f64,
-            Limit::AtMost,
-            st.max_count_diff as f64,
-        ),
-        Condition::new(
-            "2-2 row difference, px (whole-group match)",
-            "stereo.max_row_diff_px",
-            (left.centroid_px[1] - right.centroid_px[1]).abs(),
-            Limit::AtMost,
-            st.max_row_diff_px,
-        ),
-    ];
+    sec.conditions = correspondence_conditions(out, st, left, right);
     match matched {
         Some(m) => {
             sec.notes.push(format!(
@@ -462,37 +477,89 @@ fn correspondence_section(
                     .map(|s| format!(", template score {s:.2}"))
                     .unwrap_or_default()
             ));
-            sec.conditions.push(Condition::new(
+            sec.conditions.push(Condition::at_least(
                 "corresponding highlight pairs",
                 "stereo.min_pairs",
                 m.pairs.len() as f64,
-                Limit::AtLeast,
                 st.min_pairs as f64,
             ));
         }
         None => {
-            let taken_left = out.group_matches.iter().find(|m| m.left_group == left.id);
-            let taken_right = out.group_matches.iter().find(|m| m.right_group == right.id);
-            let why = match (taken_left, taken_right) {
-                (Some(m), _) => format!(
-                    "not corresponding: left group matched right {}",
-                    m.right_group
-                ),
-                (_, Some(m)) => format!(
-                    "not corresponding: right group matched left {}",
-                    m.left_group
-                ),
-                _ if !sec.conditions[..3].iter().all(Condition::passed) => {
-                    "not corresponding: a condition 1-x fails".to_owned()
-                }
-                _ => {
-                    "not corresponding: too few highlight pairs survived (III-B / III-C)".to_owned()
-                }
-            };
+            let why = why_not_corresponding(out, left, right, &sec.conditions);
             sec.notes.push(why);
         }
     }
     sec
+}
+
+/// Conditions 1-1 to 2-2 measured between `left` and `right`.
+fn correspondence_conditions(
+    out: &PipelineOutput,
+    st: &StereoConfig,
+    left: &HighlightGroup,
+    right: &HighlightGroup,
+) -> Vec<Condition> {
+    let g_dis = (left.centroid_px[0] - out.expected_disparity_px - right.centroid_px[0]).abs();
+    vec![
+        Condition::at_most(
+            "1-1 mean area ratio",
+            "stereo.max_mean_area_ratio",
+            ratio(left.mean_area_px, right.mean_area_px),
+            st.max_mean_area_ratio,
+        ),
+        Condition::at_most(
+            "1-2 g_dis, px",
+            "stereo.max_group_distance_px",
+            g_dis,
+            st.max_group_distance_px,
+        ),
+        Condition::at_most(
+            "1-3 direction difference, deg",
+            "stereo.max_direction_diff_deg",
+            wrap_half_turn(left.direction_rad - right.direction_rad)
+                .abs()
+                .to_degrees(),
+            st.max_direction_diff_deg,
+        ),
+        Condition::at_most(
+            "2-1 highlight count difference (whole-group match)",
+            "stereo.max_count_diff",
+            left.members.len().abs_diff(right.members.len()) as f64,
+            st.max_count_diff as f64,
+        ),
+        Condition::at_most(
+            "2-2 row difference, px (whole-group match)",
+            "stereo.max_row_diff_px",
+            (left.centroid_px[1] - right.centroid_px[1]).abs(),
+            st.max_row_diff_px,
+        ),
+    ]
+}
+
+/// Why two groups that did not correspond did not: one of them corresponds to another group,
+/// a condition 1-x of `conditions` fails, or too few highlight pairs survived.
+fn why_not_corresponding(
+    out: &PipelineOutput,
+    left: &HighlightGroup,
+    right: &HighlightGroup,
+    conditions: &[Condition],
+) -> String {
+    let taken_left = out.group_matches.iter().find(|m| m.left_group == left.id);
+    let taken_right = out.group_matches.iter().find(|m| m.right_group == right.id);
+    match (taken_left, taken_right) {
+        (Some(m), _) => format!(
+            "not corresponding: left group matched right {}",
+            m.right_group
+        ),
+        (_, Some(m)) => format!(
+            "not corresponding: right group matched left {}",
+            m.left_group
+        ),
+        _ if !conditions[..3].iter().all(Condition::passed) => {
+            "not corresponding: a condition 1-x fails".to_owned()
+        }
+        _ => "not corresponding: too few highlight pairs survived (III-B / III-C)".to_owned(),
+    }
 }
 
 /// Everything about one group: its grouping conditions, then the correspondence conditions
@@ -535,7 +602,7 @@ pub fn group(out: &PipelineOutput, params: &VisionConfig, side: Side, id: usize)
             .notes
             .push("no partner in the other image: no spring from this group".to_owned());
     } else if let Some(r) = out.rejected.iter().find(|r| {
-        r.spring.kind == super::SpringKind::Side
+        r.spring.kind == SpringKind::Side
             && match side {
                 Side::Left => r.spring.left.source_id == id,
                 Side::Right => r.spring.right.source_id == id,
@@ -554,6 +621,30 @@ pub fn spring(out: &PipelineOutput, params: &VisionConfig, index: usize) -> Vec<
     let Some(s) = out.detections.springs.get(index) else {
         return Vec::new();
     };
+    let mut pose = pose_section(s);
+    if s.kind == SpringKind::Side {
+        pose.notes.extend(placement_notes(s, &params.pose));
+    }
+    let mut sections = vec![pose];
+    if s.kind == SpringKind::Side {
+        let mut more = group(out, params, Side::Left, s.left.source_id);
+        // Keep the grouping of the left group and its own correspondence only.
+        more.retain(|sec| {
+            !sec.title.starts_with("left group")
+                || sec
+                    .title
+                    .ends_with(&format!("right group {}", s.right.source_id))
+        });
+        sections.extend(more);
+    } else if let Some(sec) = end_face_section(out, params, s) {
+        sections.push(sec);
+    }
+    sections
+}
+
+/// The pose of a spring: height and angles in the title; centre, axis, parallax, the two
+/// thetas and the grasp in the notes.
+fn pose_section(s: &Spring) -> Section {
     let mut pose = Section::new(format!(
         "spring #{} ({:?}, {}): height {:.1} mm, theta {:.1} deg, phi {:.1} deg",
         s.id + 1,
@@ -601,105 +692,93 @@ pub fn spring(out: &PipelineOutput, params: &VisionConfig, index: usize) -> Vec<
             s.grasp_mm[0], s.grasp_mm[1], s.grasp_mm[2], s.grasp_mode, s.confidence
         ),
     ];
-    if s.kind == super::SpringKind::Side {
-        // Where the end turns placed it, the highlights' centre no longer stands.
-        let fallback = if s.end_turns_shift_mm.is_some() {
-            "not by its silhouette"
-        } else {
-            "along the axis: the highlights' centre"
-        };
-        pose.notes.push(match s.ends_shift_mm {
-            Some(shift) => format!(
-                "placed along the axis by its silhouette's two ends: moved {shift:+.2} mm from \
-                 the highlights' centre"
-            ),
-            None if params.pose.refine_ends => format!(
-                "{fallback} (the silhouette's ends were not both clear against a uniform \
-                 background, or disagreed by more than pose.ends_tolerance_mm)"
-            ),
-            None => format!("{fallback} (pose.refine_ends is off)"),
-        });
-        match s.end_turns_shift_mm {
-            Some(shift) => pose.notes.push(format!(
-                "placed along the axis by its end turns: the turns its highlights are on, the \
-                 closed end turns included, moved it {shift:+.2} mm"
-            )),
-            None if params.pose.refine_end_turns && s.ends_shift_mm.is_none() => {
-                pose.notes.push(
-                    "the end turns did not say where along the axis (too few highlights near \
-                     its line, none on an end turn, or another turn of the spring explained \
-                     them as well: pose.end_turns_min_margin_mm2)"
-                        .to_owned(),
-                );
-            }
-            None => {}
-        }
-        match s.mirror_fit_rms_px {
-            Some(rms) => pose.notes.push(format!(
-                "axis and position across it fitted to the optics model's mirror points: \
-                 {rms:.2} px RMS from the corresponding highlights"
-            )),
-            None if params.pose.fit_mirror_points => pose.notes.push(format!(
-                "not fitted to the mirror points (the fit did not explain the highlights \
-                 better, to {} px RMS, within {} mm and {} deg of the first pose)",
-                super::pose::mirror_fit::MIRROR_FIT_MAX_RMS_PX,
-                super::pose::mirror_fit::MIRROR_FIT_MAX_SHIFT_MM,
-                super::pose::mirror_fit::MIRROR_FIT_MAX_TURN_DEG
-            )),
-            None => {}
-        }
-    }
-    let mut sections = vec![pose];
-    if s.kind == super::SpringKind::Side {
-        let mut more = group(out, params, Side::Left, s.left.source_id);
-        // Keep the grouping of the left group and its own correspondence only.
-        more.retain(|sec| {
-            !sec.title.starts_with("left group")
-                || sec
-                    .title
-                    .ends_with(&format!("right group {}", s.right.source_id))
-        });
-        sections.extend(more);
+    pose
+}
+
+/// How a spring seen from the side was placed along its axis (silhouette ends, end turns)
+/// and whether its axis was fitted to the mirror points, or why not.
+fn placement_notes(s: &Spring, pose: &PoseConfig) -> Vec<String> {
+    let mut notes = Vec::new();
+    // Where the end turns placed it, the highlights' centre no longer stands.
+    let fallback = if s.end_turns_shift_mm.is_some() {
+        "not by its silhouette"
     } else {
-        let e = &params.stereo;
-        let (Some(l), Some(r)) = (
-            out.left.end_faces.get(s.left.source_id),
-            out.right.end_faces.get(s.right.source_id),
-        ) else {
-            return sections;
-        };
-        let mut sec = Section::new(format!("end faces: left {} with right {}", l.id, r.id));
-        sec.conditions = vec![
-            Condition::new(
-                "area ratio",
-                "stereo.max_end_face_area_ratio",
-                ratio(l.area_px, r.area_px),
-                Limit::AtMost,
-                e.max_end_face_area_ratio,
-            ),
-            Condition::new(
-                "row difference, px",
-                "stereo.max_end_face_row_diff_px",
-                (l.center_px[1] - r.center_px[1]).abs(),
-                Limit::AtMost,
-                e.max_end_face_row_diff_px,
-            ),
-            Condition::new(
-                "distance after expected parallax, px",
-                "stereo.max_end_face_distance_px",
-                (l.center_px[0] - out.expected_disparity_px - r.center_px[0]).abs(),
-                Limit::AtMost,
-                e.max_end_face_distance_px,
-            ),
-            Condition::new(
-                "ellipse residual, px",
-                "ellipse.max_residual_px",
-                l.residual_px.max(r.residual_px),
-                Limit::AtMost,
-                params.ellipse.max_residual_px,
-            ),
-        ];
-        sections.push(sec);
+        "along the axis: the highlights' centre"
+    };
+    notes.push(match s.ends_shift_mm {
+        Some(shift) => format!(
+            "placed along the axis by its silhouette's two ends: moved {shift:+.2} mm from \
+             the highlights' centre"
+        ),
+        None if pose.refine_ends => format!(
+            "{fallback} (the silhouette's ends were not both clear against a uniform \
+             background, or disagreed by more than pose.ends_tolerance_mm)"
+        ),
+        None => format!("{fallback} (pose.refine_ends is off)"),
+    });
+    match s.end_turns_shift_mm {
+        Some(shift) => notes.push(format!(
+            "placed along the axis by its end turns: the turns its highlights are on, the \
+             closed end turns included, moved it {shift:+.2} mm"
+        )),
+        None if pose.refine_end_turns && s.ends_shift_mm.is_none() => {
+            notes.push(
+                "the end turns did not say where along the axis (too few highlights near \
+                 its line, none on an end turn, or another turn of the spring explained \
+                 them as well: pose.end_turns_min_margin_mm2)"
+                    .to_owned(),
+            );
+        }
+        None => {}
     }
-    sections
+    match s.mirror_fit_rms_px {
+        Some(rms) => notes.push(format!(
+            "axis and position across it fitted to the optics model's mirror points: \
+             {rms:.2} px RMS from the corresponding highlights"
+        )),
+        None if pose.fit_mirror_points => notes.push(format!(
+            "not fitted to the mirror points (the fit did not explain the highlights \
+             better, to {} px RMS, within {} mm and {} deg of the first pose)",
+            super::pose::mirror_fit::MIRROR_FIT_MAX_RMS_PX,
+            super::pose::mirror_fit::MIRROR_FIT_MAX_SHIFT_MM,
+            super::pose::mirror_fit::MIRROR_FIT_MAX_TURN_DEG
+        )),
+        None => {}
+    }
+    notes
+}
+
+/// The correspondence conditions of the two end faces a spring was seen by, if both exist.
+fn end_face_section(out: &PipelineOutput, params: &VisionConfig, s: &Spring) -> Option<Section> {
+    let e = &params.stereo;
+    let l = out.left.end_faces.get(s.left.source_id)?;
+    let r = out.right.end_faces.get(s.right.source_id)?;
+    let mut sec = Section::new(format!("end faces: left {} with right {}", l.id, r.id));
+    sec.conditions = vec![
+        Condition::at_most(
+            "area ratio",
+            "stereo.max_end_face_area_ratio",
+            ratio(l.area_px, r.area_px),
+            e.max_end_face_area_ratio,
+        ),
+        Condition::at_most(
+            "row difference, px",
+            "stereo.max_end_face_row_diff_px",
+            (l.center_px[1] - r.center_px[1]).abs(),
+            e.max_end_face_row_diff_px,
+        ),
+        Condition::at_most(
+            "distance after expected parallax, px",
+            "stereo.max_end_face_distance_px",
+            (l.center_px[0] - out.expected_disparity_px - r.center_px[0]).abs(),
+            e.max_end_face_distance_px,
+        ),
+        Condition::at_most(
+            "ellipse residual, px",
+            "ellipse.max_residual_px",
+            l.residual_px.max(r.residual_px),
+            params.ellipse.max_residual_px,
+        ),
+    ];
+    Some(sec)
 }
