@@ -11,16 +11,22 @@
 //! IDs are numbers). Other files are ignored; an image without its partner is listed as
 //! unpaired.
 
-use super::{CalibError, CameraIntrinsics, Plane, RectifiedRig, RightFromLeft, StereoRig};
+use super::{CalibError, Plane, RectifiedRig, StereoRig};
 use crate::camera::folder::{PairFiles, PairScanError, file_name, scan_pairs};
 use crate::camera::{ImageLoadError, load_gray};
 use image::GrayImage;
 use nalgebra::{Point2, Point3};
-use opencv::core::{Mat, Point2f, Point3f, Size, TermCriteria, TermCriteria_Type, Vector};
-use opencv::prelude::*;
+use opencv::core::{Point2f, Size, TermCriteria, TermCriteria_Type, Vector};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+mod checks;
+mod stereo_fit;
+
+use checks::{BoardChecks, floor_distance};
+pub use checks::{PairGeometry, pair_geometry};
+use stereo_fit::{CvCalibration, run_opencv};
 
 /// The fewest pairs with the board found in both images that a calibration accepts.
 pub const MIN_PAIRS: usize = 3;
@@ -425,177 +431,6 @@ fn detect_all(pairs: &[PairFiles], board: &Board) -> Result<Detected, Chessboard
     })
 }
 
-fn points2f(points: &[Point2<f64>]) -> Vector<Point2f> {
-    points
-        .iter()
-        .map(|p| Point2f::new(p.x as f32, p.y as f32))
-        .collect()
-}
-
-fn mat_values(mat: &Mat) -> opencv::Result<Vec<f64>> {
-    let mut as_f64 = Mat::default();
-    mat.convert_to(&mut as_f64, opencv::core::CV_64F, 1.0, 0.0)?;
-    let continuous = as_f64.try_clone()?;
-    Ok(continuous.data_typed::<f64>()?.to_vec())
-}
-
-fn intrinsics_of(k: &Mat, d: &Mat) -> opencv::Result<CameraIntrinsics> {
-    let k = mat_values(k)?;
-    let d = mat_values(d)?;
-    let mut distortion = [0.0; 5];
-    for (dst, src) in distortion.iter_mut().zip(&d) {
-        *dst = *src;
-    }
-    Ok(CameraIntrinsics {
-        fx_px: k[0],
-        fy_px: k[4],
-        cx_px: k[2],
-        cy_px: k[5],
-        distortion,
-    })
-}
-
-struct CvCalibration {
-    left: CameraIntrinsics,
-    right: CameraIntrinsics,
-    right_from_left: RightFromLeft,
-    rms_px: f64,
-    mono_rms: [f64; 2],
-    per_pair_px: Vec<[f64; 2]>,
-}
-
-fn run_opencv(
-    corners: &[PairCorners],
-    board: &Board,
-    image_size: [u32; 2],
-) -> opencv::Result<CvCalibration> {
-    let object: Vector<Point3f> = board
-        .object_points_mm()
-        .iter()
-        .map(|p| Point3f::new(p.x as f32, p.y as f32, 0.0))
-        .collect();
-    let objects: Vector<Vector<Point3f>> = corners.iter().map(|_| object.clone()).collect();
-    let left: Vector<Vector<Point2f>> = corners.iter().map(|c| points2f(&c.left_px)).collect();
-    let right: Vector<Vector<Point2f>> = corners.iter().map(|c| points2f(&c.right_px)).collect();
-    let size = Size::new(
-        i32::try_from(image_size[0]).unwrap_or(i32::MAX),
-        i32::try_from(image_size[1]).unwrap_or(i32::MAX),
-    );
-    let criteria = TermCriteria::new(
-        TermCriteria_Type::COUNT as i32 | TermCriteria_Type::EPS as i32,
-        100,
-        1e-10,
-    )?;
-    // Each camera alone first: a good start for the joint fit. k3 stays 0: a handful of
-    // boards does not pin down a sixth-order term (fitted, it came out 0.24 in one camera and
-    // -0.01 in the other on the OpenCV sample pairs, for the same RMS).
-    let mono = |points: &Vector<Vector<Point2f>>| -> opencv::Result<(Mat, Mat, f64)> {
-        let (mut k, mut d) = (Mat::default(), Mat::default());
-        let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
-        let rms = opencv::calib3d::calibrate_camera(
-            &objects,
-            points,
-            size,
-            &mut k,
-            &mut d,
-            &mut rvecs,
-            &mut tvecs,
-            opencv::calib3d::CALIB_FIX_K3,
-            criteria,
-        )?;
-        Ok((k, d, rms))
-    };
-    let (mut k1, mut d1, rms1) = mono(&left)?;
-    let (mut k2, mut d2, rms2) = mono(&right)?;
-    let (mut r, mut t, mut e, mut f, mut per_view) = (
-        Mat::default(),
-        Mat::default(),
-        Mat::default(),
-        Mat::default(),
-        Mat::default(),
-    );
-    let rms = opencv::calib3d::stereo_calibrate_extended(
-        &objects,
-        &left,
-        &right,
-        &mut k1,
-        &mut d1,
-        &mut k2,
-        &mut d2,
-        size,
-        &mut r,
-        &mut t,
-        &mut e,
-        &mut f,
-        &mut per_view,
-        opencv::calib3d::CALIB_USE_INTRINSIC_GUESS | opencv::calib3d::CALIB_FIX_K3,
-        criteria,
-    )?;
-    let r = mat_values(&r)?;
-    let t = mat_values(&t)?;
-    let per_view = mat_values(&per_view)?;
-    Ok(CvCalibration {
-        left: intrinsics_of(&k1, &d1)?,
-        right: intrinsics_of(&k2, &d2)?,
-        right_from_left: RightFromLeft {
-            rotation: [[r[0], r[1], r[2]], [r[3], r[4], r[5]], [r[6], r[7], r[8]]],
-            translation_mm: [t[0], t[1], t[2]],
-        },
-        rms_px: rms,
-        mono_rms: [rms1, rms2],
-        per_pair_px: per_view.chunks(2).map(|c| [c[0], c[1]]).collect(),
-    })
-}
-
-/// Figures of one pair measured through a rectified rig: row differences after
-/// rectification, triangulated corners, neighbour distances.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PairGeometry {
-    /// |row difference| of each corner after rectification, px.
-    pub row_diff_px: Vec<f64>,
-    /// Triangulated corners in the left camera frame, mm (`None` where the disparity is not
-    /// positive).
-    pub points_mm: Vec<Option<Point3<f64>>>,
-    /// Distances of neighbouring triangulated corners ([`Board::neighbours`]), mm.
-    pub neighbour_mm: Vec<f64>,
-}
-
-/// Rectifies and triangulates one pair's corners with `rect`.
-#[must_use]
-pub fn pair_geometry(rect: &RectifiedRig, board: &Board, corners: &PairCorners) -> PairGeometry {
-    let (mut row_diff_px, mut points_mm) = (Vec::new(), Vec::new());
-    let left_from_rect = rect.rect_from_left.transpose();
-    for (l, r) in corners.left_px.iter().zip(&corners.right_px) {
-        let (l, r) = (rect.rectify_left_px(*l), rect.rectify_right_px(*r));
-        row_diff_px.push((l.y - r.y).abs());
-        points_mm.push(
-            rect.triangulate(l, r)
-                .map(|p| Point3::from(left_from_rect * p.coords)),
-        );
-    }
-    let neighbour_mm = board
-        .neighbours()
-        .into_iter()
-        .filter_map(|(i, j)| match (points_mm.get(i)?, points_mm.get(j)?) {
-            (Some(a), Some(b)) => Some((a - b).norm()),
-            _ => None,
-        })
-        .collect();
-    PairGeometry {
-        row_diff_px,
-        points_mm,
-        neighbour_mm,
-    }
-}
-
-fn mean(values: &[f64]) -> f64 {
-    if values.is_empty() {
-        0.0
-    } else {
-        values.iter().sum::<f64>() / values.len() as f64
-    }
-}
-
 /// Calibrates a stereo rig from the chessboard pairs in `dir` (leaving out `exclude`).
 ///
 /// Pairs where the board is not found in both images are skipped and listed in the report.
@@ -611,102 +446,25 @@ pub fn calibrate_pairs(
     exclude: &[String],
     options: &CalibrationOptions,
 ) -> Result<StereoCalibration, ChessboardError> {
-    options.board.validate()?;
-    if let Some(d) = options.floor_distance_mm
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(ChessboardError::Board(format!(
-            "floor distance {d} mm must be a positive number"
-        )));
-    }
+    validate_options(options)?;
     let scan = scan_pairs(dir, exclude)?;
     let Detected {
         found,
         image_size,
         notes,
     } = detect_all(&scan.pairs, &options.board)?;
-    let mut corners = Vec::new();
-    let mut skipped = Vec::new();
-    for f in found {
-        match f {
-            Found::Both(c) => corners.push(c),
-            Found::Skipped(s) => skipped.push(s),
-        }
-    }
+    let (corners, skipped) = split_found(found);
     if corners.len() < MIN_PAIRS {
-        let list: Vec<String> = skipped
-            .iter()
-            .map(|s| format!("{} ({})", s.id, s.reason))
-            .collect();
-        return Err(ChessboardError::TooFewPairs {
-            dir: dir.to_owned(),
-            usable: corners.len(),
-            skipped: if list.is_empty() {
-                String::new()
-            } else {
-                format!("; skipped: {}", list.join(", "))
-            },
-        });
+        return Err(too_few_pairs(dir, corners.len(), &skipped));
     }
     let cal = run_opencv(&corners, &options.board, image_size)
         .map_err(cv(format!("{}: calibrating", dir.display())))?;
-    let mut rig = StereoRig {
-        name: options.name.clone(),
-        description: format!(
-            "chessboard calibration ({}x{} inner corners, {} mm squares) from {} pairs in {}",
-            options.board.columns,
-            options.board.rows,
-            options.board.square_mm,
-            corners.len(),
-            dir.display()
-        ),
-        image_size,
-        pixel_size_um: None,
-        left: cal.left,
-        right: cal.right,
-        right_from_left: cal.right_from_left,
-        // Replaced below, once the boards' depths are known.
-        reference_plane: Plane {
-            normal: [0.0, 0.0, 1.0],
-            distance_mm: 1000.0,
-        },
-        robot_from_camera: None,
-    };
+    let mut rig = calibrated_rig(dir, options, image_size, corners.len(), &cal);
     rig.validate(dir)?;
     let rect = RectifiedRig::new(&rig)?;
-    let mut pairs = Vec::new();
-    let (mut all_rows, mut all_squares) = (Vec::new(), Vec::new());
-    for (c, errors) in corners.iter().zip(&cal.per_pair_px) {
-        let g = pair_geometry(&rect, &options.board, c);
-        let depths: Vec<f64> = g.points_mm.iter().flatten().map(|p| p.z).collect();
-        pairs.push(PairReport {
-            id: c.files.id.clone(),
-            left: file_name(&c.files.left),
-            right: file_name(&c.files.right),
-            rms_left_px: errors[0],
-            rms_right_px: errors[1],
-            epipolar_px: mean(&g.row_diff_px),
-            square_mm: mean(&g.neighbour_mm),
-            board_depth_mm: mean(&depths),
-        });
-        all_rows.extend(g.row_diff_px);
-        all_squares.extend(g.neighbour_mm);
-    }
-    let (floor_distance_mm, floor_source) = match options.floor_distance_mm {
-        Some(d) => (d, "given".to_owned()),
-        None => {
-            let farthest = pairs
-                .iter()
-                .max_by(|a, b| a.board_depth_mm.total_cmp(&b.board_depth_mm))
-                .map_or((1000.0, String::new()), |p| {
-                    (p.board_depth_mm, p.id.clone())
-                });
-            (
-                farthest.0,
-                format!("mean depth of the farthest board (pair {})", farthest.1),
-            )
-        }
-    };
+    let checks = BoardChecks::measure(&rect, &options.board, &corners, &cal.per_pair_px);
+    let (floor_distance_mm, floor_source) =
+        floor_distance(options.floor_distance_mm, &checks.pairs);
     rig.reference_plane.distance_mm = floor_distance_mm;
     rig.validate(dir)?;
     let t = rig.right_from_left.translation();
@@ -720,34 +478,18 @@ pub fn calibrate_pairs(
         rms_px: cal.rms_px,
         mono_rms_left_px: cal.mono_rms[0],
         mono_rms_right_px: cal.mono_rms[1],
-        mean_epipolar_px: mean(&all_rows),
-        max_epipolar_px: all_rows.iter().copied().fold(0.0, f64::max),
+        mean_epipolar_px: checks.mean_epipolar_px(),
+        max_epipolar_px: checks.max_epipolar_px(),
         baseline_mm: t.norm(),
         rectified_focal_px: rect.focal_px,
-        mean_square_mm: mean(&all_squares),
-        square_rms_error_mm: (all_squares
-            .iter()
-            .map(|s| (s - square).powi(2))
-            .sum::<f64>()
-            / all_squares.len().max(1) as f64)
-            .sqrt(),
+        mean_square_mm: checks.mean_square_mm(),
+        square_rms_error_mm: checks.square_rms_error_mm(square),
         floor_distance_mm,
         floor_source,
-        pairs,
+        pairs: checks.pairs,
         skipped,
         unpaired: scan.unpaired.iter().map(|p| file_name(p)).collect(),
-        excluded: scan
-            .excluded
-            .iter()
-            .map(|p| {
-                format!(
-                    "{} ({} / {})",
-                    p.id,
-                    file_name(&p.left),
-                    file_name(&p.right)
-                )
-            })
-            .collect(),
+        excluded: scan.excluded.iter().map(excluded_name).collect(),
         notes,
     };
     Ok(StereoCalibration {
@@ -755,6 +497,91 @@ pub fn calibrate_pairs(
         report,
         corners,
     })
+}
+
+/// Checks the board and, when given, the floor distance.
+fn validate_options(options: &CalibrationOptions) -> Result<(), ChessboardError> {
+    options.board.validate()?;
+    if let Some(d) = options.floor_distance_mm
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(ChessboardError::Board(format!(
+            "floor distance {d} mm must be a positive number"
+        )));
+    }
+    Ok(())
+}
+
+/// Separates the pairs with the board in both images from the skipped ones, each in order.
+fn split_found(found: Vec<Found>) -> (Vec<PairCorners>, Vec<SkippedPair>) {
+    let mut corners = Vec::new();
+    let mut skipped = Vec::new();
+    for f in found {
+        match f {
+            Found::Both(c) => corners.push(c),
+            Found::Skipped(s) => skipped.push(s),
+        }
+    }
+    (corners, skipped)
+}
+
+/// The error for a folder with only `usable` usable pairs, listing the skipped ones.
+fn too_few_pairs(dir: &Path, usable: usize, skipped: &[SkippedPair]) -> ChessboardError {
+    let list: Vec<String> = skipped
+        .iter()
+        .map(|s| format!("{} ({})", s.id, s.reason))
+        .collect();
+    ChessboardError::TooFewPairs {
+        dir: dir.to_owned(),
+        usable,
+        skipped: if list.is_empty() {
+            String::new()
+        } else {
+            format!("; skipped: {}", list.join(", "))
+        },
+    }
+}
+
+/// The rig OpenCV calibrated from `pairs_used` pairs of `dir`, its reference plane at a
+/// placeholder distance until the boards' depths are known.
+fn calibrated_rig(
+    dir: &Path,
+    options: &CalibrationOptions,
+    image_size: [u32; 2],
+    pairs_used: usize,
+    cal: &CvCalibration,
+) -> StereoRig {
+    StereoRig {
+        name: options.name.clone(),
+        description: format!(
+            "chessboard calibration ({}x{} inner corners, {} mm squares) from {} pairs in {}",
+            options.board.columns,
+            options.board.rows,
+            options.board.square_mm,
+            pairs_used,
+            dir.display()
+        ),
+        image_size,
+        pixel_size_um: None,
+        left: cal.left.clone(),
+        right: cal.right.clone(),
+        right_from_left: cal.right_from_left.clone(),
+        reference_plane: Plane {
+            normal: [0.0, 0.0, 1.0],
+            distance_mm: 1000.0,
+        },
+        robot_from_camera: None,
+    }
+}
+
+/// How an excluded pair is listed in the report: `ID (left / right)`.
+fn excluded_name(p: &PairFiles) -> String {
+    format!(
+        "{} ({} / {})",
+        p.id,
+        file_name(&p.left),
+        file_name(&p.right)
+    )
 }
 
 #[cfg(test)]
