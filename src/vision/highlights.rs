@@ -344,117 +344,211 @@ pub fn extract_with_levels(
     let label_data = labels
         .data_typed::<i32>()
         .map_err(VisionError::opencv("reading the label image"))?;
+    let image = LabelImage {
+        labels: label_data,
+        cols,
+    };
 
     let mut items = Vec::with_capacity(usize::try_from(count).unwrap_or(0));
     for label in 1..count {
-        let base = usize::try_from(label).unwrap_or(0) * 5;
-        let [x0, y0, w, h, area] = [
-            stat_data[base],
-            stat_data[base + 1],
-            stat_data[base + 2],
-            stat_data[base + 3],
-            stat_data[base + 4],
-        ];
-        let class = classify(f64::from(area), config);
-        let (x0u, y0u) = (
-            usize::try_from(x0).unwrap_or(0),
-            usize::try_from(y0).unwrap_or(0),
-        );
-        let (wu, hu) = (
-            usize::try_from(w).unwrap_or(0),
-            usize::try_from(h).unwrap_or(0),
-        );
-        let mut raw = RawMoments::default();
-        // Sum of level weights and the weighted sums of x and y (local), with `levels`.
-        let mut weighted = [0.0_f64; 3];
-        let mut boundary_px = Vec::new();
-        let mut filled_area = f64::from(area);
-        if class == HighlightClass::EndFace {
-            // Local mask with a one-pixel frame of background, holes filled.
-            let (mw, mh) = (wu + 2, hu + 2);
-            let mut mask = vec![0u8; mw * mh];
-            for r in 0..hu {
-                let row = &label_data[(y0u + r) * cols + x0u..(y0u + r) * cols + x0u + wu];
-                for (c, &l) in row.iter().enumerate() {
-                    if l == label {
-                        mask[(r + 1) * mw + c + 1] = 1;
-                    }
-                }
-            }
-            if config.fill_end_faces {
-                fill_holes(&mut mask, mw, mh);
-            }
-            for r in 1..mh - 1 {
-                for c in 1..mw - 1 {
-                    if mask[r * mw + c] == 0 {
-                        continue;
-                    }
-                    raw.add((c - 1) as f64, (r - 1) as f64);
-                    let i = r * mw + c;
-                    if mask[i - 1] == 0
-                        || mask[i + 1] == 0
-                        || mask[i - mw] == 0
-                        || mask[i + mw] == 0
-                    {
-                        boundary_px.push([(x0u + c - 1) as f32, (y0u + r - 1) as f32]);
-                    }
-                }
-            }
-            filled_area = raw.m[0];
-        } else if class != HighlightClass::TooSmall {
-            let weigh = levels.filter(|_| class == HighlightClass::Side);
-            for r in 0..hu {
-                let start = (y0u + r) * cols + x0u;
-                for (c, &l) in label_data[start..start + wu].iter().enumerate() {
-                    if l == label {
-                        raw.add(c as f64, r as f64);
-                        if let Some((gray, threshold)) = weigh {
-                            let level = gray.as_raw()[start + c];
-                            let w = (f64::from(level) - f64::from(threshold) + 1.0).max(1.0);
-                            weighted = [
-                                weighted[0] + w,
-                                weighted[1] + w * c as f64,
-                                weighted[2] + w * r as f64,
-                            ];
-                        }
-                    }
-                }
-            }
-        }
-        let (local_centroid, moments) = raw.central();
-        let centroid_px = if weighted[0] > 0.0 {
-            [
-                f64::from(x0) + weighted[1] / weighted[0],
-                f64::from(y0) + weighted[2] / weighted[0],
-            ]
-        } else if raw.m[0] > 0.0 {
-            [
-                f64::from(x0) + local_centroid[0],
-                f64::from(y0) + local_centroid[1],
-            ]
-        } else {
-            let c = centroids.at_2d::<f64>(label, 0).copied().unwrap_or(0.0);
-            let r = centroids.at_2d::<f64>(label, 1).copied().unwrap_or(0.0);
-            [c, r]
+        let comp = Component::of(stat_data, label);
+        let class = classify(f64::from(comp.area), config);
+        let sums = match class {
+            HighlightClass::EndFace => image.end_face_sums(&comp, config.fill_end_faces),
+            HighlightClass::TooSmall => PixelSums::none(&comp),
+            _ => image.lit_sums(&comp, levels.filter(|_| class == HighlightClass::Side)),
         };
+        let (local_centroid, moments) = sums.raw.central();
+        let centroid_px = centroid_of(&comp, &sums, local_centroid, &centroids);
         let (major_len_px, minor_len_px) = moments.axis_lengths_px();
         items.push(Highlight {
             id: items.len(),
             label,
             class,
-            area_px: filled_area,
-            lit_area_px: f64::from(area),
+            area_px: sums.filled_area,
+            lit_area_px: f64::from(comp.area),
             centroid_px,
             long_axis_rad: moments.long_axis_rad(),
             curvature: moments.curvature(),
             major_len_px,
             minor_len_px,
-            bbox_px: [x0, y0, w, h],
+            bbox_px: [comp.x0, comp.y0, comp.w, comp.h],
             moments,
-            boundary_px,
+            boundary_px: sums.boundary_px,
         });
     }
     Ok(Highlights { items, labels })
+}
+
+/// One connected component as OpenCV's statistics give it: its label, bounding box and area.
+struct Component {
+    label: i32,
+    x0: i32,
+    y0: i32,
+    w: i32,
+    h: i32,
+    area: i32,
+}
+
+impl Component {
+    /// The statistics row of `label` (left, top, width, height, area).
+    fn of(stat_data: &[i32], label: i32) -> Self {
+        let base = usize::try_from(label).unwrap_or(0) * 5;
+        Self {
+            label,
+            x0: stat_data[base],
+            y0: stat_data[base + 1],
+            w: stat_data[base + 2],
+            h: stat_data[base + 3],
+            area: stat_data[base + 4],
+        }
+    }
+
+    /// The box's top-left corner and size as indices.
+    fn bbox(&self) -> [usize; 4] {
+        [
+            usize::try_from(self.x0).unwrap_or(0),
+            usize::try_from(self.y0).unwrap_or(0),
+            usize::try_from(self.w).unwrap_or(0),
+            usize::try_from(self.h).unwrap_or(0),
+        ]
+    }
+}
+
+/// What one component's pixels add up to.
+struct PixelSums {
+    /// Raw moments of its pixels in box coordinates.
+    raw: RawMoments,
+    /// Sum of level weights and the weighted sums of x and y (box coordinates); zero without
+    /// levels.
+    weighted: [f64; 3],
+    /// Boundary pixels of a filled end face, image coordinates.
+    boundary_px: Vec<[f32; 2]>,
+    /// Its area, px: the lit area, or for an end face the area with holes filled.
+    filled_area: f64,
+}
+
+impl PixelSums {
+    /// No pixels summed: the lit area only (for highlights too small to measure).
+    fn none(comp: &Component) -> Self {
+        Self {
+            raw: RawMoments::default(),
+            weighted: [0.0; 3],
+            boundary_px: Vec::new(),
+            filled_area: f64::from(comp.area),
+        }
+    }
+}
+
+/// OpenCV's label image, row-major, `cols` labels a row.
+struct LabelImage<'a> {
+    labels: &'a [i32],
+    cols: usize,
+}
+
+impl LabelImage<'_> {
+    /// The pixels of an end face: a local mask with a one-pixel frame of background, holes
+    /// filled when `fill`, summed into raw moments, with its boundary pixels.
+    fn end_face_sums(&self, comp: &Component, fill: bool) -> PixelSums {
+        let [x0u, y0u, wu, hu] = comp.bbox();
+        let cols = self.cols;
+        let (mw, mh) = (wu + 2, hu + 2);
+        let mut mask = vec![0u8; mw * mh];
+        for r in 0..hu {
+            let row = &self.labels[(y0u + r) * cols + x0u..(y0u + r) * cols + x0u + wu];
+            for (c, &l) in row.iter().enumerate() {
+                if l == comp.label {
+                    mask[(r + 1) * mw + c + 1] = 1;
+                }
+            }
+        }
+        if fill {
+            fill_holes(&mut mask, mw, mh);
+        }
+        let mut raw = RawMoments::default();
+        let mut boundary_px = Vec::new();
+        for r in 1..mh - 1 {
+            for c in 1..mw - 1 {
+                if mask[r * mw + c] == 0 {
+                    continue;
+                }
+                raw.add((c - 1) as f64, (r - 1) as f64);
+                let i = r * mw + c;
+                if mask[i - 1] == 0 || mask[i + 1] == 0 || mask[i - mw] == 0 || mask[i + mw] == 0 {
+                    boundary_px.push([(x0u + c - 1) as f32, (y0u + r - 1) as f32]);
+                }
+            }
+        }
+        PixelSums {
+            raw,
+            weighted: [0.0; 3],
+            boundary_px,
+            filled_area: raw.m[0],
+        }
+    }
+
+    /// The lit pixels of a component summed into raw moments and, with `weigh` (the gray
+    /// image and its threshold), into sums weighted by `max(gray - threshold + 1, 1)`.
+    fn lit_sums(&self, comp: &Component, weigh: Option<(&GrayImage, u8)>) -> PixelSums {
+        let [x0u, y0u, wu, hu] = comp.bbox();
+        let mut raw = RawMoments::default();
+        let mut weighted = [0.0_f64; 3];
+        for r in 0..hu {
+            let start = (y0u + r) * self.cols + x0u;
+            for (c, &l) in self.labels[start..start + wu].iter().enumerate() {
+                if l == comp.label {
+                    raw.add(c as f64, r as f64);
+                    if let Some((gray, threshold)) = weigh {
+                        let level = gray.as_raw()[start + c];
+                        let w = (f64::from(level) - f64::from(threshold) + 1.0).max(1.0);
+                        weighted = [
+                            weighted[0] + w,
+                            weighted[1] + w * c as f64,
+                            weighted[2] + w * r as f64,
+                        ];
+                    }
+                }
+            }
+        }
+        PixelSums {
+            raw,
+            weighted,
+            boundary_px: Vec::new(),
+            filled_area: f64::from(comp.area),
+        }
+    }
+}
+
+/// Where a component is, image px: the level-weighted centroid when weighted, else the
+/// centroid of its summed pixels (`local_centroid`, box coordinates), else OpenCV's centroid.
+fn centroid_of(
+    comp: &Component,
+    sums: &PixelSums,
+    local_centroid: [f64; 2],
+    centroids: &Mat,
+) -> [f64; 2] {
+    let weighted = sums.weighted;
+    if weighted[0] > 0.0 {
+        [
+            f64::from(comp.x0) + weighted[1] / weighted[0],
+            f64::from(comp.y0) + weighted[2] / weighted[0],
+        ]
+    } else if sums.raw.m[0] > 0.0 {
+        [
+            f64::from(comp.x0) + local_centroid[0],
+            f64::from(comp.y0) + local_centroid[1],
+        ]
+    } else {
+        let c = centroids
+            .at_2d::<f64>(comp.label, 0)
+            .copied()
+            .unwrap_or(0.0);
+        let r = centroids
+            .at_2d::<f64>(comp.label, 1)
+            .copied()
+            .unwrap_or(0.0);
+        [c, r]
+    }
 }
 
 /// Sets to 1 every 0-pixel of `mask` that is not 4-connected to the frame of the mask.
