@@ -475,20 +475,7 @@ pub fn stir(
     let start = std::time::Instant::now();
     let frame = CellFrame::new(rig, &cell.part_box);
     let (mut world, handles) = world_with(cell, spec, &frame, poses, settings);
-    // The tool's turn about the vertical (exactly the identity for yaw 0).
-    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
-    let rot = Rotation::from_xyzw(turn.i as f32, turn.j as f32, turn.k as f32, turn.w as f32);
-    let parts: Vec<(Pose, SharedShape)> = stir
-        .boxes_mm
-        .iter()
-        .map(|(c, h)| {
-            let t = turn * Vector3::new(c[0], c[1], c[2]);
-            (
-                Pose::from_parts(v(t.x, t.y, t.z), rot),
-                SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
-            )
-        })
-        .collect();
+    let parts = tool_parts(stir);
     let (Some(first), false) = (stir.path_mm.first(), parts.is_empty()) else {
         let (rest, settle) = settle_world(&mut world, &handles, &frame, settings, start);
         return (
@@ -502,6 +489,65 @@ pub fn stir(
             },
         );
     };
+    let tool = insert_tool(&mut world, stir, *first, parts, settings);
+    let mut drive = ToolDrive::new(stir, settings);
+    let mut taken = 0;
+    while drive.s < drive.length && taken < drive.max_steps {
+        let Some(p) = stir.at(drive.s) else { break };
+        let body = &mut world.bodies[tool];
+        match stir.max_force_n {
+            None => drive.command(body, stir),
+            Some(max_n) => {
+                if !drive.push(body, stir, p, max_n) {
+                    break;
+                }
+            }
+        }
+        world.step();
+        taken += 1;
+    }
+    world.remove_body_with_colliders(tool, true);
+    let (rest, mut settle) = settle_world(&mut world, &handles, &frame, settings, start);
+    settle.steps += taken;
+    settle.simulated_s += taken as f64 * settings.dt_s;
+    (
+        rest,
+        StirStats {
+            settle,
+            swept_mm: drive.s,
+            stalled: drive.stalled,
+            peak_force_n: drive.peak_n,
+            max_lift_mm: drive.lift_max,
+        },
+    )
+}
+
+/// The stir tool's boxes as collider parts in the cell frame, turned by the tool's yaw about
+/// the vertical (exactly the identity for yaw 0).
+fn tool_parts(stir: &StirPath) -> Vec<(Pose, SharedShape)> {
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), stir.yaw_rad);
+    let rot = Rotation::from_xyzw(turn.i as f32, turn.j as f32, turn.k as f32, turn.w as f32);
+    stir.boxes_mm
+        .iter()
+        .map(|(c, h)| {
+            let t = turn * Vector3::new(c[0], c[1], c[2]);
+            (
+                Pose::from_parts(v(t.x, t.y, t.z), rot),
+                SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
+            )
+        })
+        .collect()
+}
+
+/// Puts the tool into the world at `first`: a weightless force-driven body with locked
+/// rotations when the stir has a force limit, else a kinematic one.
+fn insert_tool(
+    world: &mut PhysicsWorld,
+    stir: &StirPath,
+    first: Point3<f64>,
+    parts: Vec<(Pose, SharedShape)>,
+    settings: &PourSettings,
+) -> RigidBodyHandle {
     let body = match stir.max_force_n {
         Some(_) => RigidBodyBuilder::dynamic()
             .gravity_scale(0.0)
@@ -516,88 +562,111 @@ pub fn stir(
             .friction(settings.friction as f32)
             .collision_groups(tool_groups()),
     );
-    let length = stir.length_mm();
-    let speed = stir.speed_mm_s.max(1.0);
-    let step_mm = speed * settings.dt_s;
-    let top_mm = stir
-        .path_mm
-        .iter()
-        .map(|p| p.z)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let (mut s, mut lift, mut stalled, mut peak_n, mut lift_max) =
-        (0.0, 0.0, false, 0.0_f64, 0.0_f64);
-    let mut taken = 0;
-    let max_steps = 4 * (length / step_mm).ceil() as usize + 1;
-    while s < length && taken < max_steps {
-        let Some(p) = stir.at(s) else { break };
-        match stir.max_force_n {
-            None => {
-                s = (s + step_mm).min(length);
-                if let Some(p) = stir.at(s) {
-                    world.bodies[tool].set_next_kinematic_translation(v(p.x, p.y, p.z));
-                }
-            }
-            Some(max_n) => {
-                let b = &mut world.bodies[tool];
-                let x = b.translation();
-                let x = Point3::new(f64::from(x.x), f64::from(x.y), f64::from(x.z));
-                let target = p + Vector3::z() * lift;
-                let lag = target - x;
-                if lag.norm() > stir.stall_lag_mm || target.z > top_mm {
-                    stalled = true;
-                    break;
-                }
-                // The path's velocity here, and a critically damped servo toward it.
-                let ahead = stir.at(s + 1.0).unwrap_or(p);
-                let v_path = if (ahead - p).norm() > 0.0 {
-                    (ahead - p).normalize() * speed
-                } else {
-                    Vector3::zeros()
-                };
-                let vel = b.linvel();
-                let vel = Vector3::new(f64::from(vel.x), f64::from(vel.y), f64::from(vel.z));
-                let w = 2.0 * std::f64::consts::PI * TOOL_SERVO_HZ;
-                let mut f = (lag * (w * w) + (v_path - vel) * (2.0 * w)) * TOOL_MASS_KG;
-                // kg mm / s^2 = 1e-3 N.
-                let limit = max_n * 1e3;
-                // Where the pile holds the tool back with the full force, the arm rises (at
-                // the sweep's speed) instead of pressing on, and comes down again behind the
-                // jam at half that: force control upward, position control along the sweep.
-                // (Held back: at the limit and a millimetre behind; not merely accelerating.)
-                if f.norm() > limit && lag.norm() > 1.0 {
-                    f *= limit / f.norm();
-                    lift += step_mm;
-                } else {
-                    if f.norm() > limit {
-                        f *= limit / f.norm();
-                    }
-                    s = (s + step_mm).min(length);
-                    lift = (lift - 0.5 * step_mm).max(0.0);
-                }
-                lift_max = lift_max.max(lift);
-                peak_n = peak_n.max(f.norm() * 1e-3);
-                b.reset_forces(true);
-                b.add_force(v(f.x, f.y, f.z), true);
-            }
+    tool
+}
+
+/// The state of the tool's drive along the stir path.
+struct ToolDrive {
+    /// Path length, mm.
+    length: f64,
+    /// Speed along the path, mm/s.
+    speed: f64,
+    /// Path advanced in one physics step, mm.
+    step_mm: f64,
+    /// Highest point of the path, mm: the tool may not rise above it.
+    top_mm: f64,
+    /// Physics steps allowed for the sweep.
+    max_steps: usize,
+    /// How far along the path the tool's target is, mm.
+    s: f64,
+    /// How far the target is raised over the path, mm.
+    lift: f64,
+    /// Whether the sweep stopped on a jam.
+    stalled: bool,
+    /// Largest force pushed with, N.
+    peak_n: f64,
+    /// Largest lift, mm.
+    lift_max: f64,
+}
+
+impl ToolDrive {
+    /// The drive at the start of `stir`'s path.
+    fn new(stir: &StirPath, settings: &PourSettings) -> Self {
+        let length = stir.length_mm();
+        let speed = stir.speed_mm_s.max(1.0);
+        let step_mm = speed * settings.dt_s;
+        let top_mm = stir
+            .path_mm
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::NEG_INFINITY, f64::max);
+        Self {
+            length,
+            speed,
+            step_mm,
+            top_mm,
+            max_steps: 4 * (length / step_mm).ceil() as usize + 1,
+            s: 0.0,
+            lift: 0.0,
+            stalled: false,
+            peak_n: 0.0,
+            lift_max: 0.0,
         }
-        world.step();
-        taken += 1;
     }
-    let swept_mm = s;
-    world.remove_body_with_colliders(tool, true);
-    let (rest, mut settle) = settle_world(&mut world, &handles, &frame, settings, start);
-    settle.steps += taken;
-    settle.simulated_s += taken as f64 * settings.dt_s;
-    (
-        rest,
-        StirStats {
-            settle,
-            swept_mm,
-            stalled,
-            peak_force_n: peak_n,
-            max_lift_mm: lift_max,
-        },
-    )
+
+    /// A kinematic tool: one step along the path, whatever it meets.
+    fn command(&mut self, body: &mut RigidBody, stir: &StirPath) {
+        self.s = (self.s + self.step_mm).min(self.length);
+        if let Some(p) = stir.at(self.s) {
+            body.set_next_kinematic_translation(v(p.x, p.y, p.z));
+        }
+    }
+
+    /// A force-limited tool at path point `p`: sets the servo force toward the (lifted)
+    /// target for the next step, capped at `max_n` newtons. Returns `false` when the tool
+    /// stalls: it lags too far behind, or would have to rise above the path's top.
+    fn push(&mut self, body: &mut RigidBody, stir: &StirPath, p: Point3<f64>, max_n: f64) -> bool {
+        let x = body.translation();
+        let x = Point3::new(f64::from(x.x), f64::from(x.y), f64::from(x.z));
+        let target = p + Vector3::z() * self.lift;
+        let lag = target - x;
+        if lag.norm() > stir.stall_lag_mm || target.z > self.top_mm {
+            self.stalled = true;
+            return false;
+        }
+        // The path's velocity here, and a critically damped servo toward it.
+        let ahead = stir.at(self.s + 1.0).unwrap_or(p);
+        let v_path = if (ahead - p).norm() > 0.0 {
+            (ahead - p).normalize() * self.speed
+        } else {
+            Vector3::zeros()
+        };
+        let vel = body.linvel();
+        let vel = Vector3::new(f64::from(vel.x), f64::from(vel.y), f64::from(vel.z));
+        let w = 2.0 * std::f64::consts::PI * TOOL_SERVO_HZ;
+        let mut f = (lag * (w * w) + (v_path - vel) * (2.0 * w)) * TOOL_MASS_KG;
+        // kg mm / s^2 = 1e-3 N.
+        let limit = max_n * 1e3;
+        // Where the pile holds the tool back with the full force, the arm rises (at the
+        // sweep's speed) instead of pressing on, and comes down again behind the jam at half
+        // that: force control upward, position control along the sweep. (Held back: at the
+        // limit and a millimetre behind; not merely accelerating.)
+        if f.norm() > limit && lag.norm() > 1.0 {
+            f *= limit / f.norm();
+            self.lift += self.step_mm;
+        } else {
+            if f.norm() > limit {
+                f *= limit / f.norm();
+            }
+            self.s = (self.s + self.step_mm).min(self.length);
+            self.lift = (self.lift - 0.5 * self.step_mm).max(0.0);
+        }
+        self.lift_max = self.lift_max.max(self.lift);
+        self.peak_n = self.peak_n.max(f.norm() * 1e-3);
+        body.reset_forces(true);
+        body.add_force(v(f.x, f.y, f.z), true);
+        true
+    }
 }
 
 /// Mass of the force-limited stir tool (the closed gripper), kg.
