@@ -152,8 +152,7 @@ pub fn truth_of(
     samples_per_spring: usize,
     seed: u64,
 ) -> Vec<SpringTruth> {
-    let left = CameraRays::new(rig, false);
-    let right = CameraRays::new(rig, true);
+    let cameras = [CameraRays::new(rig, false), CameraRays::new(rig, true)];
     let frame = &scene.frame;
     let up_cam = frame.cell_from_camera.transpose() * Vector3::z();
     let x_cam = frame.cell_from_camera.transpose() * Vector3::x();
@@ -165,71 +164,21 @@ pub fn truth_of(
         .enumerate()
         .map(|(k, pose)| {
             let axis = pose.axis_toward_cameras();
-            let theta = axis.dot(&up_cam).clamp(-1.0, 1.0).asin().to_degrees();
-            let horizontal = axis - up_cam * axis.dot(&up_cam);
-            let y_cam = (-up_cam).cross(&x_cam);
-            let mut phi = horizontal
-                .dot(&y_cam)
-                .atan2(horizontal.dot(&x_cam))
-                .to_degrees();
-            phi = (phi + 90.0).rem_euclid(180.0) - 90.0;
-            if phi <= -90.0 {
-                phi += 180.0;
-            }
+            let (theta, phi) = axis_angles_deg(&axis, &up_cam, &x_cam);
             // Visibility: surface samples seen by both cameras, with and without the others.
             let rot = pose.rotation.to_rotation_matrix();
             let (mut both, mut alone) = (0usize, 0usize);
             for _ in 0..samples_per_spring {
-                let i = rng.random_range(0..line.segments());
-                let u: f64 = rng.random();
-                let ang: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-                let c = line.points[i] + (line.points[i + 1] - line.points[i]) * u;
-                let t = line.tangents[i];
-                let side = t
-                    .cross(&Vector3::z())
-                    .try_normalize(1e-9)
-                    .unwrap_or_else(Vector3::x);
-                let other = t.cross(&side);
-                let n_local = side * ang.cos() + other * ang.sin();
-                let p_local = c + n_local * line.wire_radius_mm;
-                if p_local.z.abs() > line.half_length_mm {
+                let Some((p_local, n_local)) = surface_sample(&line, &mut rng) else {
                     continue;
-                }
+                };
                 let p = pose.center_mm + rot * p_local.coords;
                 let n = rot * n_local;
-                let mut seen_alone = true;
-                let mut seen = true;
-                for cam in [&left, &right] {
-                    let to_cam = cam.origin() - p;
-                    let dist = to_cam.norm();
-                    let dir = to_cam / dist;
-                    let inside = cam.project(&p).is_some_and(|uv| cam.inside(&uv));
-                    if !inside || n.dot(&dir) <= 0.0 {
-                        seen_alone = false;
-                        seen = false;
-                        break;
-                    }
-                    // First hit from the camera toward the point.
-                    let hit = scene.cast(&cam.origin(), &(-dir));
-                    match hit {
-                        Some(h) if (h.t - dist).abs() < 0.05 => {}
-                        Some(h) => {
-                            seen = false;
-                            if matches!(h.surface, Surface::Wire(j) | Surface::EndFace(j) if j == k)
-                            {
-                                seen_alone = false;
-                            }
-                            if h.surface == Surface::Matte {
-                                seen_alone = false;
-                            }
-                        }
-                        None => {}
-                    }
-                }
-                if seen_alone {
+                let seen = sample_seen(scene, &cameras, k, &p, &n);
+                if seen.alone {
                     alone += 1;
                 }
-                if seen {
+                if seen.among_others {
                     both += 1;
                 }
             }
@@ -251,6 +200,100 @@ pub fn truth_of(
             }
         })
         .collect()
+}
+
+/// Inclination from the floor and direction of the horizontal projection from the camera's
+/// x axis of `axis` (camera frame), degrees; the direction in (-90, 90]. `up_cam` and `x_cam`
+/// are the cell's up and x directions in the camera frame.
+fn axis_angles_deg(axis: &Vector3<f64>, up_cam: &Vector3<f64>, x_cam: &Vector3<f64>) -> (f64, f64) {
+    let theta = axis.dot(up_cam).clamp(-1.0, 1.0).asin().to_degrees();
+    let horizontal = axis - up_cam * axis.dot(up_cam);
+    let y_cam = (-up_cam).cross(x_cam);
+    let mut phi = horizontal
+        .dot(&y_cam)
+        .atan2(horizontal.dot(x_cam))
+        .to_degrees();
+    phi = (phi + 90.0).rem_euclid(180.0) - 90.0;
+    if phi <= -90.0 {
+        phi += 180.0;
+    }
+    (theta, phi)
+}
+
+/// A random point on the wire's surface and its outward normal, spring frame: a segment, a
+/// place along it and an angle around it (three draws from `rng` every time). `None` where
+/// the point lies beyond the end planes.
+fn surface_sample(
+    line: &crate::spring::Centreline,
+    rng: &mut impl Rng,
+) -> Option<(Point3<f64>, Vector3<f64>)> {
+    let i = rng.random_range(0..line.segments());
+    let u: f64 = rng.random();
+    let ang: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+    let c = line.points[i] + (line.points[i + 1] - line.points[i]) * u;
+    let t = line.tangents[i];
+    let side = t
+        .cross(&Vector3::z())
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
+    let other = t.cross(&side);
+    let n_local = side * ang.cos() + other * ang.sin();
+    let p_local = c + n_local * line.wire_radius_mm;
+    if p_local.z.abs() > line.half_length_mm {
+        return None;
+    }
+    Some((p_local, n_local))
+}
+
+/// Whether a surface point was seen by both cameras.
+struct Seen {
+    /// Seen with the other springs in the scene.
+    among_others: bool,
+    /// Seen if spring `k` were alone in the box: in both images, facing both cameras, hidden
+    /// neither by another part of itself nor by the box.
+    alone: bool,
+}
+
+/// Whether point `p` with normal `n` on spring `k` is seen by both `cameras`.
+fn sample_seen(
+    scene: &Scene,
+    cameras: &[CameraRays; 2],
+    k: usize,
+    p: &Point3<f64>,
+    n: &Vector3<f64>,
+) -> Seen {
+    let mut seen_alone = true;
+    let mut seen = true;
+    for cam in cameras {
+        let to_cam = cam.origin() - p;
+        let dist = to_cam.norm();
+        let dir = to_cam / dist;
+        let inside = cam.project(p).is_some_and(|uv| cam.inside(&uv));
+        if !inside || n.dot(&dir) <= 0.0 {
+            seen_alone = false;
+            seen = false;
+            break;
+        }
+        // First hit from the camera toward the point.
+        let hit = scene.cast(&cam.origin(), &(-dir));
+        match hit {
+            Some(h) if (h.t - dist).abs() < 0.05 => {}
+            Some(h) => {
+                seen = false;
+                if matches!(h.surface, Surface::Wire(j) | Surface::EndFace(j) if j == k) {
+                    seen_alone = false;
+                }
+                if h.surface == Surface::Matte {
+                    seen_alone = false;
+                }
+            }
+            None => {}
+        }
+    }
+    Seen {
+        among_others: seen,
+        alone: seen_alone,
+    }
 }
 
 /// A rendered scene with its truth.
