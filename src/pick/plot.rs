@@ -60,10 +60,12 @@ fn text(img: &mut RgbImage, x: i64, y: i64, scale: i64, colour: Rgb<u8>, text: &
     }
 }
 
+/// Width of `text` written at `scale`, px.
 fn text_width(scale: i64, text: &str) -> i64 {
     text.chars().count() as i64 * 6 * scale - scale
 }
 
+/// Fills the rectangle [x0, x1) x [y0, y1), clipped to the image.
 fn fill(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, colour: Rgb<u8>) {
     let (w, h) = (i64::from(img.width()), i64::from(img.height()));
     for y in y0.max(0)..y1.min(h) {
@@ -73,16 +75,19 @@ fn fill(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, colour: Rgb<u8>)
     }
 }
 
+/// Colour of the trials' bars.
+const TRIALS: Rgb<u8> = Rgb([70, 110, 190]);
+/// Colour of the picked springs' bars.
+const PICKED: Rgb<u8> = Rgb([230, 140, 40]);
+/// Colour of the axes and the text.
+const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
+
 /// Draws the trials and picked springs of every run of `report`.
 #[must_use]
 pub fn fig22(report: &TrialReport) -> RgbImage {
     let runs = report.runs.len().max(1);
     let (w, h) = (140 + 150 * runs as u32, 420u32);
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let black = Rgb([0, 0, 0]);
-    let trials_c = Rgb([70, 110, 190]);
-    let picked_c = Rgb([230, 140, 40]);
-    let (left, right, top, bottom) = (70i64, i64::from(w) - 30, 60i64, i64::from(h) - 60);
     let max = report
         .runs
         .iter()
@@ -90,92 +95,106 @@ pub fn fig22(report: &TrialReport) -> RgbImage {
         .max()
         .unwrap_or(1)
         .max(1);
-    // A round top of the axis.
-    let step = if max > 50 { 20 } else { 10 };
-    let top_value = max.div_ceil(step) * step;
-    let y_of = |v: f64| bottom - ((v / top_value as f64) * (bottom - top) as f64).round() as i64;
-    // Axes and ticks.
-    fill(&mut img, left - 2, top, left, bottom + 1, black);
-    fill(&mut img, left, bottom, right, bottom + 2, black);
-    let mut v = 0;
-    while v <= top_value {
-        let y = y_of(v as f64);
-        fill(&mut img, left - 8, y, left - 2, y + 1, black);
-        fill(&mut img, left, y, right, y + 1, Rgb([225, 225, 225]));
-        let label = v.to_string();
-        text(
-            &mut img,
-            left - 12 - text_width(2, &label),
-            y - 7,
-            2,
-            black,
-            &label,
-        );
-        v += step;
-    }
+    let axes = Axes::new(w, h, max);
+    axes.draw(&mut img);
     // Springs poured: a dashed line.
-    let poured = report.springs as f64;
-    let y = y_of(poured);
-    let mut x = left;
-    while x < right {
-        fill(
-            &mut img,
-            x,
-            y - 1,
-            (x + 8).min(right),
-            y + 1,
-            Rgb([120, 120, 120]),
-        );
+    let y = axes.y_of(report.springs as f64);
+    let mut x = axes.left;
+    while x < axes.right {
+        let x1 = (x + 8).min(axes.right);
+        fill(&mut img, x, y - 1, x1, y + 1, Rgb([120, 120, 120]));
         x += 14;
     }
-    // Bars.
-    let slot = (right - left) / runs as i64;
+    draw_bars(&mut img, &axes, report);
+    draw_legend(&mut img, &axes, report);
+    img
+}
+
+/// The plot area, px, and the value scale of the vertical axis.
+struct Axes {
+    left: i64,
+    right: i64,
+    top: i64,
+    bottom: i64,
+    /// Value at the top of the axis: `max` rounded up to a tick.
+    top_value: usize,
+    /// Value between ticks.
+    step: usize,
+}
+
+impl Axes {
+    /// The axes of a `w` x `h` image for values up to `max`.
+    fn new(w: u32, h: u32, max: usize) -> Self {
+        // A round top of the axis.
+        let step = if max > 50 { 20 } else { 10 };
+        Self {
+            left: 70,
+            right: i64::from(w) - 30,
+            top: 60,
+            bottom: i64::from(h) - 60,
+            top_value: max.div_ceil(step) * step,
+            step,
+        }
+    }
+
+    /// The image row of value `v`.
+    fn y_of(&self, v: f64) -> i64 {
+        self.bottom - ((v / self.top_value as f64) * (self.bottom - self.top) as f64).round() as i64
+    }
+
+    /// Draws both axes, the ticks with their values and a light grid line at each.
+    fn draw(&self, img: &mut RgbImage) {
+        let (left, right, top, bottom) = (self.left, self.right, self.top, self.bottom);
+        fill(img, left - 2, top, left, bottom + 1, BLACK);
+        fill(img, left, bottom, right, bottom + 2, BLACK);
+        let mut v = 0;
+        while v <= self.top_value {
+            let y = self.y_of(v as f64);
+            fill(img, left - 8, y, left - 2, y + 1, BLACK);
+            fill(img, left, y, right, y + 1, Rgb([225, 225, 225]));
+            let label = v.to_string();
+            let x = left - 12 - text_width(2, &label);
+            text(img, x, y - 7, 2, BLACK, &label);
+            v += self.step;
+        }
+    }
+}
+
+/// Draws each run's trials and picked springs as two labelled bars, and the run's name.
+fn draw_bars(img: &mut RgbImage, axes: &Axes, report: &TrialReport) {
+    let runs = report.runs.len().max(1);
+    let slot = (axes.right - axes.left) / runs as i64;
     for (k, r) in report.runs.iter().enumerate() {
-        let x0 = left + k as i64 * slot + slot / 2 - 45;
-        for (i, (value, colour)) in [(r.attempts.len(), trials_c), (r.picked, picked_c)]
+        let x0 = axes.left + k as i64 * slot + slot / 2 - 45;
+        for (i, (value, colour)) in [(r.attempts.len(), TRIALS), (r.picked, PICKED)]
             .into_iter()
             .enumerate()
         {
             let bx = x0 + i as i64 * 46;
-            let by = y_of(value as f64);
-            fill(&mut img, bx, by, bx + 42, bottom, colour);
+            let by = axes.y_of(value as f64);
+            fill(img, bx, by, bx + 42, axes.bottom, colour);
             let label = value.to_string();
-            text(
-                &mut img,
-                bx + 21 - text_width(2, &label) / 2,
-                by - 20,
-                2,
-                black,
-                &label,
-            );
+            let x = bx + 21 - text_width(2, &label) / 2;
+            text(img, x, by - 20, 2, BLACK, &label);
         }
         let label = format!("RUN {}", k + 1);
-        text(
-            &mut img,
-            x0 + 44 - text_width(2, &label) / 2,
-            bottom + 14,
-            2,
-            black,
-            &label,
-        );
+        let x = x0 + 44 - text_width(2, &label) / 2;
+        text(img, x, axes.bottom + 14, 2, BLACK, &label);
     }
-    // Legend and the rates.
-    fill(&mut img, left + 10, 16, left + 30, 32, trials_c);
-    text(&mut img, left + 38, 18, 2, black, "TRIALS");
-    fill(&mut img, left + 140, 16, left + 160, 32, picked_c);
-    text(&mut img, left + 168, 18, 2, black, "PICKED");
+}
+
+/// Draws the legend at the top left and the success rates at the top right.
+fn draw_legend(img: &mut RgbImage, axes: &Axes, report: &TrialReport) {
+    let left = axes.left;
+    fill(img, left + 10, 16, left + 30, 32, TRIALS);
+    text(img, left + 38, 18, 2, BLACK, "TRIALS");
+    fill(img, left + 140, 16, left + 160, 32, PICKED);
+    text(img, left + 168, 18, 2, BLACK, "PICKED");
     let rates = format!(
         "PER TRIAL {:.0}%  PER SPRING {:.0}%",
         100.0 * report.per_trial_success,
         100.0 * report.per_spring_success
     );
-    text(
-        &mut img,
-        right - text_width(2, &rates),
-        18,
-        2,
-        black,
-        &rates,
-    );
-    img
+    let x = axes.right - text_width(2, &rates);
+    text(img, x, 18, 2, BLACK, &rates);
 }
