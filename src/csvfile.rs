@@ -142,6 +142,7 @@ impl CsvTable {
     }
 }
 
+/// The comma-separated fields of a line, trimmed.
 fn fields(line: &str) -> Vec<&str> {
     line.split(',').map(str::trim).collect()
 }
@@ -172,36 +173,93 @@ pub fn read_numeric(
             expected,
         });
     };
-    let names = fields(header);
-    for (i, name) in names.iter().enumerate() {
-        if !name.is_empty() && names[..i].contains(name) {
-            return Err(CsvError::DuplicateColumn {
-                path: path.to_owned(),
-                line: header_line,
-                column: (*name).to_owned(),
-            });
-        }
-    }
-    let index_of = |column: &str| names.iter().position(|n| *n == column);
-    let mut required_idx = Vec::with_capacity(required.len());
-    for column in required {
-        let Some(i) = index_of(column) else {
-            return Err(CsvError::MissingColumn {
-                path: path.to_owned(),
-                line: header_line,
-                column: (*column).to_owned(),
-                expected,
-            });
-        };
-        required_idx.push(i);
-    }
-    let optional_idx: Vec<Option<usize>> = optional.iter().map(|c| index_of(c)).collect();
+    let header = Header {
+        path,
+        line: header_line,
+        names: fields(header),
+    };
+    header.check_unique()?;
+    let columns = header.columns(required, optional, expected)?;
     let mut rows = Vec::new();
     for (line, text) in lines {
+        rows.push(header.row(line, text, &columns)?);
+    }
+    if rows.is_empty() {
+        return Err(CsvError::NoRows {
+            path: path.to_owned(),
+        });
+    }
+    Ok(CsvTable {
+        path: path.to_owned(),
+        header: header.names.iter().map(|n| (*n).to_owned()).collect(),
+        rows,
+    })
+}
+
+/// The header line of a table: its file, line and column names.
+struct Header<'a> {
+    path: &'a Path,
+    line: usize,
+    names: Vec<&'a str>,
+}
+
+/// Where the columns asked for are, by index into the header.
+struct Columns {
+    required: Vec<usize>,
+    optional: Vec<Option<usize>>,
+}
+
+impl Header<'_> {
+    /// An error when a (non-empty) column name appears twice.
+    fn check_unique(&self) -> Result<(), CsvError> {
+        let names = &self.names;
+        for (i, name) in names.iter().enumerate() {
+            if !name.is_empty() && names[..i].contains(name) {
+                return Err(CsvError::DuplicateColumn {
+                    path: self.path.to_owned(),
+                    line: self.line,
+                    column: (*name).to_owned(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The indices of the `required` columns (an error naming the first missing one and the
+    /// `expected` list) and of the `optional` ones present.
+    fn columns(
+        &self,
+        required: &[&str],
+        optional: &[&str],
+        expected: String,
+    ) -> Result<Columns, CsvError> {
+        let index_of = |column: &str| self.names.iter().position(|n| *n == column);
+        let mut required_idx = Vec::with_capacity(required.len());
+        for column in required {
+            let Some(i) = index_of(column) else {
+                return Err(CsvError::MissingColumn {
+                    path: self.path.to_owned(),
+                    line: self.line,
+                    column: (*column).to_owned(),
+                    expected,
+                });
+            };
+            required_idx.push(i);
+        }
+        Ok(Columns {
+            required: required_idx,
+            optional: optional.iter().map(|c| index_of(c)).collect(),
+        })
+    }
+
+    /// The data row `text` at `line`: as many fields as the header, the `columns` asked for
+    /// finite numbers.
+    fn row(&self, line: usize, text: &str, columns: &Columns) -> Result<CsvRow, CsvError> {
+        let names = &self.names;
         let values = fields(text);
         if values.len() != names.len() {
             return Err(CsvError::FieldCount {
-                path: path.to_owned(),
+                path: self.path.to_owned(),
                 line,
                 expected: names.len(),
                 found: values.len(),
@@ -211,7 +269,7 @@ pub fn read_numeric(
             match values[i].parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
                 _ => Err(CsvError::Value {
-                    path: path.to_owned(),
+                    path: self.path.to_owned(),
                     line,
                     column: i + 1,
                     name: names[i].to_owned(),
@@ -219,30 +277,22 @@ pub fn read_numeric(
                 }),
             }
         };
-        let required = required_idx
+        let required = columns
+            .required
             .iter()
             .map(|&i| parse(i))
             .collect::<Result<Vec<_>, _>>()?;
-        let optional = optional_idx
+        let optional = columns
+            .optional
             .iter()
             .map(|i| i.map(parse).transpose())
             .collect::<Result<Vec<_>, _>>()?;
-        rows.push(CsvRow {
+        Ok(CsvRow {
             line,
             required,
             optional,
-        });
+        })
     }
-    if rows.is_empty() {
-        return Err(CsvError::NoRows {
-            path: path.to_owned(),
-        });
-    }
-    Ok(CsvTable {
-        path: path.to_owned(),
-        header: names.iter().map(|n| (*n).to_owned()).collect(),
-        rows,
-    })
 }
 
 /// Writes a numeric table atomically (`fsutil::write_atomically`): the header, then one line
