@@ -10,7 +10,7 @@ use super::bvh::{Aabb, Bvh};
 use super::cell::Cell;
 use crate::calib::{CameraIntrinsics, StereoRig};
 use crate::spring::Centreline;
-use crate::workcell::CellFrame;
+use crate::workcell::{CellFrame, PartBox};
 use image::GrayImage;
 use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -176,6 +176,82 @@ fn ray_cuboid(o: &Point3<f64>, d: &Vector3<f64>, c: &Cuboid) -> Option<(f64, Vec
     (normal != Vector3::zeros()).then_some((t0, normal))
 }
 
+/// The wire of every spring at `poses` as segments of `line` in the left camera frame, with
+/// their bounds grown by the wire radius.
+fn wire_segments(line: &Centreline, poses: &[SpringPose]) -> (Vec<Segment>, Vec<Aabb>) {
+    let r = line.wire_radius_mm;
+    let mut segments = Vec::with_capacity(poses.len() * line.segments());
+    let mut bounds = Vec::with_capacity(segments.capacity());
+    for (k, pose) in poses.iter().enumerate() {
+        let rot = pose.rotation.to_rotation_matrix();
+        for i in 0..line.segments() {
+            let (pa, pb) = (line.points[i], line.points[i + 1]);
+            let end = match end_reached(line, &pa) {
+                0 => end_reached(line, &pb),
+                e => e,
+            };
+            let a = pose.center_mm + rot * pa.coords;
+            let b = pose.center_mm + rot * pb.coords;
+            let s = Segment {
+                a,
+                b,
+                ta: rot * line.tangents[i],
+                tb: rot * line.tangents[i + 1],
+                spring: k as u32,
+                end: if line.ground { end } else { 0 },
+            };
+            let rv = Vector3::repeat(r);
+            bounds.push(Aabb {
+                min: a.inf(&b) - rv,
+                max: a.sup(&b) + rv,
+            });
+            segments.push(s);
+        }
+    }
+    (segments, bounds)
+}
+
+/// -1 / +1 when the tube around centreline point `p` (spring frame) reaches the lower / upper
+/// end plane, 0 otherwise.
+fn end_reached(line: &Centreline, p: &Point3<f64>) -> i8 {
+    let r = line.wire_radius_mm;
+    if p.z - r < -line.half_length_mm + 1e-9 {
+        -1
+    } else if p.z + r > line.half_length_mm - 1e-9 {
+        1
+    } else {
+        0
+    }
+}
+
+/// The part box as cuboids in the cell frame: the floor slab under z = 0 and the four walls.
+fn box_cuboids(pb: &PartBox) -> Vec<Cuboid> {
+    let (hx, hy) = (0.5 * pb.inner_size_mm[0], 0.5 * pb.inner_size_mm[1]);
+    let (t, h) = (pb.wall_thickness_mm, pb.wall_height_mm);
+    vec![
+        Cuboid {
+            min: Point3::new(-hx - t, -hy - t, -t),
+            max: Point3::new(hx + t, hy + t, 0.0),
+        },
+        Cuboid {
+            min: Point3::new(-hx - t, -hy - t, 0.0),
+            max: Point3::new(-hx, hy + t, h),
+        },
+        Cuboid {
+            min: Point3::new(hx, -hy - t, 0.0),
+            max: Point3::new(hx + t, hy + t, h),
+        },
+        Cuboid {
+            min: Point3::new(-hx, -hy - t, 0.0),
+            max: Point3::new(hx, -hy, h),
+        },
+        Cuboid {
+            min: Point3::new(-hx, hy, 0.0),
+            max: Point3::new(hx, hy + t, h),
+        },
+    ]
+}
+
 impl Scene {
     /// Builds the scene: springs of `spec` at `poses`, the part box of `cell`, and extra matte
     /// `blocks` (cell frame).
@@ -189,72 +265,12 @@ impl Scene {
     ) -> Self {
         let line = Centreline::new(spec, cell.render.segments_per_turn);
         let r = line.wire_radius_mm;
-        let mut segments = Vec::with_capacity(poses.len() * line.segments());
-        let mut bounds = Vec::with_capacity(segments.capacity());
-        for (k, pose) in poses.iter().enumerate() {
-            let rot = pose.rotation.to_rotation_matrix();
-            for i in 0..line.segments() {
-                let (pa, pb) = (line.points[i], line.points[i + 1]);
-                let reach_end = |p: &Point3<f64>| {
-                    if p.z - r < -line.half_length_mm + 1e-9 {
-                        -1
-                    } else if p.z + r > line.half_length_mm - 1e-9 {
-                        1
-                    } else {
-                        0
-                    }
-                };
-                let end = if reach_end(&pa) != 0 {
-                    reach_end(&pa)
-                } else {
-                    reach_end(&pb)
-                };
-                let a = pose.center_mm + rot * pa.coords;
-                let b = pose.center_mm + rot * pb.coords;
-                let s = Segment {
-                    a,
-                    b,
-                    ta: rot * line.tangents[i],
-                    tb: rot * line.tangents[i + 1],
-                    spring: k as u32,
-                    end: if line.ground { end } else { 0 },
-                };
-                let rv = Vector3::repeat(r);
-                bounds.push(Aabb {
-                    min: a.inf(&b) - rv,
-                    max: a.sup(&b) + rv,
-                });
-                segments.push(s);
-            }
-        }
+        let (segments, bounds) = wire_segments(&line, poses);
         let bvh = Bvh::build(&bounds);
         let axes = poses.iter().map(|p| p.rotation * Vector3::z()).collect();
         let frame = CellFrame::new(rig, &cell.part_box);
-        let pb = &cell.part_box;
-        let (hx, hy) = (0.5 * pb.inner_size_mm[0], 0.5 * pb.inner_size_mm[1]);
-        let (t, h) = (pb.wall_thickness_mm, pb.wall_height_mm);
-        let mut cuboids = vec![
-            Cuboid {
-                min: Point3::new(-hx - t, -hy - t, -t),
-                max: Point3::new(hx + t, hy + t, 0.0),
-            },
-            Cuboid {
-                min: Point3::new(-hx - t, -hy - t, 0.0),
-                max: Point3::new(-hx, hy + t, h),
-            },
-            Cuboid {
-                min: Point3::new(hx, -hy - t, 0.0),
-                max: Point3::new(hx + t, hy + t, h),
-            },
-            Cuboid {
-                min: Point3::new(-hx, -hy - t, 0.0),
-                max: Point3::new(hx, -hy, h),
-            },
-            Cuboid {
-                min: Point3::new(-hx, hy, 0.0),
-                max: Point3::new(hx, hy + t, h),
-            },
-        ];
+        let t = cell.part_box.wall_thickness_mm;
+        let mut cuboids = box_cuboids(&cell.part_box);
         cuboids.extend_from_slice(blocks);
         Self {
             segments,
