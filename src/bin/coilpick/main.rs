@@ -9,6 +9,7 @@ mod calib;
 mod detect;
 mod eval;
 mod fit;
+#[cfg(feature = "gui")]
 mod gui;
 mod output;
 mod robot;
@@ -46,6 +47,7 @@ enum Command {
     /// Run detection on the bundled sample pair and print the springs found.
     Demo,
     /// Open the workbench (the default without a command).
+    #[cfg(feature = "gui")]
     Gui(gui::GuiArgs),
     /// Emulate a MELFA controller (R3 protocol over TCP) with the simulated arm.
     RobotEmu(robot::RobotEmuArgs),
@@ -70,6 +72,7 @@ fn one_line(e: &anyhow::Error) -> String {
 }
 
 /// Opens the workbench; without a display, says so and runs the headless demo instead.
+#[cfg(feature = "gui")]
 fn workbench(args: &gui::GuiArgs) -> anyhow::Result<()> {
     if !coilpick::gui::display_available() {
         eprintln!(
@@ -81,6 +84,16 @@ fn workbench(args: &gui::GuiArgs) -> anyhow::Result<()> {
         return detect::demo();
     }
     gui::run(args)
+}
+
+/// Without the workbench (built with `--no-default-features`): says so and runs the demo.
+#[cfg(not(feature = "gui"))]
+fn no_workbench() -> anyhow::Result<()> {
+    eprintln!(
+        "coilpick: this build has no workbench (built without the `gui` feature); running the \
+         headless demo. See `coilpick --help` for the commands."
+    );
+    detect::demo()
 }
 
 fn main() -> ExitCode {
@@ -95,10 +108,14 @@ fn main() -> ExitCode {
         Some(Command::Fit(args)) => fit::run(args),
         Some(Command::Trial(args)) => trial::run(args),
         Some(Command::Demo) => detect::demo(),
+        #[cfg(feature = "gui")]
         Some(Command::Gui(args)) => workbench(args),
         Some(Command::RobotEmu(args)) => robot::run(args),
         Some(Command::Defaults(args)) => calib::write_defaults(args),
+        #[cfg(feature = "gui")]
         None => workbench(&gui::GuiArgs::default()),
+        #[cfg(not(feature = "gui"))]
+        None => no_workbench(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
