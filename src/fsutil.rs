@@ -30,6 +30,26 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// Encodes `image` in the format its file name's extension names (`.png`, `.jpg`, ...;
+/// PNG when it names none) and writes it with [`write_atomically`]: a failed or interrupted
+/// write leaves the previous file as it was.
+///
+/// # Errors
+/// An encoding error (as `InvalidData`) or any I/O error of writing the file.
+pub fn write_image_atomically<P, C>(path: &Path, image: &image::ImageBuffer<P, C>) -> std::io::Result<()>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+{
+    let format = image::ImageFormat::from_path(path).unwrap_or(image::ImageFormat::Png);
+    let mut bytes = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut bytes), format)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
+    write_atomically(path, &bytes)
+}
+
 /// A fresh, empty scratch folder under the system temp dir for a test named `name`.
 #[cfg(test)]
 pub(crate) fn test_dir(name: &str) -> PathBuf {

@@ -51,7 +51,14 @@ pub struct GroupingConfig {
     pub min_highlights: usize,
     /// Most highlights in a group (a spring has a bounded number of turns).
     pub max_highlights: usize,
+    /// The most groups an image may have to enter stereo correspondence: more is no pile of
+    /// springs (a periodic texture), and the image's groups are dropped with a note in the
+    /// detections. This bounds the time stereo and the pose take.
+    pub max_groups: usize,
 }
+
+/// The largest `max_groups` accepted.
+pub const MAX_GROUPS_CAP: usize = 5_000;
 
 impl Default for GroupingConfig {
     fn default() -> Self {
@@ -70,6 +77,7 @@ impl Default for GroupingConfig {
             max_gap_multiple: 2,
             min_highlights: 5,
             max_highlights: 16,
+            max_groups: 400,
         }
     }
 }
@@ -80,6 +88,15 @@ impl GroupingConfig {
     /// # Errors
     /// The first field with a bad value.
     pub fn validate(&self) -> Result<(), FieldError> {
+        if !(1..=MAX_GROUPS_CAP).contains(&self.max_groups) {
+            return Err(FieldError {
+                field: "max_groups".to_owned(),
+                problem: format!(
+                    "must lie between 1 and {MAX_GROUPS_CAP}, got {}",
+                    self.max_groups
+                ),
+            });
+        }
         Check::range("max_area_ratio", self.max_area_ratio, 1.0, 1e6)?;
         Check::range("max_axis_diff_deg", self.max_axis_diff_deg, 0.0, 90.0)?;
         Check::non_negative("max_curvature_diff", self.max_curvature_diff)?;

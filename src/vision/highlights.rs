@@ -32,7 +32,14 @@ pub struct HighlightConfig {
     /// weighting them least puts the centroid on the specular lobe. Area, axis and curvature
     /// stay those of the binary region.
     pub weighted_centroid: bool,
+    /// The most side highlights an image may have to be grouped: more is no pile of springs
+    /// under the light (a texture, a saturated scene, noise) and the image is not grouped,
+    /// with a note in the detections. This bounds the time grouping and stereo take.
+    pub max_side_highlights: usize,
 }
+
+/// The largest `max_side_highlights` accepted.
+pub const MAX_SIDE_HIGHLIGHTS_CAP: usize = 20_000;
 
 impl Default for HighlightConfig {
     fn default() -> Self {
@@ -44,6 +51,7 @@ impl Default for HighlightConfig {
             connectivity: 8,
             fill_end_faces: true,
             weighted_centroid: false,
+            max_side_highlights: 3000,
         }
     }
 }
@@ -70,6 +78,15 @@ impl HighlightConfig {
             "max_end_face_area_px",
             self.max_end_face_area_px,
         )?;
+        if !(1..=MAX_SIDE_HIGHLIGHTS_CAP).contains(&self.max_side_highlights) {
+            return Err(FieldError {
+                field: "max_side_highlights".to_owned(),
+                problem: format!(
+                    "must lie between 1 and {MAX_SIDE_HIGHLIGHTS_CAP}, got {}",
+                    self.max_side_highlights
+                ),
+            });
+        }
         if self.connectivity != 4 && self.connectivity != 8 {
             return Err(FieldError {
                 field: "connectivity".to_owned(),

@@ -199,10 +199,37 @@ impl Pipeline {
         ))
     }
 
-    fn group_side(&self, side: &mut SideResult) -> Result<(), VisionError> {
-        side.groups = grouping::group(&side.highlights, &self.config.grouping);
+    /// Groups one image's side highlights and fits its end faces, within the caps on
+    /// highlights and groups; a note for each cap hit.
+    fn group_side(&self, side: &mut SideResult, name: &str) -> Result<Vec<String>, VisionError> {
+        let mut notes = Vec::new();
+        let sides = side
+            .highlights
+            .items
+            .iter()
+            .filter(|h| h.class == highlights::HighlightClass::Side)
+            .count();
+        let max_highlights = self.config.highlights.max_side_highlights;
+        if sides > max_highlights {
+            notes.push(format!(
+                "{name} image: {sides} side highlights, more than a pile of springs gives \
+                 (highlights.max_side_highlights {max_highlights}): not grouped; check the \
+                 exposure, the threshold and what the cameras see"
+            ));
+        } else {
+            side.groups = grouping::group(&side.highlights, &self.config.grouping);
+        }
+        let max_groups = self.config.grouping.max_groups;
+        if side.groups.len() > max_groups {
+            notes.push(format!(
+                "{name} image: {} groups, more than a pile of springs gives \
+                 (grouping.max_groups {max_groups}): none used",
+                side.groups.len()
+            ));
+            side.groups.clear();
+        }
         side.end_faces = ellipse::fit_end_faces(&side.highlights, &self.config.ellipse)?;
-        Ok(())
+        Ok(notes)
     }
 
     /// Runs every stage and keeps every intermediate result. The two images are processed in
@@ -239,11 +266,11 @@ impl Pipeline {
 
         let t = Instant::now();
         let (lg, rg) = rayon::join(
-            || self.group_side(&mut lside),
-            || self.group_side(&mut rside),
+            || self.group_side(&mut lside, "left"),
+            || self.group_side(&mut rside, "right"),
         );
-        lg?;
-        rg?;
+        let mut notes = lg?;
+        notes.extend(rg?);
         let grouping_ms = ms_since(t);
 
         let t = Instant::now();
@@ -257,6 +284,14 @@ impl Pipeline {
             &self.config.stereo,
         );
         let stereo_ms = ms_since(t);
+        let max_matches = self.config.stereo.max_correspondences;
+        if group_matches.len() >= max_matches {
+            notes.push(format!(
+                "{} group correspondences, the most kept (stereo.max_correspondences): more \
+                 would not be a pile of springs, and the best-ranked were taken",
+                group_matches.len()
+            ));
+        }
 
         let t = Instant::now();
         let (springs, rejected) = estimate::springs(
@@ -281,6 +316,7 @@ impl Pipeline {
             thresholds: [lside.threshold, rside.threshold],
             counts: output::Counts::of(&lside, &rside, group_matches.len(), end_face_matches.len()),
             springs,
+            notes,
         };
         Ok(PipelineOutput {
             left: lside,

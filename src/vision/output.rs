@@ -205,4 +205,8 @@ pub struct Detections {
     pub counts: Counts,
     /// Springs in pick order: highest grasp point first.
     pub springs: Vec<Spring>,
+    /// Limits the pipeline hit on this pair (too many highlights, groups or correspondences
+    /// for a pile of springs), in words; absent when none was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }

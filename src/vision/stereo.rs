@@ -63,7 +63,14 @@ pub struct StereoConfig {
     pub max_end_face_row_diff_px: f64,
     /// End faces: largest distance of the ellipse centres after the expected disparity, px.
     pub max_end_face_distance_px: f64,
+    /// The most group correspondences a pair may give: more is no pile of springs, and only
+    /// the best (smallest `g_dis` rank) are kept, with a note in the detections. This bounds
+    /// the time the pose stage takes.
+    pub max_correspondences: usize,
 }
+
+/// The largest `max_correspondences` accepted.
+pub const MAX_CORRESPONDENCES_CAP: usize = 2_000;
 
 impl Default for StereoConfig {
     fn default() -> Self {
@@ -88,6 +95,7 @@ impl Default for StereoConfig {
             max_end_face_area_ratio: 1.6,
             max_end_face_row_diff_px: 4.0,
             max_end_face_distance_px: 40.0,
+            max_correspondences: 150,
         }
     }
 }
@@ -98,6 +106,15 @@ impl StereoConfig {
     /// # Errors
     /// The first field with a bad value.
     pub fn validate(&self) -> Result<(), FieldError> {
+        if !(1..=MAX_CORRESPONDENCES_CAP).contains(&self.max_correspondences) {
+            return Err(FieldError {
+                field: "max_correspondences".to_owned(),
+                problem: format!(
+                    "must lie between 1 and {MAX_CORRESPONDENCES_CAP}, got {}",
+                    self.max_correspondences
+                ),
+            });
+        }
         Check::positive("median_depth_mm", self.median_depth_mm)?;
         Check::range("max_mean_area_ratio", self.max_mean_area_ratio, 1.0, 1e6)?;
         Check::positive("max_group_distance_px", self.max_group_distance_px)?;
@@ -235,6 +252,9 @@ pub fn match_groups(
     let mut right_taken = vec![false; right.groups.len()];
     let mut matches = Vec::new();
     for (_, l, r) in candidates {
+        if matches.len() >= config.max_correspondences {
+            break;
+        }
         if left_taken[l] || right_taken[r] {
             continue;
         }

@@ -42,8 +42,7 @@ fn run_detection(left: &Path, right: &Path, rig_args: &RigArgs) -> Result<Pipeli
 
 fn write_overlay(output: &PipelineOutput, path: &Path) -> Result<()> {
     let image = coilpick::overlay::render(output)?;
-    image
-        .save(path)
+    coilpick::fsutil::write_image_atomically(path, &image)
         .with_context(|| format!("{}: cannot write overlay", path.display()))?;
     Ok(())
 }

@@ -68,8 +68,7 @@ pub fn sketch(args: &SketchArgs) -> Result<()> {
         .with_context(|| format!("{}: cannot create folder", args.out.display()))?;
     for (name, image) in [("left.png", &l), ("right.png", &r)] {
         let path = args.out.join(name);
-        image
-            .save(&path)
+        coilpick::fsutil::write_image_atomically(&path, image)
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     let truth: Vec<serde_json::Value> = springs
