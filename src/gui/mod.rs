@@ -3,24 +3,30 @@
 //! background thread. Only this module imports egui.
 
 pub mod app;
+mod central_panel;
 pub mod detail;
+mod detection;
 pub mod dialogs;
+mod history;
+mod measure;
 pub mod panels;
 pub mod params_ui;
 pub mod picking_panel;
+mod planning;
 pub mod plots;
+mod right_panel;
 pub mod robot_panel;
+mod sources;
+mod startup;
+mod status_bar;
+mod top_bar;
 pub mod view;
+mod windows;
 pub mod worker;
 
-pub use app::{PerfReport, ScreenshotPlan, StartSource, Startup, WorkbenchApp};
-
-/// The bundled sample pile, left image (PNG).
-pub const SAMPLE_LEFT_PNG: &[u8] = include_bytes!("../../assets/sample/left.png");
-/// The bundled sample pile, right image (PNG).
-pub const SAMPLE_RIGHT_PNG: &[u8] = include_bytes!("../../assets/sample/right.png");
-/// The bundled sample pile's ground truth.
-pub const SAMPLE_TRUTH_JSON: &str = include_str!("../../assets/sample/truth.json");
+pub use app::WorkbenchApp;
+pub use measure::{PerfReport, ScreenshotPlan};
+pub use startup::{SAMPLE_LEFT_PNG, SAMPLE_RIGHT_PNG, SAMPLE_TRUTH_JSON, StartSource, Startup};
 
 /// Errors of starting the workbench.
 #[derive(Debug, thiserror::Error)]
