@@ -10,7 +10,7 @@ use super::panels::{CalibPanel, FitPanel, RobotCalibPanel};
 use super::right_panel::RightTab;
 use super::sources::LiveSettings;
 use super::startup::Startup;
-use super::view::{Layers, ResultTextures, Selection, ViewState, stereo_view_ui};
+use super::view::{Layers, ResultTextures, Selection, ViewState};
 use super::worker::{DetectWorker, Frame, RenderWorker};
 use crate::calib::StereoRig;
 use crate::camera::PairPaths;
@@ -292,16 +292,9 @@ impl WorkbenchApp {
         self.poll_render();
         self.poll_live();
     }
-}
 
-impl eframe::App for WorkbenchApp {
-    /// The panels' colour: see [`WorkbenchApp::let_clear_paint_panels`].
-    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
-        visuals.panel_fill.to_normalized_gamma_f32()
-    }
-
-    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
-        let now = Instant::now();
+    /// Keeps the intervals between the last 60 frames (pauses of a second or more left out).
+    fn record_frame_time(&mut self, now: Instant) {
         if let Some(last) = self.last_frame {
             let ms = (now - last).as_secs_f32() * 1e3;
             if ms < 1000.0 {
@@ -311,25 +304,11 @@ impl eframe::App for WorkbenchApp {
                 }
             }
         }
-        let ctx = ui.ctx().clone();
-        let before = self.received;
-        self.poll_workers(&ctx);
-        let got_result = self.received != before;
-        self.handle_dropped_files(&ctx);
-        // One undo step per drag: commit when the pointer is released.
-        if self.undo_base.is_some()
-            && !ctx.input(|i| i.pointer.any_down())
-            && let Some(base) = self.undo_base.take()
-            && base != self.params
-        {
-            self.push_undo(base);
-        }
-        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::Z)) {
-            self.undo();
-        }
-        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::Y)) {
-            self.redo();
-        }
+    }
+
+    /// The panels: top bar, status bar, tuning on the left, details or plots on the right and
+    /// the images in the middle.
+    fn panels_ui(&mut self, ui: &mut egui::Ui) {
         let side = self.panel_frame(egui::Frame::side_top_panel(ui.style()));
         let central = self.panel_frame(egui::Frame::central_panel(ui.style()));
         egui::Panel::top("top-bar")
@@ -348,26 +327,32 @@ impl eframe::App for WorkbenchApp {
             .resizable(true)
             .default_size(380.0)
             .show(ui, |ui| self.right_panel_ui(ui));
-        egui::CentralPanel::default().frame(central).show(ui, |ui| {
-            self.layers_ui(ui);
-            self.upload_pending_binary();
-            let resp = stereo_view_ui(
-                ui,
-                &mut self.view,
-                &self.layers,
-                self.frame.as_deref(),
-                self.result.as_deref(),
-                self.textures.as_ref(),
-                &self.grasp_px,
-                &self.path_px,
-                self.selection,
-            );
-            self.hover_and_click(ui, resp);
-        });
+        egui::CentralPanel::default()
+            .frame(central)
+            .show(ui, |ui| self.central_ui(ui));
+    }
+}
+
+impl eframe::App for WorkbenchApp {
+    /// The panels' colour: see [`WorkbenchApp::let_clear_paint_panels`].
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        let now = Instant::now();
+        self.record_frame_time(now);
+        let ctx = ui.ctx().clone();
+        let before = self.received;
+        self.poll_workers(&ctx);
+        let got_result = self.received != before;
+        self.handle_dropped_files(&ctx);
+        self.history_input(&ctx);
+        self.panels_ui(ui);
         if self.busy() || self.live.worker.is_some() {
             ctx.request_repaint_after(std::time::Duration::from_millis(50));
         }
-        self.calibration_windows(&ctx);
+        self.tool_windows(&ctx);
         self.screenshot_step(&ctx);
         self.measure_step(&ctx, now, got_result, frame.info().cpu_usage);
         self.last_frame = Some(now);

@@ -4,7 +4,7 @@
 use super::app::WorkbenchApp;
 use super::detail::sections_for;
 use super::right_panel::RightTab;
-use super::view::Selection;
+use super::view::{Selection, stereo_view_ui};
 use crate::vision::PipelineOutput;
 use crate::vision::explain::{Section, Side, group_of_highlight};
 
@@ -134,5 +134,24 @@ impl WorkbenchApp {
             .filter(|(_, d)| *d < 20.0)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| Selection::Spring(k))
+    }
+
+    /// The central panel: the layer toggles and both images with the layers drawn; then what
+    /// the pointer hovers or clicks.
+    pub(super) fn central_ui(&mut self, ui: &mut egui::Ui) {
+        self.layers_ui(ui);
+        self.upload_pending_binary();
+        let resp = stereo_view_ui(
+            ui,
+            &mut self.view,
+            &self.layers,
+            self.frame.as_deref(),
+            self.result.as_deref(),
+            self.textures.as_ref(),
+            &self.grasp_px,
+            &self.path_px,
+            self.selection,
+        );
+        self.hover_and_click(ui, resp);
     }
 }

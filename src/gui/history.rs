@@ -102,4 +102,30 @@ impl WorkbenchApp {
             Err(e) => self.run_error = Some(format!("invalid parameters: {e}")),
         }
     }
+
+    /// Back to the preset as loaded or saved, as one undo step.
+    pub(super) fn reset_preset(&mut self) {
+        let before = self.params.clone();
+        self.push_undo(before);
+        self.params = self.saved_params.clone();
+        self.request_detection();
+    }
+
+    /// Commits a drag's edits as one undo step once the pointer is released; Ctrl+Z undoes,
+    /// Ctrl+Y redoes.
+    pub(super) fn history_input(&mut self, ctx: &egui::Context) {
+        if self.undo_base.is_some()
+            && !ctx.input(|i| i.pointer.any_down())
+            && let Some(base) = self.undo_base.take()
+            && base != self.params
+        {
+            self.push_undo(base);
+        }
+        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::Z)) {
+            self.undo();
+        }
+        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::Y)) {
+            self.redo();
+        }
+    }
 }

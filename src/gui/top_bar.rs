@@ -1,4 +1,5 @@
-//! The top bar: the image sources, the tool windows, the preset and the calibration.
+//! The top bar: the image sources (sample, new pile, files, folder, cameras), the tool
+//! windows, the preset with its history and the calibration.
 
 use super::app::WorkbenchApp;
 use super::dialogs::Ask;
@@ -6,215 +7,248 @@ use super::worker::RenderWorker;
 use crate::sim::cell::Cell;
 
 impl WorkbenchApp {
+    /// The two rows of the top bar: the sources and the tool windows, then the preset and the
+    /// calibration.
     pub(super) fn top_bar_ui(&mut self, ui: &mut egui::Ui) {
-        let ctx = ui.ctx().clone();
         ui.horizontal_wrapped(|ui| {
             ui.strong("coilpick");
             ui.separator();
-            if ui
-                .button("Sample")
-                .on_hover_text("the bundled pre-rendered pile")
-                .clicked()
-            {
-                self.load_sample();
-            }
-            let rendering = self.render.as_ref().is_some_and(RenderWorker::busy);
-            if ui
-                .add_enabled(!rendering, egui::Button::new("New pile"))
-                .on_hover_text("pour and render a new pile in the simulated cell")
-                .clicked()
-            {
-                self.new_pile(&ctx);
-            }
-            ui.add(
-                egui::DragValue::new(&mut self.sim_springs)
-                    .range(1..=120)
-                    .suffix(" springs"),
-            );
-            ui.add(egui::DragValue::new(&mut self.sim_seed).prefix("seed "));
-            ui.menu_button("Cell", |ui| self.cell_ui(ui));
-            if rendering {
-                ui.spinner();
-            }
+            self.pile_ui(ui);
             ui.separator();
-            if ui.button("Open pair…").clicked() {
-                if let Some(l) = self.dialogs.ask(Ask::OpenLeft) {
-                    self.pending_left = Some(l);
-                }
-                if let (Some(l), Some(r)) =
-                    (self.pending_left.take(), self.dialogs.ask(Ask::OpenRight))
-                {
-                    self.load_pair(&l, &r);
-                }
-            }
-            if ui.button("Open folder…").clicked()
-                && let Some(d) = self.dialogs.ask(Ask::OpenFolder)
-            {
-                self.open_folder(&d);
-            }
-            if !self.folder.is_empty() {
-                if ui
-                    .add_enabled(self.folder_index > 0, egui::Button::new("< Prev"))
-                    .clicked()
-                {
-                    self.folder_index -= 1;
-                    self.show_folder_pair();
-                }
-                ui.label(format!(
-                    "{} ({}/{})",
-                    self.folder[self.folder_index].name,
-                    self.folder_index + 1,
-                    self.folder.len()
-                ));
-                if ui
-                    .add_enabled(
-                        self.folder_index + 1 < self.folder.len(),
-                        egui::Button::new("Next >"),
-                    )
-                    .clicked()
-                {
-                    self.folder_index += 1;
-                    self.show_folder_pair();
-                }
-            }
+            self.files_ui(ui);
             ui.separator();
-            ui.menu_button("Cameras", |ui| {
-                ui.label("device index, GStreamer pipeline or video file");
-                ui.horizontal(|ui| {
-                    ui.label("left");
-                    ui.text_edit_singleline(&mut self.live.left);
-                });
-                ui.horizontal(|ui| {
-                    ui.label("right");
-                    ui.text_edit_singleline(&mut self.live.right);
-                });
-                if self.live.worker.is_some() {
-                    if ui.button("Stop").clicked() {
-                        self.live.worker = None;
-                    }
-                } else if ui.button("Start").clicked() {
-                    let (l, r) = (self.live.left.clone(), self.live.right.clone());
-                    self.start_cameras(&l, &r);
-                }
-            });
-            if self.live.worker.is_some() {
-                ui.label(format!("live {:.1} Hz", self.live.frame_rate_hz));
-            }
+            self.cameras_ui(ui);
             ui.separator();
-            if ui
-                .button("Calibrate…")
-                .on_hover_text("stereo calibration from chessboard pairs")
-                .clicked()
-            {
-                self.calib_panel.open = true;
-            }
-            if ui
-                .button("Fit a, b, c…")
-                .on_hover_text("the parallax correction of equation (8)")
-                .clicked()
-            {
-                self.fit_panel.open = true;
-            }
-            if ui
-                .button("Robot…")
-                .on_hover_text("connect, jog, gripper, stop")
-                .clicked()
-            {
-                self.robot.open = true;
-            }
-            if ui
-                .button("Picking…")
-                .on_hover_text("run bin-picking cycles in the simulated cell, Fig. 22, record")
-                .clicked()
-            {
-                self.picking.open = true;
-            }
-            if ui
-                .button("Camera to robot…")
-                .on_hover_text("fit robot_from_camera to points touched by the robot")
-                .clicked()
-            {
-                self.robot_panel.open = true;
-            }
+            self.tool_buttons_ui(ui);
         });
         ui.horizontal_wrapped(|ui| {
-            let name = format!(
-                "preset {}{}",
-                self.preset_path
-                    .as_ref()
-                    .map_or_else(|| self.params.name.clone(), |p| p.display().to_string()),
-                if self.unsaved() { " (unsaved)" } else { "" }
-            );
-            ui.label(name)
-                .on_hover_text("(unsaved) = changes not saved to the file");
-            if ui.button("Load…").clicked()
-                && let Some(p) = self.dialogs.ask(Ask::OpenPreset)
-            {
-                self.load_preset(&p);
-            }
-            if ui
-                .add_enabled(self.preset_path.is_some(), egui::Button::new("Save"))
-                .clicked()
-                && let Some(p) = self.preset_path.clone()
-            {
-                self.save_preset(&p);
-            }
-            if ui.button("Save as…").clicked()
-                && let Some(p) = self.dialogs.ask(Ask::SavePreset)
-            {
-                self.save_preset(&p);
-            }
-            if ui
-                .add_enabled(self.unsaved(), egui::Button::new("Reset"))
-                .on_hover_text("back to the preset as loaded or saved")
-                .clicked()
-            {
-                let before = self.params.clone();
-                self.push_undo(before);
-                self.params = self.saved_params.clone();
-                self.request_detection();
-            }
-            if ui
-                .add_enabled(!self.history.past.is_empty(), egui::Button::new("Undo"))
-                .clicked()
-            {
-                self.undo();
-            }
-            if ui
-                .add_enabled(!self.history.future.is_empty(), egui::Button::new("Redo"))
-                .clicked()
-            {
-                self.redo();
-            }
+            self.preset_ui(ui);
             ui.separator();
-            let calib = self.calib_path.as_ref().map_or_else(
-                || "built-in paper-env-a".to_owned(),
-                |p| {
-                    p.file_name().map_or_else(
-                        || p.display().to_string(),
-                        |n| n.to_string_lossy().into_owned(),
-                    )
-                },
-            );
-            ui.label(format!("calibration {calib}"))
-                .on_hover_text(format!(
-                    "{}: baseline {:.1} mm, focal {:.1} px, {}x{} px",
-                    self.rig.name,
-                    self.rig.right_from_left.translation().norm(),
-                    self.rig.left.fx_px,
-                    self.rig.image_size[0],
-                    self.rig.image_size[1]
-                ));
-            if ui.button("Load calibration…").clicked()
-                && let Some(p) = self.dialogs.ask(Ask::OpenCalib)
-            {
-                self.load_calib(&p);
-            }
+            self.calibration_ui(ui);
         });
     }
 
+    /// The bundled sample, and a new pile of the simulated cell with its size, seed and cell.
+    fn pile_ui(&mut self, ui: &mut egui::Ui) {
+        if ui
+            .button("Sample")
+            .on_hover_text("the bundled pre-rendered pile")
+            .clicked()
+        {
+            self.load_sample();
+        }
+        let rendering = self.render.as_ref().is_some_and(RenderWorker::busy);
+        if ui
+            .add_enabled(!rendering, egui::Button::new("New pile"))
+            .on_hover_text("pour and render a new pile in the simulated cell")
+            .clicked()
+        {
+            let ctx = ui.ctx().clone();
+            self.new_pile(&ctx);
+        }
+        ui.add(
+            egui::DragValue::new(&mut self.sim_springs)
+                .range(1..=120)
+                .suffix(" springs"),
+        );
+        ui.add(egui::DragValue::new(&mut self.sim_seed).prefix("seed "));
+        ui.menu_button("Cell", |ui| self.cell_ui(ui));
+        if rendering {
+            ui.spinner();
+        }
+    }
+
+    /// A pair of files, a folder of pairs, and the way through the folder.
+    fn files_ui(&mut self, ui: &mut egui::Ui) {
+        if ui.button("Open pair…").clicked() {
+            if let Some(l) = self.dialogs.ask(Ask::OpenLeft) {
+                self.pending_left = Some(l);
+            }
+            if let (Some(l), Some(r)) = (self.pending_left.take(), self.dialogs.ask(Ask::OpenRight))
+            {
+                self.load_pair(&l, &r);
+            }
+        }
+        if ui.button("Open folder…").clicked()
+            && let Some(d) = self.dialogs.ask(Ask::OpenFolder)
+        {
+            self.open_folder(&d);
+        }
+        if !self.folder.is_empty() {
+            self.folder_nav_ui(ui);
+        }
+    }
+
+    /// Previous and next pair of the open folder, and where in it the shown pair is.
+    fn folder_nav_ui(&mut self, ui: &mut egui::Ui) {
+        if ui
+            .add_enabled(self.folder_index > 0, egui::Button::new("< Prev"))
+            .clicked()
+        {
+            self.folder_index -= 1;
+            self.show_folder_pair();
+        }
+        ui.label(format!(
+            "{} ({}/{})",
+            self.folder[self.folder_index].name,
+            self.folder_index + 1,
+            self.folder.len()
+        ));
+        if ui
+            .add_enabled(
+                self.folder_index + 1 < self.folder.len(),
+                egui::Button::new("Next >"),
+            )
+            .clicked()
+        {
+            self.folder_index += 1;
+            self.show_folder_pair();
+        }
+    }
+
+    /// The live cameras: their sources, start and stop, and the frame rate while they run.
+    fn cameras_ui(&mut self, ui: &mut egui::Ui) {
+        ui.menu_button("Cameras", |ui| {
+            ui.label("device index, GStreamer pipeline or video file");
+            ui.horizontal(|ui| {
+                ui.label("left");
+                ui.text_edit_singleline(&mut self.live.left);
+            });
+            ui.horizontal(|ui| {
+                ui.label("right");
+                ui.text_edit_singleline(&mut self.live.right);
+            });
+            if self.live.worker.is_some() {
+                if ui.button("Stop").clicked() {
+                    self.live.worker = None;
+                }
+            } else if ui.button("Start").clicked() {
+                let (l, r) = (self.live.left.clone(), self.live.right.clone());
+                self.start_cameras(&l, &r);
+            }
+        });
+        if self.live.worker.is_some() {
+            ui.label(format!("live {:.1} Hz", self.live.frame_rate_hz));
+        }
+    }
+
+    /// The buttons that open the tool windows.
+    fn tool_buttons_ui(&mut self, ui: &mut egui::Ui) {
+        if ui
+            .button("Calibrate…")
+            .on_hover_text("stereo calibration from chessboard pairs")
+            .clicked()
+        {
+            self.calib_panel.open = true;
+        }
+        if ui
+            .button("Fit a, b, c…")
+            .on_hover_text("the parallax correction of equation (8)")
+            .clicked()
+        {
+            self.fit_panel.open = true;
+        }
+        if ui
+            .button("Robot…")
+            .on_hover_text("connect, jog, gripper, stop")
+            .clicked()
+        {
+            self.robot.open = true;
+        }
+        if ui
+            .button("Picking…")
+            .on_hover_text("run bin-picking cycles in the simulated cell, Fig. 22, record")
+            .clicked()
+        {
+            self.picking.open = true;
+        }
+        if ui
+            .button("Camera to robot…")
+            .on_hover_text("fit robot_from_camera to points touched by the robot")
+            .clicked()
+        {
+            self.robot_panel.open = true;
+        }
+    }
+
+    /// The preset's name with the unsaved mark; load, save, save as, reset, undo and redo.
+    fn preset_ui(&mut self, ui: &mut egui::Ui) {
+        let name = format!(
+            "preset {}{}",
+            self.preset_path
+                .as_ref()
+                .map_or_else(|| self.params.name.clone(), |p| p.display().to_string()),
+            if self.unsaved() { " (unsaved)" } else { "" }
+        );
+        ui.label(name)
+            .on_hover_text("(unsaved) = changes not saved to the file");
+        if ui.button("Load…").clicked()
+            && let Some(p) = self.dialogs.ask(Ask::OpenPreset)
+        {
+            self.load_preset(&p);
+        }
+        if ui
+            .add_enabled(self.preset_path.is_some(), egui::Button::new("Save"))
+            .clicked()
+            && let Some(p) = self.preset_path.clone()
+        {
+            self.save_preset(&p);
+        }
+        if ui.button("Save as…").clicked()
+            && let Some(p) = self.dialogs.ask(Ask::SavePreset)
+        {
+            self.save_preset(&p);
+        }
+        if ui
+            .add_enabled(self.unsaved(), egui::Button::new("Reset"))
+            .on_hover_text("back to the preset as loaded or saved")
+            .clicked()
+        {
+            self.reset_preset();
+        }
+        if ui
+            .add_enabled(!self.history.past.is_empty(), egui::Button::new("Undo"))
+            .clicked()
+        {
+            self.undo();
+        }
+        if ui
+            .add_enabled(!self.history.future.is_empty(), egui::Button::new("Redo"))
+            .clicked()
+        {
+            self.redo();
+        }
+    }
+
+    /// The calibration in use (its file, or the built-in rig) and loading another.
+    fn calibration_ui(&mut self, ui: &mut egui::Ui) {
+        let calib = self.calib_path.as_ref().map_or_else(
+            || "built-in paper-env-a".to_owned(),
+            |p| {
+                p.file_name().map_or_else(
+                    || p.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                )
+            },
+        );
+        ui.label(format!("calibration {calib}"))
+            .on_hover_text(format!(
+                "{}: baseline {:.1} mm, focal {:.1} px, {}x{} px",
+                self.rig.name,
+                self.rig.right_from_left.translation().norm(),
+                self.rig.left.fx_px,
+                self.rig.image_size[0],
+                self.rig.image_size[1]
+            ));
+        if ui.button("Load calibration…").clicked()
+            && let Some(p) = self.dialogs.ask(Ask::OpenCalib)
+        {
+            self.load_calib(&p);
+        }
+    }
+
     /// The simulated cell's light and sensor, used by the next "New pile".
-    pub(super) fn cell_ui(&mut self, ui: &mut egui::Ui) {
+    fn cell_ui(&mut self, ui: &mut egui::Ui) {
         ui.label(format!("{} (applies to the next new pile)", self.cell.name));
         let intensity_speed = self.cell.light.intensity * 0.01;
         let exposure_speed = self.cell.sensor.exposure * 0.01;

@@ -6,149 +6,192 @@ use super::dialogs::Ask;
 use super::panels::{
     CalibAction, FitAction, RobotCalibAction, calib_window_ui, fit_window_ui, robot_calib_window_ui,
 };
+use super::picking_panel::{PickingAction, picking_window_ui};
+use super::robot_panel::{RobotAction, robot_window_ui};
 use super::view::Selection;
+use crate::fit::ParallaxFit;
 
 impl WorkbenchApp {
-    pub(super) fn calibration_windows(&mut self, ctx: &egui::Context) {
+    /// The open tool windows, each followed by what its action asks of the workbench.
+    pub(super) fn tool_windows(&mut self, ctx: &egui::Context) {
         if self.fit_panel.open {
-            let selected = match self.selection {
-                Some(Selection::Spring(k)) => Some(k),
-                _ => None,
-            };
-            let truth = self.frame.as_ref().and_then(|f| f.truth.clone());
-            let action = fit_window_ui(
-                ctx,
-                &mut self.fit_panel,
-                self.result.as_deref(),
-                truth.as_deref(),
-                selected,
-                self.focal_baseline_px_mm,
-                self.plane_normal,
-                &self.params,
-            );
-            match action {
-                Some(FitAction::Apply(fit)) => {
-                    let before = self.params.clone();
-                    self.push_undo(before);
-                    fit.write_into(&mut self.params.vision.pose);
-                    self.info("fitted a, b, c applied to the preset (save it to keep them)");
-                    self.request_detection();
-                }
-                Some(FitAction::Save) => {
-                    if let Some(path) = self.dialogs.ask(Ask::SaveSamples) {
-                        match crate::fit::save_samples(&path, &self.fit_panel.samples) {
-                            Ok(()) => self.info(format!("samples saved to {}", path.display())),
-                            Err(e) => self.error(e.to_string()),
-                        }
-                    }
-                }
-                Some(FitAction::Load) => {
-                    if let Some(path) = self.dialogs.ask(Ask::OpenSamples) {
-                        match crate::fit::load_samples(&path, self.focal_baseline_px_mm) {
-                            Ok(s) => {
-                                self.info(format!("{} samples from {}", s.len(), path.display()));
-                                self.fit_panel.samples = s;
-                                self.fit_panel.fit = None;
-                            }
-                            Err(e) => self.error(e.to_string()),
-                        }
-                    }
-                }
-                None => {}
-            }
+            self.fit_window(ctx);
         }
         if self.robot.open
-            && super::robot_panel::robot_window_ui(ctx, &mut self.robot)
-                == Some(super::robot_panel::RobotAction::PlanSelected)
+            && robot_window_ui(ctx, &mut self.robot) == Some(RobotAction::PlanSelected)
         {
             self.plan_selected_pick();
         }
+        // The path is drawn only while its pick waits for confirmation.
         if self.robot.pending.is_none() {
             self.path_px.clear();
         }
         if self.picking.open {
-            use super::picking_panel::{PickingAction, picking_window_ui};
-            match picking_window_ui(ctx, &mut self.picking, &self.rig, &self.params, &self.cell) {
-                Some(PickingAction::ChooseRecordFolder) => {
-                    if let Some(dir) = self.dialogs.ask(Ask::RecordFolder) {
-                        self.picking.record_dir = Some(dir);
-                    }
-                }
-                Some(PickingAction::Replay(dir)) => self.open_folder(&dir),
-                None => {}
-            }
+            self.picking_window(ctx);
         }
         if self.robot_panel.open {
-            let current = self.rig.robot_from_camera.clone();
-            match robot_calib_window_ui(ctx, &mut self.robot_panel, current.as_ref()) {
-                Some(RobotCalibAction::LoadPoints) => {
-                    if let Some(path) = self.dialogs.ask(Ask::OpenRobotPoints) {
-                        match crate::calib::hand_eye::load_point_pairs(&path) {
-                            Ok(pairs) => {
-                                self.robot_panel.pairs = pairs;
-                                self.robot_panel.source = format!("from {}", path.display());
-                                self.robot_panel.run_fit();
-                            }
-                            Err(e) => self.error(e.to_string()),
-                        }
-                    }
-                }
-                Some(RobotCalibAction::Store) => {
-                    if let Some(Ok(fit)) = &self.robot_panel.fit {
-                        self.rig.robot_from_camera = Some(fit.transform.clone());
-                        match self.calib_path.clone() {
-                            Some(path) => match crate::calib::save_rig(&self.rig, &path) {
-                                Ok(()) => self.info(format!(
-                                    "robot_from_camera stored in {}",
-                                    path.display()
-                                )),
-                                Err(e) => self.error(e.to_string()),
-                            },
-                            None => self.info(
-                                "robot_from_camera set on the built-in rig (not saved: load or save a calibration file)",
-                            ),
-                        }
-                    }
-                }
-                None => {}
-            }
+            self.robot_calib_window(ctx);
         }
         if self.calib_panel.open {
-            match calib_window_ui(ctx, &mut self.calib_panel) {
-                Some(CalibAction::ChooseFolder) => {
-                    if let Some(d) = self.dialogs.ask(Ask::OpenChessboards) {
-                        self.calib_panel.dir = Some(d);
-                        self.calib_panel.excluded.clear();
-                        self.calib_panel.result = None;
-                    }
-                }
-                Some(CalibAction::Save) => {
-                    let rig = self.calib_panel.result.as_ref().map(|c| c.rig.clone());
-                    if let Some(rig) = rig
-                        && let Some(path) = self.dialogs.ask(Ask::SaveCalib)
-                    {
-                        match crate::calib::save_rig(&rig, &path) {
-                            Ok(()) => {
-                                self.info(format!("calibration saved to {}", path.display()));
-                                self.calib_path = Some(path);
-                            }
-                            Err(e) => self.error(e.to_string()),
-                        }
-                    }
-                }
-                Some(CalibAction::Use) => {
-                    if let Some(c) = &self.calib_panel.result {
-                        self.rig = c.rig.clone();
-                        self.calib_path = None;
-                        self.info(format!("using the new calibration {}", self.rig.name));
-                        self.request_detection();
-                    }
-                }
-                None => {}
+            self.calib_window(ctx);
+        }
+    }
+
+    /// The parallax-correction window: samples of the selected spring or the frame's truth.
+    fn fit_window(&mut self, ctx: &egui::Context) {
+        let selected = match self.selection {
+            Some(Selection::Spring(k)) => Some(k),
+            _ => None,
+        };
+        let truth = self.frame.as_ref().and_then(|f| f.truth.clone());
+        let action = fit_window_ui(
+            ctx,
+            &mut self.fit_panel,
+            self.result.as_deref(),
+            truth.as_deref(),
+            selected,
+            self.focal_baseline_px_mm,
+            self.plane_normal,
+            &self.params,
+        );
+        match action {
+            Some(FitAction::Apply(fit)) => self.apply_fit(&fit),
+            Some(FitAction::Save) => self.save_fit_samples(),
+            Some(FitAction::Load) => self.load_fit_samples(),
+            None => {}
+        }
+    }
+
+    /// Writes the fitted a, b, c (and e, g, h) into the preset, as one undo step.
+    fn apply_fit(&mut self, fit: &ParallaxFit) {
+        let before = self.params.clone();
+        self.push_undo(before);
+        fit.write_into(&mut self.params.vision.pose);
+        self.info("fitted a, b, c applied to the preset (save it to keep them)");
+        self.request_detection();
+    }
+
+    /// Saves the fit's samples where the operator says.
+    fn save_fit_samples(&mut self) {
+        if let Some(path) = self.dialogs.ask(Ask::SaveSamples) {
+            match crate::fit::save_samples(&path, &self.fit_panel.samples) {
+                Ok(()) => self.info(format!("samples saved to {}", path.display())),
+                Err(e) => self.error(e.to_string()),
             }
-            if self.calib_panel.busy() {
-                ctx.request_repaint_after(std::time::Duration::from_millis(100));
+        }
+    }
+
+    /// Replaces the fit's samples with those of a file the operator chooses.
+    fn load_fit_samples(&mut self) {
+        if let Some(path) = self.dialogs.ask(Ask::OpenSamples) {
+            match crate::fit::load_samples(&path, self.focal_baseline_px_mm) {
+                Ok(s) => {
+                    self.info(format!("{} samples from {}", s.len(), path.display()));
+                    self.fit_panel.samples = s;
+                    self.fit_panel.fit = None;
+                }
+                Err(e) => self.error(e.to_string()),
             }
+        }
+    }
+
+    /// The picking window: where to record, and replaying a recorded session.
+    fn picking_window(&mut self, ctx: &egui::Context) {
+        match picking_window_ui(ctx, &mut self.picking, &self.rig, &self.params, &self.cell) {
+            Some(PickingAction::ChooseRecordFolder) => {
+                if let Some(dir) = self.dialogs.ask(Ask::RecordFolder) {
+                    self.picking.record_dir = Some(dir);
+                }
+            }
+            Some(PickingAction::Replay(dir)) => self.open_folder(&dir),
+            None => {}
+        }
+    }
+
+    /// The camera-to-robot window: points from a file, and the fit stored in the rig.
+    fn robot_calib_window(&mut self, ctx: &egui::Context) {
+        let current = self.rig.robot_from_camera.clone();
+        match robot_calib_window_ui(ctx, &mut self.robot_panel, current.as_ref()) {
+            Some(RobotCalibAction::LoadPoints) => self.load_robot_points(),
+            Some(RobotCalibAction::Store) => self.store_robot_from_camera(),
+            None => {}
+        }
+    }
+
+    /// Reads camera/robot point pairs from a file the operator chooses and fits them.
+    fn load_robot_points(&mut self) {
+        if let Some(path) = self.dialogs.ask(Ask::OpenRobotPoints) {
+            match crate::calib::hand_eye::load_point_pairs(&path) {
+                Ok(pairs) => {
+                    self.robot_panel.pairs = pairs;
+                    self.robot_panel.source = format!("from {}", path.display());
+                    self.robot_panel.run_fit();
+                }
+                Err(e) => self.error(e.to_string()),
+            }
+        }
+    }
+
+    /// Puts the fitted `robot_from_camera` into the rig in use, and into its file when it has
+    /// one.
+    fn store_robot_from_camera(&mut self) {
+        let Some(Ok(fit)) = &self.robot_panel.fit else {
+            return;
+        };
+        self.rig.robot_from_camera = Some(fit.transform.clone());
+        match self.calib_path.clone() {
+            Some(path) => match crate::calib::save_rig(&self.rig, &path) {
+                Ok(()) => self.info(format!("robot_from_camera stored in {}", path.display())),
+                Err(e) => self.error(e.to_string()),
+            },
+            None => self.info(
+                "robot_from_camera set on the built-in rig (not saved: load or save a calibration file)",
+            ),
+        }
+    }
+
+    /// The stereo-calibration window: the folder of pairs, saving and using the new rig.
+    fn calib_window(&mut self, ctx: &egui::Context) {
+        match calib_window_ui(ctx, &mut self.calib_panel) {
+            Some(CalibAction::ChooseFolder) => {
+                if let Some(d) = self.dialogs.ask(Ask::OpenChessboards) {
+                    self.calib_panel.dir = Some(d);
+                    self.calib_panel.excluded.clear();
+                    self.calib_panel.result = None;
+                }
+            }
+            Some(CalibAction::Save) => self.save_calibration(),
+            Some(CalibAction::Use) => self.use_calibration(),
+            None => {}
+        }
+        if self.calib_panel.busy() {
+            ctx.request_repaint_after(std::time::Duration::from_millis(100));
+        }
+    }
+
+    /// Saves the newly calibrated rig where the operator says; it becomes the rig's file.
+    fn save_calibration(&mut self) {
+        let rig = self.calib_panel.result.as_ref().map(|c| c.rig.clone());
+        if let Some(rig) = rig
+            && let Some(path) = self.dialogs.ask(Ask::SaveCalib)
+        {
+            match crate::calib::save_rig(&rig, &path) {
+                Ok(()) => {
+                    self.info(format!("calibration saved to {}", path.display()));
+                    self.calib_path = Some(path);
+                }
+                Err(e) => self.error(e.to_string()),
+            }
+        }
+    }
+
+    /// Detects with the newly calibrated rig from now on.
+    fn use_calibration(&mut self) {
+        if let Some(c) = &self.calib_panel.result {
+            self.rig = c.rig.clone();
+            self.calib_path = None;
+            self.info(format!("using the new calibration {}", self.rig.name));
+            self.request_detection();
         }
     }
 }
