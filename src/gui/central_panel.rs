@@ -4,7 +4,7 @@
 use super::app::WorkbenchApp;
 use super::detail::sections_for;
 use super::right_panel::RightTab;
-use super::view::{Selection, stereo_view_ui};
+use super::view::{Selection, ViewContent, stereo_view_ui};
 use crate::vision::PipelineOutput;
 use crate::vision::explain::{Section, Side, group_of_highlight};
 
@@ -141,17 +141,16 @@ impl WorkbenchApp {
     pub(super) fn central_ui(&mut self, ui: &mut egui::Ui) {
         self.layers_ui(ui);
         self.upload_pending_binary();
-        let resp = stereo_view_ui(
-            ui,
-            &mut self.view,
-            &self.layers,
-            self.frame.as_deref(),
-            self.result.as_deref(),
-            self.textures.as_ref(),
-            &self.grasp_px,
-            &self.path_px,
-            self.selection,
-        );
+        let content = ViewContent {
+            layers: &self.layers,
+            frame: self.frame.as_deref(),
+            result: self.result.as_deref(),
+            textures: self.textures.as_ref(),
+            grasp_px: &self.grasp_px,
+            path_px: &self.path_px,
+            selection: self.selection,
+        };
+        let resp = stereo_view_ui(ui, &mut self.view, &content);
         self.hover_and_click(ui, resp);
     }
 }

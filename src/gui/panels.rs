@@ -2,7 +2,9 @@
 //! detection, the fit, residual plots, apply) and the stereo calibration from chessboard pairs
 //! (run on a thread, per-pair errors, corners drawn, drop pairs and recalibrate, save).
 
-use crate::calib::chessboard::{Board, CalibrationOptions, StereoCalibration, calibrate_pairs};
+use crate::calib::chessboard::{
+    Board, CalibrationOptions, CalibrationReport, StereoCalibration, calibrate_pairs,
+};
 use crate::eval::{axis_height_over_mm, match_to_truth};
 use crate::fit::{FitTerms, MeasuredSample, ParallaxFit, fit_parallax};
 use crate::params::Params;
@@ -126,17 +128,29 @@ impl FitPanel {
     }
 }
 
+/// What the parallax-correction window works from: the current result, the frame's truth and
+/// the preset.
+#[derive(Debug, Clone, Copy)]
+pub struct FitInputs<'a> {
+    /// The current result.
+    pub result: Option<&'a PipelineOutput>,
+    /// The frame's ground truth, for a render of the simulated cell.
+    pub truth: Option<&'a [SpringTruth]>,
+    /// The selected spring (index in pick order).
+    pub selected_spring: Option<usize>,
+    /// `f T` of the rectified rig, px mm (depth = f T / parallax).
+    pub focal_baseline_px_mm: f64,
+    /// The reference plane's unit normal in the detections' frame.
+    pub plane_normal: [f64; 3],
+    /// The preset, whose a, b, c are in use.
+    pub params: &'a Params,
+}
+
 /// The parallax-correction window.
-#[allow(clippy::too_many_arguments)]
 pub fn fit_window_ui(
     ctx: &egui::Context,
     panel: &mut FitPanel,
-    result: Option<&PipelineOutput>,
-    truth: Option<&[SpringTruth]>,
-    selected_spring: Option<usize>,
-    focal_baseline_px_mm: f64,
-    plane_normal: [f64; 3],
-    params: &Params,
+    inputs: &FitInputs<'_>,
 ) -> Option<FitAction> {
     let mut action = None;
     let mut open = panel.open;
@@ -144,115 +158,152 @@ pub fn fit_window_ui(
         .open(&mut open)
         .default_width(420.0)
         .show(ctx, |ui| {
+            let pose = &inputs.params.vision.pose;
             ui.label(format!(
                 "in use: a = {:.3e} px/deg, b = {:.3e}, c = {:.3} px, e = {:.3} px, g = {:.3} px, h = {:.3} px",
-                params.vision.pose.parallax_a_px_per_deg,
-                params.vision.pose.parallax_b,
-                params.vision.pose.parallax_c_px,
-                params.vision.pose.parallax_e_px,
-                params.vision.pose.parallax_g_px,
-                params.vision.pose.parallax_h_px
+                pose.parallax_a_px_per_deg,
+                pose.parallax_b,
+                pose.parallax_c_px,
+                pose.parallax_e_px,
+                pose.parallax_g_px,
+                pose.parallax_h_px
             ));
             ui.separator();
             ui.label(format!("{} samples", panel.samples.len()));
-            ui.horizontal_wrapped(|ui| {
-                if ui
-                    .add_enabled(
-                        result.is_some() && truth.is_some(),
-                        egui::Button::new("Add from truth"),
-                    )
-                    .on_hover_text("every side-highlight spring of this simulated frame, with its true height")
-                    .clicked()
-                    && let (Some(r), Some(t)) = (result, truth)
-                {
-                    panel.collect_from_truth(r, t, focal_baseline_px_mm, plane_normal);
-                }
-                ui.add(
-                    egui::DragValue::new(&mut panel.jig_height_mm)
-                        .speed(0.1)
-                        .suffix(" mm"),
-                )
-                .on_hover_text("the known height of the jig the selected spring lies on");
-                if ui
-                    .add_enabled(
-                        result.is_some() && selected_spring.is_some(),
-                        egui::Button::new("Add selected (jig)"),
-                    )
-                    .clicked()
-                    && let (Some(r), Some(k)) = (result, selected_spring)
-                {
-                    panel.collect_selected(r, k, focal_baseline_px_mm);
-                }
-                if ui.button("Clear").clicked() {
-                    panel.samples.clear();
-                    panel.fit = None;
-                }
-            });
-            ui.horizontal(|ui| {
-                if ui.button("Load CSV…").clicked() {
-                    action = Some(FitAction::Load);
-                }
-                if ui
-                    .add_enabled(!panel.samples.is_empty(), egui::Button::new("Save CSV…"))
-                    .clicked()
-                {
-                    action = Some(FitAction::Save);
-                }
-                ui.checkbox(&mut panel.with_e, "fit e sin²(phi) too");
-                ui.checkbox(&mut panel.with_theta, "fit g, h of theta too")
-                    .on_hover_text("g sin²(theta) + h sin²(theta) sin²(phi): the tilt of an inclined spring's wire changes its highlights' apparent depth");
-                if ui
-                    .add_enabled(panel.samples.len() >= 4, egui::Button::new("Run fit"))
-                    .clicked()
-                {
-                    panel.run_fit();
-                }
-            });
+            collect_ui(ui, panel, inputs);
+            if let Some(a) = samples_and_fit_ui(ui, panel) {
+                action = Some(a);
+            }
             if !panel.message.is_empty() {
                 ui.label(&panel.message);
             }
-            if let Some(f) = &panel.fit {
-                ui.label(format!(
-                    "a = {:.4e} px/deg, b = {:.4e}, c = {:.4} px, e = {:.4} px, g = {:.4} px, h = {:.4} px\nmean |error| {:.2} -> {:.2} mm",
-                    f.a_px_per_deg, f.b, f.c_px, f.e_px, f.g_px, f.h_px, f.mean_abs_uncorrected_mm, f.mean_abs_fitted_mm
-                ));
-                ui.checkbox(&mut panel.plot_over_theta, "plot over theta");
-                let coefficients = f.coefficients();
-                let x = |s: &MeasuredSample| if panel.plot_over_theta { s.theta_deg } else { s.phi_deg };
-                let before: Vec<[f64; 2]> = panel
-                    .samples
-                    .iter()
-                    .map(|s| [x(s), s.parallax_sample().depth_error_mm([0.0; 6])])
-                    .collect();
-                let after: Vec<[f64; 2]> = panel
-                    .samples
-                    .iter()
-                    .map(|s| [x(s), s.parallax_sample().depth_error_mm(coefficients)])
-                    .collect();
-                Plot::new("fit-residuals")
-                    .height(180.0)
-                    .legend(Legend::default())
-                    .x_axis_label(if panel.plot_over_theta { "theta (deg)" } else { "phi (deg)" })
-                    .y_axis_label("depth error (mm)")
-                    .show(ui, |plot| {
-                        plot.points(
-                            Points::new("no correction", PlotPoints::from(before))
-                                .color(Color32::from_rgb(230, 120, 60))
-                                .radius(2.5),
-                        );
-                        plot.points(
-                            Points::new("fitted", PlotPoints::from(after))
-                                .color(Color32::from_rgb(80, 200, 120))
-                                .radius(2.5),
-                        );
-                    });
-                if ui.button("Apply to the preset").clicked() {
-                    action = Some(FitAction::Apply(Box::new(f.clone())));
-                }
+            if let Some(a) = fit_result_ui(ui, panel) {
+                action = Some(a);
             }
         });
     panel.open = open;
     action
+}
+
+/// Samples from the frame's truth or from the selected spring on a jig of known height, and
+/// clearing them.
+fn collect_ui(ui: &mut egui::Ui, panel: &mut FitPanel, inputs: &FitInputs<'_>) {
+    let (result, truth, selected_spring) = (inputs.result, inputs.truth, inputs.selected_spring);
+    ui.horizontal_wrapped(|ui| {
+        if ui
+            .add_enabled(
+                result.is_some() && truth.is_some(),
+                egui::Button::new("Add from truth"),
+            )
+            .on_hover_text(
+                "every side-highlight spring of this simulated frame, with its true height",
+            )
+            .clicked()
+            && let (Some(r), Some(t)) = (result, truth)
+        {
+            panel.collect_from_truth(r, t, inputs.focal_baseline_px_mm, inputs.plane_normal);
+        }
+        ui.add(
+            egui::DragValue::new(&mut panel.jig_height_mm)
+                .speed(0.1)
+                .suffix(" mm"),
+        )
+        .on_hover_text("the known height of the jig the selected spring lies on");
+        if ui
+            .add_enabled(
+                result.is_some() && selected_spring.is_some(),
+                egui::Button::new("Add selected (jig)"),
+            )
+            .clicked()
+            && let (Some(r), Some(k)) = (result, selected_spring)
+        {
+            panel.collect_selected(r, k, inputs.focal_baseline_px_mm);
+        }
+        if ui.button("Clear").clicked() {
+            panel.samples.clear();
+            panel.fit = None;
+        }
+    });
+}
+
+/// Loading and saving the samples, the terms to fit, and running the fit.
+fn samples_and_fit_ui(ui: &mut egui::Ui, panel: &mut FitPanel) -> Option<FitAction> {
+    let mut action = None;
+    ui.horizontal(|ui| {
+        if ui.button("Load CSV…").clicked() {
+            action = Some(FitAction::Load);
+        }
+        if ui
+            .add_enabled(!panel.samples.is_empty(), egui::Button::new("Save CSV…"))
+            .clicked()
+        {
+            action = Some(FitAction::Save);
+        }
+        ui.checkbox(&mut panel.with_e, "fit e sin²(phi) too");
+        ui.checkbox(&mut panel.with_theta, "fit g, h of theta too")
+            .on_hover_text("g sin²(theta) + h sin²(theta) sin²(phi): the tilt of an inclined spring's wire changes its highlights' apparent depth");
+        if ui
+            .add_enabled(panel.samples.len() >= 4, egui::Button::new("Run fit"))
+            .clicked()
+        {
+            panel.run_fit();
+        }
+    });
+    action
+}
+
+/// The last fit: its coefficients and errors, the residuals before and after, and applying
+/// it to the preset.
+fn fit_result_ui(ui: &mut egui::Ui, panel: &mut FitPanel) -> Option<FitAction> {
+    let f = panel.fit.as_ref()?;
+    ui.label(format!(
+        "a = {:.4e} px/deg, b = {:.4e}, c = {:.4} px, e = {:.4} px, g = {:.4} px, h = {:.4} px\nmean |error| {:.2} -> {:.2} mm",
+        f.a_px_per_deg, f.b, f.c_px, f.e_px, f.g_px, f.h_px, f.mean_abs_uncorrected_mm, f.mean_abs_fitted_mm
+    ));
+    ui.checkbox(&mut panel.plot_over_theta, "plot over theta");
+    residuals_plot(ui, &panel.samples, f.coefficients(), panel.plot_over_theta);
+    ui.button("Apply to the preset")
+        .clicked()
+        .then(|| FitAction::Apply(Box::new(f.clone())))
+}
+
+/// The samples' depth errors without correction and with `coefficients`, over theta or phi.
+fn residuals_plot(
+    ui: &mut egui::Ui,
+    samples: &[MeasuredSample],
+    coefficients: [f64; 6],
+    over_theta: bool,
+) {
+    let x = |s: &MeasuredSample| if over_theta { s.theta_deg } else { s.phi_deg };
+    let before: Vec<[f64; 2]> = samples
+        .iter()
+        .map(|s| [x(s), s.parallax_sample().depth_error_mm([0.0; 6])])
+        .collect();
+    let after: Vec<[f64; 2]> = samples
+        .iter()
+        .map(|s| [x(s), s.parallax_sample().depth_error_mm(coefficients)])
+        .collect();
+    Plot::new("fit-residuals")
+        .height(180.0)
+        .legend(Legend::default())
+        .x_axis_label(if over_theta {
+            "theta (deg)"
+        } else {
+            "phi (deg)"
+        })
+        .y_axis_label("depth error (mm)")
+        .show(ui, |plot| {
+            plot.points(
+                Points::new("no correction", PlotPoints::from(before))
+                    .color(Color32::from_rgb(230, 120, 60))
+                    .radius(2.5),
+            );
+            plot.points(
+                Points::new("fitted", PlotPoints::from(after))
+                    .color(Color32::from_rgb(80, 200, 120))
+                    .radius(2.5),
+            );
+        });
 }
 
 /// State of the stereo-calibration window.
@@ -411,105 +462,14 @@ pub fn calib_window_ui(ctx: &egui::Context, panel: &mut CalibPanel) -> Option<Ca
                         .map_or_else(|| "no folder".to_owned(), |d| d.display().to_string()),
                 );
             });
-            ui.horizontal(|ui| {
-                ui.label("board");
-                ui.add(egui::DragValue::new(&mut panel.columns).range(2..=40));
-                ui.label("x");
-                ui.add(egui::DragValue::new(&mut panel.rows).range(2..=40));
-                ui.label("inner corners,");
-                ui.add(
-                    egui::DragValue::new(&mut panel.square_mm)
-                        .speed(0.1)
-                        .range(0.1..=1000.0)
-                        .suffix(" mm"),
-                );
-                let label = if panel.result.is_some() {
-                    "Recalibrate"
-                } else {
-                    "Calibrate"
-                };
-                if ui
-                    .add_enabled(
-                        !panel.busy() && panel.dir.is_some(),
-                        egui::Button::new(label),
-                    )
-                    .clicked()
-                {
-                    let wake = ctx.clone();
-                    panel.start(move || wake.request_repaint());
-                }
-                if panel.busy() {
-                    ui.spinner();
-                }
-            });
+            board_ui(ui, ctx, panel);
             if !panel.message.is_empty() {
                 ui.label(&panel.message);
             }
-            let Some(c) = &panel.result else {
+            if panel.result.is_none() {
                 return;
-            };
-            let rep = &c.report;
-            let bars_l: Vec<Bar> = rep
-                .pairs
-                .iter()
-                .enumerate()
-                .map(|(i, p)| Bar::new(i as f64 - 0.18, p.rms_left_px).width(0.34))
-                .collect();
-            let bars_r: Vec<Bar> = rep
-                .pairs
-                .iter()
-                .enumerate()
-                .map(|(i, p)| Bar::new(i as f64 + 0.18, p.rms_right_px).width(0.34))
-                .collect();
-            Plot::new("calib-pair-errors")
-                .height(140.0)
-                .legend(Legend::default())
-                .x_axis_label("pair")
-                .y_axis_label("RMS reprojection (px)")
-                .show(ui, |plot| {
-                    plot.bar_chart(BarChart::new("left", bars_l).color(Color32::LIGHT_BLUE));
-                    plot.bar_chart(BarChart::new("right", bars_r).color(Color32::LIGHT_GREEN));
-                });
-            egui::Grid::new("calib-pairs").striped(true).show(ui, |ui| {
-                ui.strong("pair");
-                ui.strong("left px");
-                ui.strong("right px");
-                ui.strong("epipolar px");
-                ui.strong("square mm");
-                ui.strong("");
-                ui.end_row();
-                for (i, p) in rep.pairs.iter().enumerate() {
-                    if ui.selectable_label(panel.shown_pair == i, &p.id).clicked() {
-                        panel.shown_pair = i;
-                    }
-                    ui.label(format!("{:.3}", p.rms_left_px));
-                    ui.label(format!("{:.3}", p.rms_right_px));
-                    ui.label(format!("{:.3}", p.epipolar_px));
-                    ui.label(format!("{:.2}", p.square_mm));
-                    if ui
-                        .small_button("drop")
-                        .on_hover_text("leave this pair out and recalibrate")
-                        .clicked()
-                    {
-                        panel.excluded.push(p.left.clone());
-                    }
-                    ui.end_row();
-                }
-            });
-            for s in &rep.skipped {
-                ui.colored_label(
-                    Color32::from_rgb(230, 160, 60),
-                    format!("skipped {}: {}", s.id, s.reason),
-                );
             }
-            if !panel.excluded.is_empty() {
-                ui.horizontal(|ui| {
-                    ui.label(format!("left out: {}", panel.excluded.join(", ")));
-                    if ui.small_button("take all back").clicked() {
-                        panel.excluded.clear();
-                    }
-                });
-            }
+            report_ui(ui, panel);
             ui.horizontal(|ui| {
                 if ui.button("Save rig…").clicked() {
                     action = Some(CalibAction::Save);
@@ -522,6 +482,126 @@ pub fn calib_window_ui(ctx: &egui::Context, panel: &mut CalibPanel) -> Option<Ca
         });
     panel.open = open;
     action
+}
+
+/// The chessboard (inner corners, square size) and the button that calibrates with it.
+fn board_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut CalibPanel) {
+    ui.horizontal(|ui| {
+        ui.label("board");
+        ui.add(egui::DragValue::new(&mut panel.columns).range(2..=40));
+        ui.label("x");
+        ui.add(egui::DragValue::new(&mut panel.rows).range(2..=40));
+        ui.label("inner corners,");
+        ui.add(
+            egui::DragValue::new(&mut panel.square_mm)
+                .speed(0.1)
+                .range(0.1..=1000.0)
+                .suffix(" mm"),
+        );
+        let label = if panel.result.is_some() {
+            "Recalibrate"
+        } else {
+            "Calibrate"
+        };
+        if ui
+            .add_enabled(
+                !panel.busy() && panel.dir.is_some(),
+                egui::Button::new(label),
+            )
+            .clicked()
+        {
+            let wake = ctx.clone();
+            panel.start(move || wake.request_repaint());
+        }
+        if panel.busy() {
+            ui.spinner();
+        }
+    });
+}
+
+/// The calibration's errors pair by pair (a chart, then a table to show or drop a pair), the
+/// pairs skipped and those left out.
+fn report_ui(ui: &mut egui::Ui, panel: &mut CalibPanel) {
+    let Some(c) = &panel.result else {
+        return;
+    };
+    let rep = &c.report;
+    pair_errors_plot(ui, rep);
+    pairs_table_ui(ui, rep, &mut panel.shown_pair, &mut panel.excluded);
+    for s in &rep.skipped {
+        ui.colored_label(
+            Color32::from_rgb(230, 160, 60),
+            format!("skipped {}: {}", s.id, s.reason),
+        );
+    }
+    if !panel.excluded.is_empty() {
+        ui.horizontal(|ui| {
+            ui.label(format!("left out: {}", panel.excluded.join(", ")));
+            if ui.small_button("take all back").clicked() {
+                panel.excluded.clear();
+            }
+        });
+    }
+}
+
+/// RMS reprojection error of each pair, left and right.
+fn pair_errors_plot(ui: &mut egui::Ui, rep: &CalibrationReport) {
+    let bars_l: Vec<Bar> = rep
+        .pairs
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Bar::new(i as f64 - 0.18, p.rms_left_px).width(0.34))
+        .collect();
+    let bars_r: Vec<Bar> = rep
+        .pairs
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Bar::new(i as f64 + 0.18, p.rms_right_px).width(0.34))
+        .collect();
+    Plot::new("calib-pair-errors")
+        .height(140.0)
+        .legend(Legend::default())
+        .x_axis_label("pair")
+        .y_axis_label("RMS reprojection (px)")
+        .show(ui, |plot| {
+            plot.bar_chart(BarChart::new("left", bars_l).color(Color32::LIGHT_BLUE));
+            plot.bar_chart(BarChart::new("right", bars_r).color(Color32::LIGHT_GREEN));
+        });
+}
+
+/// Each pair's errors; clicking a pair shows its corners, "drop" leaves it out.
+fn pairs_table_ui(
+    ui: &mut egui::Ui,
+    rep: &CalibrationReport,
+    shown_pair: &mut usize,
+    excluded: &mut Vec<String>,
+) {
+    egui::Grid::new("calib-pairs").striped(true).show(ui, |ui| {
+        ui.strong("pair");
+        ui.strong("left px");
+        ui.strong("right px");
+        ui.strong("epipolar px");
+        ui.strong("square mm");
+        ui.strong("");
+        ui.end_row();
+        for (i, p) in rep.pairs.iter().enumerate() {
+            if ui.selectable_label(*shown_pair == i, &p.id).clicked() {
+                *shown_pair = i;
+            }
+            ui.label(format!("{:.3}", p.rms_left_px));
+            ui.label(format!("{:.3}", p.rms_right_px));
+            ui.label(format!("{:.3}", p.epipolar_px));
+            ui.label(format!("{:.2}", p.square_mm));
+            if ui
+                .small_button("drop")
+                .on_hover_text("leave this pair out and recalibrate")
+                .clicked()
+            {
+                excluded.push(p.left.clone());
+            }
+            ui.end_row();
+        }
+    });
 }
 
 /// The shown pair's left image with its detected corners.
@@ -664,29 +744,7 @@ pub fn robot_calib_window_ui(
                         fit.transform.translation_mm[1],
                         fit.transform.translation_mm[2]
                     ));
-                    egui::Grid::new("robot-residuals")
-                        .striped(true)
-                        .show(ui, |ui| {
-                            ui.strong("point");
-                            ui.strong("camera (mm)");
-                            ui.strong("robot (mm)");
-                            ui.strong("residual (mm)");
-                            ui.end_row();
-                            for (i, (p, r)) in panel.pairs.iter().zip(&fit.residuals_mm).enumerate()
-                            {
-                                ui.label(format!("{}", i + 1));
-                                ui.label(format!(
-                                    "{:.1} {:.1} {:.1}",
-                                    p.camera_mm.x, p.camera_mm.y, p.camera_mm.z
-                                ));
-                                ui.label(format!(
-                                    "{:.1} {:.1} {:.1}",
-                                    p.robot_mm.x, p.robot_mm.y, p.robot_mm.z
-                                ));
-                                ui.label(format!("{r:.3}"));
-                                ui.end_row();
-                            }
-                        });
+                    residuals_ui(ui, &panel.pairs, fit);
                     if ui.button("Store in the calibration").clicked() {
                         action = Some(RobotCalibAction::Store);
                     }
@@ -699,4 +757,34 @@ pub fn robot_calib_window_ui(
         });
     panel.open = open;
     action
+}
+
+/// Each point pair with its residual after the fit, mm.
+fn residuals_ui(
+    ui: &mut egui::Ui,
+    pairs: &[crate::calib::hand_eye::PointPair],
+    fit: &crate::calib::hand_eye::RigidFit,
+) {
+    egui::Grid::new("robot-residuals")
+        .striped(true)
+        .show(ui, |ui| {
+            ui.strong("point");
+            ui.strong("camera (mm)");
+            ui.strong("robot (mm)");
+            ui.strong("residual (mm)");
+            ui.end_row();
+            for (i, (p, r)) in pairs.iter().zip(&fit.residuals_mm).enumerate() {
+                ui.label(format!("{}", i + 1));
+                ui.label(format!(
+                    "{:.1} {:.1} {:.1}",
+                    p.camera_mm.x, p.camera_mm.y, p.camera_mm.z
+                ));
+                ui.label(format!(
+                    "{:.1} {:.1} {:.1}",
+                    p.robot_mm.x, p.robot_mm.y, p.robot_mm.z
+                ));
+                ui.label(format!("{r:.3}"));
+                ui.end_row();
+            }
+        });
 }

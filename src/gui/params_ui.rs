@@ -20,6 +20,7 @@ pub const SECTIONS: [(&str, &str); 9] = [
     ("gripper", "8 Gripper and approach planning"),
 ];
 
+/// Drag speed of a value: a fifth of a step for integers, 1 % of the value for others.
 fn speed_for(value: f64, integer: bool) -> f64 {
     if integer {
         0.2
@@ -28,94 +29,123 @@ fn speed_for(value: f64, integer: bool) -> f64 {
     }
 }
 
+/// One row of the grid: the field's name (its doc as the tooltip) and the editor of its value;
+/// true when the value changed.
 fn field_ui(ui: &mut egui::Ui, doc: Option<&FieldDoc>, name: &str, value: &mut Value) -> bool {
-    let unit = doc.map_or("", |d| d.unit);
     let text = doc.map_or("", |d| d.doc.as_str());
     let label = ui.label(name).on_hover_text(text);
-    let mut changed = false;
-    match value {
-        Value::Bool(b) => {
-            changed |= ui
-                .checkbox(b, "")
-                .labelled_by(label.id)
-                .on_hover_text(text)
-                .changed();
+    let changed = match value {
+        Value::Bool(b) => ui
+            .checkbox(b, "")
+            .labelled_by(label.id)
+            .on_hover_text(text)
+            .changed(),
+        Value::Number(n) => number_ui(ui, doc, label.id, n),
+        Value::String(s) => string_ui(ui, doc, label.id, name, s),
+        Value::Array(items) if items.iter().all(Value::is_number) => numbers_ui(ui, doc, items),
+        Value::Null => {
+            ui.label("none (set it in the preset file)")
+                .on_hover_text(text);
+            false
         }
-        Value::Number(n) => {
-            let integer = doc.is_some_and(FieldDoc::is_integer);
-            let mut v = n.as_f64().unwrap_or(0.0);
-            let (speed, small) = (speed_for(v, integer), v.abs() < 0.1 && v != 0.0);
-            let mut drag = egui::DragValue::new(&mut v).speed(speed);
-            if integer {
-                drag = drag.fixed_decimals(0).range(0.0..=f64::from(u32::MAX));
-            } else if small {
-                drag = drag.max_decimals(6);
+        other => {
+            ui.label(other.to_string());
+            false
+        }
+    };
+    ui.end_row();
+    changed
+}
+
+/// A number, with its unit; whole numbers for integer fields, more decimals for small ones.
+fn number_ui(
+    ui: &mut egui::Ui,
+    doc: Option<&FieldDoc>,
+    label: egui::Id,
+    n: &mut serde_json::Number,
+) -> bool {
+    let unit = doc.map_or("", |d| d.unit);
+    let text = doc.map_or("", |d| d.doc.as_str());
+    let integer = doc.is_some_and(FieldDoc::is_integer);
+    let mut v = n.as_f64().unwrap_or(0.0);
+    let (speed, small) = (speed_for(v, integer), v.abs() < 0.1 && v != 0.0);
+    let mut drag = egui::DragValue::new(&mut v).speed(speed);
+    if integer {
+        drag = drag.fixed_decimals(0).range(0.0..=f64::from(u32::MAX));
+    } else if small {
+        drag = drag.max_decimals(6);
+    }
+    if !unit.is_empty() {
+        drag = drag.suffix(format!(" {unit}"));
+    }
+    let r = ui.add(drag).labelled_by(label).on_hover_text(text);
+    if !r.changed() {
+        return false;
+    }
+    let new = if integer {
+        serde_json::Number::from(v.round().max(0.0) as u64)
+    } else {
+        serde_json::Number::from_f64(v).unwrap_or_else(|| n.clone())
+    };
+    *n = new;
+    true
+}
+
+/// A text, or a choice among the values its doc lists.
+fn string_ui(
+    ui: &mut egui::Ui,
+    doc: Option<&FieldDoc>,
+    label: egui::Id,
+    name: &str,
+    s: &mut String,
+) -> bool {
+    let text = doc.map_or("", |d| d.doc.as_str());
+    let choices = doc.map(|d| d.choices.clone()).unwrap_or_default();
+    if choices.is_empty() {
+        return ui
+            .text_edit_singleline(s)
+            .labelled_by(label)
+            .on_hover_text(text)
+            .changed();
+    }
+    let mut changed = false;
+    egui::ComboBox::from_id_salt(("choice", name))
+        .selected_text(s.as_str())
+        .show_ui(ui, |ui| {
+            for c in &choices {
+                if ui.selectable_label(s == c, c).clicked() && s != c {
+                    *s = c.clone();
+                    changed = true;
+                }
             }
+        })
+        .response
+        .on_hover_text(text);
+    changed
+}
+
+/// A row of numbers (a point or a vector), each with the field's unit.
+fn numbers_ui(ui: &mut egui::Ui, doc: Option<&FieldDoc>, items: &mut [Value]) -> bool {
+    let unit = doc.map_or("", |d| d.unit);
+    let text = doc.map_or("", |d| d.doc.as_str());
+    let mut changed = false;
+    ui.horizontal(|ui| {
+        for item in items.iter_mut() {
+            let Value::Number(n) = item else { continue };
+            let mut v = n.as_f64().unwrap_or(0.0);
+            let speed = speed_for(v, false);
+            let mut drag = egui::DragValue::new(&mut v).speed(speed);
             if !unit.is_empty() {
                 drag = drag.suffix(format!(" {unit}"));
             }
-            let r = ui.add(drag).labelled_by(label.id).on_hover_text(text);
-            if r.changed() {
-                let new = if integer {
-                    serde_json::Number::from(v.round().max(0.0) as u64)
-                } else {
-                    serde_json::Number::from_f64(v).unwrap_or_else(|| n.clone())
-                };
+            if ui.add(drag).on_hover_text(text).changed()
+                && let Some(new) = serde_json::Number::from_f64(v)
+            {
                 *n = new;
                 changed = true;
             }
         }
-        Value::String(s) => {
-            let choices = doc.map(|d| d.choices.clone()).unwrap_or_default();
-            if choices.is_empty() {
-                changed |= ui
-                    .text_edit_singleline(s)
-                    .labelled_by(label.id)
-                    .on_hover_text(text)
-                    .changed();
-            } else {
-                egui::ComboBox::from_id_salt(("choice", name))
-                    .selected_text(s.as_str())
-                    .show_ui(ui, |ui| {
-                        for c in &choices {
-                            if ui.selectable_label(s == c, c).clicked() && s != c {
-                                *s = c.clone();
-                                changed = true;
-                            }
-                        }
-                    })
-                    .response
-                    .on_hover_text(text);
-            }
-        }
-        Value::Array(items) if items.iter().all(Value::is_number) => {
-            ui.horizontal(|ui| {
-                for item in items.iter_mut() {
-                    let Value::Number(n) = item else { continue };
-                    let mut v = n.as_f64().unwrap_or(0.0);
-                    let speed = speed_for(v, false);
-                    let mut drag = egui::DragValue::new(&mut v).speed(speed);
-                    if !unit.is_empty() {
-                        drag = drag.suffix(format!(" {unit}"));
-                    }
-                    if ui.add(drag).on_hover_text(text).changed()
-                        && let Some(new) = serde_json::Number::from_f64(v)
-                    {
-                        *n = new;
-                        changed = true;
-                    }
-                }
-            });
-        }
-        Value::Null => {
-            ui.label("none (set it in the preset file)")
-                .on_hover_text(text);
-        }
-        other => {
-            ui.label(other.to_string());
-        }
-    }
-    ui.end_row();
+    });
     changed
 }
 

@@ -268,147 +268,195 @@ pub fn picking_window_ui(
                 egui::Grid::new("picking-settings")
                     .num_columns(2)
                     .show(ui, |ui| {
-                        ui.label("springs per run");
-                        ui.add(egui::DragValue::new(&mut panel.springs).range(1..=120));
-                        ui.end_row();
-                        ui.label("runs");
-                        ui.add(egui::DragValue::new(&mut panel.runs).range(1..=50));
-                        ui.end_row();
-                        ui.label("seed");
-                        ui.add(egui::DragValue::new(&mut panel.seed));
-                        ui.end_row();
-                        ui.label("grasp planning");
-                        ui.checkbox(
-                            &mut panel.collision_check,
-                            "collision-free approaches (off: the paper's grasp)",
-                        );
-                        ui.end_row();
-                        ui.label("");
-                        ui.add_enabled(
-                            panel.collision_check,
-                            egui::Checkbox::new(
-                                &mut panel.fallback,
-                                "when nothing is free, try less cautious obstacle models",
-                            ),
-                        );
-                        ui.end_row();
-                        ui.label("stirs in a row");
-                        ui.add_enabled(
-                            panel.collision_check,
-                            egui::DragValue::new(&mut panel.max_stirs).range(0..=10),
-                        )
-                        .on_hover_text(
-                            "when nothing detected can be grasped, sweep the closed gripper \
-                             through the pile up to this many times in a row (0: never)",
-                        );
-                        ui.end_row();
-                        ui.label("");
-                        ui.add_enabled(
-                            panel.collision_check,
-                            egui::Checkbox::new(
-                                &mut panel.nudge,
-                                "nudge springs a wall or neighbour blocks, before stirring",
-                            ),
-                        )
-                        .on_hover_text(
-                            "press the closed fingers on the blocked spring and draw it away \
-                             from the wall or the neighbour, once per place until a pick holds",
-                        );
-                        ui.end_row();
-                        ui.label("stir force");
-                        ui.add_enabled(
-                            panel.collision_check,
-                            egui::DragValue::new(&mut panel.stir_force_n)
-                                .range(1.0..=100.0)
-                                .suffix(" N"),
-                        )
-                        .on_hover_text(
-                            "the largest force the arm pushes the pile with; where the springs \
-                             hold the gripper back harder it rises over them",
-                        );
-                        ui.end_row();
-                        ui.label("record session");
-                        ui.horizontal(|ui| {
-                            let text = panel
-                                .record_dir
-                                .as_ref()
-                                .map_or_else(|| "off".to_owned(), |d| d.display().to_string());
-                            ui.label(text);
-                            if ui.button("Choose…").clicked() {
-                                action = Some(PickingAction::ChooseRecordFolder);
-                            }
-                            if panel.record_dir.is_some() && ui.button("Off").clicked() {
-                                panel.record_dir = None;
-                            }
-                        });
-                        ui.end_row();
+                        pile_settings_ui(ui, panel);
+                        policy_settings_ui(ui, panel);
+                        if record_settings_ui(ui, panel) {
+                            action = Some(PickingAction::ChooseRecordFolder);
+                        }
                     });
             });
-            ui.horizontal(|ui| {
-                if running {
-                    if ui
-                        .button(RichText::new("Stop cycles").color(Color32::RED).strong())
-                        .on_hover_text("end after the cycle in progress")
-                        .clicked()
-                    {
-                        panel.stop();
-                    }
-                    ui.spinner();
-                    ui.label(format!("{} attempts", panel.attempts.len()));
-                } else if ui.button("Run cycles").clicked() {
-                    panel.start(ctx, rig, params, cell);
-                }
-                if !running
-                    && let Some(dir) = panel.record_dir.clone()
-                    && dir.is_dir()
-                    && ui.button("Replay session").clicked()
-                {
-                    action = Some(PickingAction::Replay(dir));
-                }
-            });
+            if let Some(a) = run_controls_ui(ui, ctx, panel, rig, params, cell) {
+                action = Some(a);
+            }
             if let Some(e) = &panel.error {
                 ui.colored_label(Color32::RED, e);
             }
             if let Some(r) = &panel.report {
-                ui.label(format!(
-                    "per-trial success {:.1} % · per-spring success {:.1} % · {} stirs",
-                    100.0 * r.per_trial_success,
-                    100.0 * r.per_spring_success,
-                    r.stirs
-                ));
-                let causes: Vec<String> = r
-                    .failures
-                    .iter()
-                    .map(|(c, n)| format!("{} {n}", c.name()))
-                    .collect();
-                if !causes.is_empty() {
-                    ui.label(format!("failures: {}", causes.join(", ")));
-                }
+                report_ui(ui, r);
             }
             fig22_plot(ui, &panel.per_run(), panel.springs);
-            egui::ScrollArea::vertical()
-                .max_height(180.0)
-                .stick_to_bottom(true)
-                .show(ui, |ui| {
-                    for (run, a) in &panel.attempts {
-                        let ok = matches!(a.outcome, Outcome::Picked { .. });
-                        let text = format!(
-                            "run {} · {} in box · tilt {:.0}° · {}",
-                            run + 1,
-                            a.springs_in_box,
-                            a.tilt_deg,
-                            outcome_text(&a.outcome)
-                        );
-                        if ok {
-                            ui.label(text);
-                        } else {
-                            ui.colored_label(Color32::from_rgb(220, 120, 40), text);
-                        }
-                    }
-                });
+            attempts_ui(ui, panel);
         });
     panel.open = open;
     action
+}
+
+/// Springs per run, runs and the first seed (rows of the settings grid).
+fn pile_settings_ui(ui: &mut egui::Ui, panel: &mut PickingPanel) {
+    ui.label("springs per run");
+    ui.add(egui::DragValue::new(&mut panel.springs).range(1..=120));
+    ui.end_row();
+    ui.label("runs");
+    ui.add(egui::DragValue::new(&mut panel.runs).range(1..=50));
+    ui.end_row();
+    ui.label("seed");
+    ui.add(egui::DragValue::new(&mut panel.seed));
+    ui.end_row();
+}
+
+/// How cycles plan and push: collision checks, fallback, stirs, nudges and the stir force
+/// (rows of the settings grid).
+fn policy_settings_ui(ui: &mut egui::Ui, panel: &mut PickingPanel) {
+    ui.label("grasp planning");
+    ui.checkbox(
+        &mut panel.collision_check,
+        "collision-free approaches (off: the paper's grasp)",
+    );
+    ui.end_row();
+    ui.label("");
+    ui.add_enabled(
+        panel.collision_check,
+        egui::Checkbox::new(
+            &mut panel.fallback,
+            "when nothing is free, try less cautious obstacle models",
+        ),
+    );
+    ui.end_row();
+    ui.label("stirs in a row");
+    ui.add_enabled(
+        panel.collision_check,
+        egui::DragValue::new(&mut panel.max_stirs).range(0..=10),
+    )
+    .on_hover_text(
+        "when nothing detected can be grasped, sweep the closed gripper \
+         through the pile up to this many times in a row (0: never)",
+    );
+    ui.end_row();
+    ui.label("");
+    ui.add_enabled(
+        panel.collision_check,
+        egui::Checkbox::new(
+            &mut panel.nudge,
+            "nudge springs a wall or neighbour blocks, before stirring",
+        ),
+    )
+    .on_hover_text(
+        "press the closed fingers on the blocked spring and draw it away \
+         from the wall or the neighbour, once per place until a pick holds",
+    );
+    ui.end_row();
+    ui.label("stir force");
+    ui.add_enabled(
+        panel.collision_check,
+        egui::DragValue::new(&mut panel.stir_force_n)
+            .range(1.0..=100.0)
+            .suffix(" N"),
+    )
+    .on_hover_text(
+        "the largest force the arm pushes the pile with; where the springs \
+         hold the gripper back harder it rises over them",
+    );
+    ui.end_row();
+}
+
+/// The folder the session is recorded into (a row of the settings grid); true when the
+/// operator asks to choose one.
+fn record_settings_ui(ui: &mut egui::Ui, panel: &mut PickingPanel) -> bool {
+    let mut choose = false;
+    ui.label("record session");
+    ui.horizontal(|ui| {
+        let text = panel
+            .record_dir
+            .as_ref()
+            .map_or_else(|| "off".to_owned(), |d| d.display().to_string());
+        ui.label(text);
+        if ui.button("Choose…").clicked() {
+            choose = true;
+        }
+        if panel.record_dir.is_some() && ui.button("Off").clicked() {
+            panel.record_dir = None;
+        }
+    });
+    ui.end_row();
+    choose
+}
+
+/// Run or stop the cycles, and replay the recorded session.
+fn run_controls_ui(
+    ui: &mut egui::Ui,
+    ctx: &egui::Context,
+    panel: &mut PickingPanel,
+    rig: &StereoRig,
+    params: &Params,
+    cell: &Cell,
+) -> Option<PickingAction> {
+    let running = panel.running();
+    let mut action = None;
+    ui.horizontal(|ui| {
+        if running {
+            if ui
+                .button(RichText::new("Stop cycles").color(Color32::RED).strong())
+                .on_hover_text("end after the cycle in progress")
+                .clicked()
+            {
+                panel.stop();
+            }
+            ui.spinner();
+            ui.label(format!("{} attempts", panel.attempts.len()));
+        } else if ui.button("Run cycles").clicked() {
+            panel.start(ctx, rig, params, cell);
+        }
+        if !running
+            && let Some(dir) = panel.record_dir.clone()
+            && dir.is_dir()
+            && ui.button("Replay session").clicked()
+        {
+            action = Some(PickingAction::Replay(dir));
+        }
+    });
+    action
+}
+
+/// The finished trial's success rates, stirs and failures by cause.
+fn report_ui(ui: &mut egui::Ui, r: &TrialReport) {
+    ui.label(format!(
+        "per-trial success {:.1} % · per-spring success {:.1} % · {} stirs",
+        100.0 * r.per_trial_success,
+        100.0 * r.per_spring_success,
+        r.stirs
+    ));
+    let causes: Vec<String> = r
+        .failures
+        .iter()
+        .map(|(c, n)| format!("{} {n}", c.name()))
+        .collect();
+    if !causes.is_empty() {
+        ui.label(format!("failures: {}", causes.join(", ")));
+    }
+}
+
+/// Every attempt so far, failures in orange.
+fn attempts_ui(ui: &mut egui::Ui, panel: &PickingPanel) {
+    egui::ScrollArea::vertical()
+        .max_height(180.0)
+        .stick_to_bottom(true)
+        .show(ui, |ui| {
+            for (run, a) in &panel.attempts {
+                let ok = matches!(a.outcome, Outcome::Picked { .. });
+                let text = format!(
+                    "run {} · {} in box · tilt {:.0}° · {}",
+                    run + 1,
+                    a.springs_in_box,
+                    a.tilt_deg,
+                    outcome_text(&a.outcome)
+                );
+                if ok {
+                    ui.label(text);
+                } else {
+                    ui.colored_label(Color32::from_rgb(220, 120, 40), text);
+                }
+            }
+        });
 }
 
 /// The paper's Fig. 22: trials and picked springs per run, live.

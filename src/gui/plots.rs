@@ -18,54 +18,25 @@ enum AreaLine {
     MinEndFace,
 }
 
+/// Bins of the area histogram.
+const AREA_BINS: u32 = 48;
+/// The histogram's range of `log10(h_area)`: 1 px to 40 000 px.
+const LOG_AREA_RANGE: (f64, f64) = (0.0, 4.6);
+/// How near a threshold line a drag must start to take it, screen points.
+const LINE_GRAB_PT: f32 = 8.0;
+
+/// A threshold drawn on the histogram: which, its field's name, its value (px) and colour.
+type ThresholdLine = (AreaLine, &'static str, f64, Color32);
+
 /// Histogram of `log10(h_area)` of both images with the thresholds as vertical lines; dragging
 /// a line moves the threshold. Returns true when `params` changed.
 pub fn area_histogram_ui(ui: &mut egui::Ui, result: &PipelineOutput, params: &mut Params) -> bool {
-    let bins = 48;
-    let (lo, hi) = (0.0_f64, 4.6_f64); // 1 px to 40 000 px
-    let width = (hi - lo) / f64::from(bins);
-    let mut counts = vec![0_u32; bins as usize];
-    for h in result
-        .left
-        .highlights
-        .items
-        .iter()
-        .chain(&result.right.highlights.items)
-    {
-        let x = h.area_px.max(1.0).log10();
-        let k = (((x - lo) / width).floor().max(0.0) as usize).min(counts.len() - 1);
-        counts[k] += 1;
-    }
-    let bars: Vec<Bar> = counts
-        .iter()
-        .enumerate()
-        .map(|(k, &c)| Bar::new(lo + (k as f64 + 0.5) * width, f64::from(c)).width(width * 0.95))
-        .collect();
-    let hc = &params.vision.highlights;
-    let lines = [
-        (
-            AreaLine::MinArea,
-            "min_area_px",
-            hc.min_area_px,
-            Color32::GRAY,
-        ),
-        (
-            AreaLine::MaxSide,
-            "max_side_area_px",
-            hc.max_side_area_px,
-            Color32::from_rgb(255, 220, 0),
-        ),
-        (
-            AreaLine::MinEndFace,
-            "min_end_face_area_px",
-            hc.min_end_face_area_px,
-            Color32::from_rgb(255, 0, 255),
-        ),
-    ];
+    let bars = area_bars(result);
+    let lines = threshold_lines(params);
     let drag_id = ui.scope_id().with("area-drag");
     let mut dragging: Option<AreaLine> = ui.data(|d| d.get_temp(drag_id)).flatten();
     let mut changed = false;
-    let response = Plot::new("area-histogram")
+    Plot::new("area-histogram")
         .height(150.0)
         .allow_drag(false)
         .allow_zoom(false)
@@ -85,40 +56,101 @@ pub fn area_histogram_ui(ui: &mut egui::Ui, result: &PipelineOutput, params: &mu
             if r.drag_started()
                 && let Some(p) = r.interact_pointer_pos()
             {
-                dragging = lines
-                    .iter()
-                    .map(|(which, _, x, _)| {
-                        let sx = plot
-                            .screen_from_plot(egui_plot::PlotPoint::new(x.max(1.0).log10(), 0.0))
-                            .x;
-                        (*which, (sx - p.x).abs())
-                    })
-                    .filter(|(_, d)| *d < 8.0)
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .map(|(w, _)| w);
+                dragging = line_at(plot, &lines, p.x);
             }
             if r.dragged()
                 && let (Some(which), Some(p)) = (dragging, plot.pointer_coordinate())
             {
-                let area = 10_f64.powf(p.x.clamp(lo, hi)).round().max(1.0);
-                let hc = &mut params.vision.highlights;
-                let slot = match which {
-                    AreaLine::MinArea => &mut hc.min_area_px,
-                    AreaLine::MaxSide => &mut hc.max_side_area_px,
-                    AreaLine::MinEndFace => &mut hc.min_end_face_area_px,
-                };
-                if (*slot - area).abs() > 0.5 {
-                    *slot = area;
-                    changed = true;
-                }
+                changed |= move_threshold(params, which, p.x);
             }
             if r.drag_stopped() {
                 dragging = None;
             }
         });
-    let _ = response;
     ui.data_mut(|d| d.insert_temp(drag_id, dragging));
     changed
+}
+
+/// The histogram's bars: highlights of both images by `log10(h_area)`.
+fn area_bars(result: &PipelineOutput) -> Vec<Bar> {
+    let (lo, hi) = LOG_AREA_RANGE;
+    let width = (hi - lo) / f64::from(AREA_BINS);
+    let mut counts = vec![0_u32; AREA_BINS as usize];
+    for h in result
+        .left
+        .highlights
+        .items
+        .iter()
+        .chain(&result.right.highlights.items)
+    {
+        let x = h.area_px.max(1.0).log10();
+        let k = (((x - lo) / width).floor().max(0.0) as usize).min(counts.len() - 1);
+        counts[k] += 1;
+    }
+    counts
+        .iter()
+        .enumerate()
+        .map(|(k, &c)| Bar::new(lo + (k as f64 + 0.5) * width, f64::from(c)).width(width * 0.95))
+        .collect()
+}
+
+/// The three area thresholds of the highlight classes.
+fn threshold_lines(params: &Params) -> [ThresholdLine; 3] {
+    let hc = &params.vision.highlights;
+    [
+        (
+            AreaLine::MinArea,
+            "min_area_px",
+            hc.min_area_px,
+            Color32::GRAY,
+        ),
+        (
+            AreaLine::MaxSide,
+            "max_side_area_px",
+            hc.max_side_area_px,
+            Color32::from_rgb(255, 220, 0),
+        ),
+        (
+            AreaLine::MinEndFace,
+            "min_end_face_area_px",
+            hc.min_end_face_area_px,
+            Color32::from_rgb(255, 0, 255),
+        ),
+    ]
+}
+
+/// The threshold line nearest the screen column `x`, if one is within grabbing distance.
+fn line_at(plot: &egui_plot::PlotUi<'_>, lines: &[ThresholdLine], x: f32) -> Option<AreaLine> {
+    lines
+        .iter()
+        .map(|(which, _, value, _)| {
+            let sx = plot
+                .screen_from_plot(egui_plot::PlotPoint::new(value.max(1.0).log10(), 0.0))
+                .x;
+            (*which, (sx - x).abs())
+        })
+        .filter(|(_, d)| *d < LINE_GRAB_PT)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(w, _)| w)
+}
+
+/// Moves threshold `which` to the area at `log10` position `x` (whole pixels); true when it
+/// changed.
+fn move_threshold(params: &mut Params, which: AreaLine, x: f64) -> bool {
+    let (lo, hi) = LOG_AREA_RANGE;
+    let area = 10_f64.powf(x.clamp(lo, hi)).round().max(1.0);
+    let hc = &mut params.vision.highlights;
+    let slot = match which {
+        AreaLine::MinArea => &mut hc.min_area_px,
+        AreaLine::MaxSide => &mut hc.max_side_area_px,
+        AreaLine::MinEndFace => &mut hc.min_end_face_area_px,
+    };
+    if (*slot - area).abs() > 0.5 {
+        *slot = area;
+        true
+    } else {
+        false
+    }
 }
 
 /// `h_laxis` against `h_cm` of the side highlights; group members in their group's colour.

@@ -235,6 +235,9 @@ impl RobotPanel {
     }
 }
 
+/// The colour of failed commands.
+const ERROR_COLOUR: Color32 = Color32::from_rgb(230, 90, 90);
+
 /// The robot window.
 pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) -> Option<RobotAction> {
     panel.poll(ctx);
@@ -244,154 +247,23 @@ pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) -> Option<Ro
         .open(&mut open)
         .default_width(380.0)
         .show(ctx, |ui| {
-            ui.horizontal(|ui| {
-                let connected = panel.connected();
-                ui.add_enabled_ui(!connected, |ui| {
-                    ui.radio_value(&mut panel.target, RobotTarget::Sim, "simulated arm");
-                    let is_addr = matches!(panel.target, RobotTarget::Address(_));
-                    if ui.radio(is_addr, "R3 at").clicked() {
-                        panel.target = RobotTarget::Address(panel.address.clone());
-                    }
-                    if ui.text_edit_singleline(&mut panel.address).changed() && is_addr {
-                        panel.target = RobotTarget::Address(panel.address.clone());
-                    }
-                });
-            });
-            ui.horizontal(|ui| {
-                if panel.connected() {
-                    if ui.button("Disconnect").clicked() {
-                        panel.run("disconnect", ctx, |d| d.disconnect());
-                        panel.driver = None;
-                        panel.state = None;
-                    }
-                } else if ui.button("Connect").clicked() {
-                    panel.connect(ctx);
-                }
-                let stop = egui::Button::new(RichText::new("STOP").strong().color(Color32::WHITE))
-                    .fill(Color32::from_rgb(190, 30, 30));
-                if ui.add_enabled(panel.connected(), stop).clicked() {
-                    panel.stop(ctx);
-                }
-                if panel.busy() {
-                    ui.spinner();
-                }
-            });
-            match &panel.state {
-                Some(s) => {
-                    ui.label(format!(
-                        "pose {}\nservo {} · gripper {:?} · {} · override {:.0} %{}",
-                        s.pose,
-                        if s.servo_on { "on" } else { "off" },
-                        s.gripper,
-                        if s.moving { "moving" } else { "at rest" },
-                        s.override_percent,
-                        s.error
-                            .as_ref()
-                            .map(|e| format!("\nerror: {e}"))
-                            .unwrap_or_default()
-                    ));
-                }
-                None => {
-                    ui.label(if panel.connected() {
-                        "reading the state…"
-                    } else {
-                        "not connected"
-                    });
-                }
-            }
+            target_ui(ui, panel);
+            connection_ui(ui, ctx, panel);
+            state_ui(ui, panel);
             ui.separator();
             ui.add_enabled_ui(panel.connected(), |ui| {
-                ui.horizontal(|ui| {
-                    ui.label("step");
-                    let max = panel.safety.max_jog_step_mm;
-                    ui.add(
-                        egui::DragValue::new(&mut panel.step)
-                            .range(0.1..=max)
-                            .suffix(" mm/deg"),
-                    );
-                    ui.label("speed");
-                    let cap = panel.safety.max_override_percent;
-                    let r = ui.add(
-                        egui::DragValue::new(&mut panel.override_percent)
-                            .range(1.0..=cap)
-                            .suffix(" %"),
-                    );
-                    if r.changed() {
-                        let p = panel.override_percent;
-                        panel.run("override", ctx, move |d| d.set_override(p));
-                    }
-                });
-                egui::Grid::new("jog-pad").show(ui, |ui| {
-                    for axis in [
-                        JogAxis::X,
-                        JogAxis::Y,
-                        JogAxis::Z,
-                        JogAxis::A,
-                        JogAxis::B,
-                        JogAxis::C,
-                    ] {
-                        ui.label(axis.name());
-                        for sign in [-1.0, 1.0] {
-                            let text =
-                                format!("{}{}", if sign < 0.0 { "-" } else { "+" }, axis.name());
-                            if ui.button(text).clicked() {
-                                let jog = Jog {
-                                    axis,
-                                    step: sign * panel.step,
-                                };
-                                panel
-                                    .run(&format!("jog {}", axis.name()), ctx, move |d| d.jog(jog));
-                            }
-                        }
-                        ui.end_row();
-                    }
-                });
-                ui.horizontal(|ui| {
-                    if ui.button("Open gripper").clicked() {
-                        panel.run("open gripper", ctx, |d| d.set_gripper(Gripper::Open));
-                    }
-                    if ui.button("Close gripper").clicked() {
-                        panel.run("close gripper", ctx, |d| d.set_gripper(Gripper::Closed));
-                    }
-                    if ui.button("Home").clicked() {
-                        panel.run("home", ctx, |d| d.home());
-                    }
-                });
+                speed_ui(ui, ctx, panel);
+                jog_pad_ui(ui, ctx, panel);
+                gripper_ui(ui, ctx, panel);
             });
             ui.separator();
             ui.add_enabled_ui(panel.connected() && !panel.busy(), |ui| {
-                match panel.pending.clone() {
-                    None => {
-                        if ui
-                            .button("Go to grasp of the selected spring…")
-                            .on_hover_text("plan a collision-free approach, show it, then confirm")
-                            .clicked()
-                        {
-                            action = Some(RobotAction::PlanSelected);
-                        }
-                    }
-                    Some(p) => {
-                        ui.label(RichText::new(format!("Pick spring {}?", p.spring + 1)).strong());
-                        ui.label(&p.summary);
-                        for (name, pose) in ["approach", "grasp", "lift"].iter().zip(&p.path.poses)
-                        {
-                            ui.monospace(format!("{name:9} {pose}"));
-                        }
-                        ui.horizontal(|ui| {
-                            if ui.button("Move: approach, grasp, close, lift").clicked() {
-                                panel.execute_pending(ctx);
-                            }
-                            if ui.button("Cancel").clicked() {
-                                panel.pending = None;
-                            }
-                        });
-                    }
-                }
+                action = pick_ui(ui, ctx, panel);
             });
             ui.separator();
             for (err, m) in panel.messages.iter().rev().take(6) {
                 if *err {
-                    ui.colored_label(Color32::from_rgb(230, 90, 90), m);
+                    ui.colored_label(ERROR_COLOUR, m);
                 } else {
                     ui.label(m);
                 }
@@ -399,4 +271,163 @@ pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) -> Option<Ro
         });
     panel.open = open;
     action
+}
+
+/// Which robot: the simulated arm or an address (fixed while connected).
+fn target_ui(ui: &mut egui::Ui, panel: &mut RobotPanel) {
+    ui.horizontal(|ui| {
+        let connected = panel.connected();
+        ui.add_enabled_ui(!connected, |ui| {
+            ui.radio_value(&mut panel.target, RobotTarget::Sim, "simulated arm");
+            let is_addr = matches!(panel.target, RobotTarget::Address(_));
+            if ui.radio(is_addr, "R3 at").clicked() {
+                panel.target = RobotTarget::Address(panel.address.clone());
+            }
+            if ui.text_edit_singleline(&mut panel.address).changed() && is_addr {
+                panel.target = RobotTarget::Address(panel.address.clone());
+            }
+        });
+    });
+}
+
+/// Connect or disconnect, the stop button and whether a command runs.
+fn connection_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) {
+    ui.horizontal(|ui| {
+        if panel.connected() {
+            if ui.button("Disconnect").clicked() {
+                panel.run("disconnect", ctx, |d| d.disconnect());
+                panel.driver = None;
+                panel.state = None;
+            }
+        } else if ui.button("Connect").clicked() {
+            panel.connect(ctx);
+        }
+        let stop = egui::Button::new(RichText::new("STOP").strong().color(Color32::WHITE))
+            .fill(Color32::from_rgb(190, 30, 30));
+        if ui.add_enabled(panel.connected(), stop).clicked() {
+            panel.stop(ctx);
+        }
+        if panel.busy() {
+            ui.spinner();
+        }
+    });
+}
+
+/// The robot's last state read: pose, servo, gripper, motion, override and error.
+fn state_ui(ui: &mut egui::Ui, panel: &RobotPanel) {
+    match &panel.state {
+        Some(s) => {
+            ui.label(format!(
+                "pose {}\nservo {} · gripper {:?} · {} · override {:.0} %{}",
+                s.pose,
+                if s.servo_on { "on" } else { "off" },
+                s.gripper,
+                if s.moving { "moving" } else { "at rest" },
+                s.override_percent,
+                s.error
+                    .as_ref()
+                    .map(|e| format!("\nerror: {e}"))
+                    .unwrap_or_default()
+            ));
+        }
+        None => {
+            ui.label(if panel.connected() {
+                "reading the state…"
+            } else {
+                "not connected"
+            });
+        }
+    }
+}
+
+/// The jog step and the speed override (sent as it changes), within the safety limits.
+fn speed_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) {
+    ui.horizontal(|ui| {
+        ui.label("step");
+        let max = panel.safety.max_jog_step_mm;
+        ui.add(
+            egui::DragValue::new(&mut panel.step)
+                .range(0.1..=max)
+                .suffix(" mm/deg"),
+        );
+        ui.label("speed");
+        let cap = panel.safety.max_override_percent;
+        let r = ui.add(
+            egui::DragValue::new(&mut panel.override_percent)
+                .range(1.0..=cap)
+                .suffix(" %"),
+        );
+        if r.changed() {
+            let p = panel.override_percent;
+            panel.run("override", ctx, move |d| d.set_override(p));
+        }
+    });
+}
+
+/// One step minus and plus along each axis.
+fn jog_pad_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) {
+    egui::Grid::new("jog-pad").show(ui, |ui| {
+        for axis in [
+            JogAxis::X,
+            JogAxis::Y,
+            JogAxis::Z,
+            JogAxis::A,
+            JogAxis::B,
+            JogAxis::C,
+        ] {
+            ui.label(axis.name());
+            for sign in [-1.0, 1.0] {
+                let text = format!("{}{}", if sign < 0.0 { "-" } else { "+" }, axis.name());
+                if ui.button(text).clicked() {
+                    let jog = Jog {
+                        axis,
+                        step: sign * panel.step,
+                    };
+                    panel.run(&format!("jog {}", axis.name()), ctx, move |d| d.jog(jog));
+                }
+            }
+            ui.end_row();
+        }
+    });
+}
+
+/// Open and close the gripper, and home.
+fn gripper_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) {
+    ui.horizontal(|ui| {
+        if ui.button("Open gripper").clicked() {
+            panel.run("open gripper", ctx, |d| d.set_gripper(Gripper::Open));
+        }
+        if ui.button("Close gripper").clicked() {
+            panel.run("close gripper", ctx, |d| d.set_gripper(Gripper::Closed));
+        }
+        if ui.button("Home").clicked() {
+            panel.run("home", ctx, |d| d.home());
+        }
+    });
+}
+
+/// "Go to grasp": asks for a plan of the selected spring, or shows the planned pick with its
+/// poses to confirm (move) or cancel.
+fn pick_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) -> Option<RobotAction> {
+    let Some(p) = panel.pending.clone() else {
+        let clicked = ui
+            .button("Go to grasp of the selected spring…")
+            .on_hover_text("plan a collision-free approach, show it, then confirm")
+            .clicked();
+        return clicked.then_some(RobotAction::PlanSelected);
+    };
+    ui.label(RichText::new(format!("Pick spring {}?", p.spring + 1)).strong());
+    ui.label(&p.summary);
+    for (name, pose) in ["approach", "grasp", "lift"].iter().zip(&p.path.poses) {
+        ui.monospace(format!("{name:9} {pose}"));
+    }
+    ui.horizontal(|ui| {
+        if ui.button("Move: approach, grasp, close, lift").clicked() {
+            panel.execute_pending(ctx);
+        }
+        if ui.button("Cancel").clicked() {
+            panel.pending = None;
+        }
+    });
+    None
 }

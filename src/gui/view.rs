@@ -3,8 +3,8 @@
 //! only its own small state (zoom, pan, layers).
 
 use super::worker::Frame;
-use crate::vision::PipelineOutput;
 use crate::vision::explain::Side;
+use crate::vision::{PipelineOutput, SideResult};
 use egui::{Color32, Pos2, Rect, Sense, Stroke, StrokeKind, TextureHandle, Vec2, pos2, vec2};
 
 /// Which layers are drawn.
@@ -161,18 +161,30 @@ impl Pane {
     }
 }
 
+/// What the view draws: the images, the result over them and a planned pick.
+#[derive(Clone, Copy)]
+pub struct ViewContent<'a> {
+    /// Which layers are drawn.
+    pub layers: &'a Layers,
+    /// The pair shown (its size sets the scale).
+    pub frame: Option<&'a Frame>,
+    /// The result drawn over the images.
+    pub result: Option<&'a PipelineOutput>,
+    /// The textures of the result's images.
+    pub textures: Option<&'a ResultTextures>,
+    /// Each spring's grasp point in the left and right images, px.
+    pub grasp_px: &'a [[[f64; 2]; 2]],
+    /// A planned pick's approach, grasp and lift in the left and right images, px.
+    pub path_px: &'a [[[f64; 2]; 2]],
+    /// What is selected.
+    pub selection: Option<Selection>,
+}
+
 /// Draws both images with the layers; handles zoom (wheel), pan (drag), fit (double click).
-#[allow(clippy::too_many_arguments)]
 pub fn stereo_view_ui(
     ui: &mut egui::Ui,
     state: &mut ViewState,
-    layers: &Layers,
-    frame: Option<&Frame>,
-    result: Option<&PipelineOutput>,
-    textures: Option<&ResultTextures>,
-    grasp_px: &[[[f64; 2]; 2]],
-    path_px: &[[[f64; 2]; 2]],
-    selection: Option<Selection>,
+    content: &ViewContent<'_>,
 ) -> ViewResponse {
     let full = ui.available_rect_before_wrap();
     let gap = 6.0;
@@ -184,7 +196,7 @@ pub fn stereo_view_ui(
             vec2(half, full.height()),
         ),
     ];
-    let size = frame.map_or(vec2(1296.0, 964.0), |f| {
+    let size = content.frame.map_or(vec2(1296.0, 964.0), |f| {
         vec2(f.left.width() as f32, f.left.height() as f32)
     });
     if state.fit_pending && half > 10.0 {
@@ -194,147 +206,183 @@ pub fn stereo_view_ui(
     }
     state.last_panes = Some(rects);
     let mut out = ViewResponse::default();
+    // Both panes take their input with the zoom and pan the frame began with.
     let panes = panes_of(&rects, state);
     for (i, pane) in panes.iter().enumerate() {
-        let side = if i == 0 { Side::Left } else { Side::Right };
-        let response = ui.interact(
-            pane.rect,
-            ui.scope_id().with(("stereo-pane", i)),
-            Sense::click_and_drag(),
-        );
-        if response.dragged() {
-            state.center_px -= response.drag_delta() / state.zoom;
-        }
-        if response.double_clicked() {
-            state.fit_pending = true;
-        }
-        if let Some(p) = response.hover_pos() {
-            out.hover = Some(Hover {
-                side,
-                image_px: pane.to_image(p),
-            });
-            let scroll = ui.input(|inp| inp.smooth_scroll_delta.y);
-            if scroll != 0.0 {
-                let before = pane.to_image(p);
-                let factor = (scroll * 0.002).exp();
-                state.zoom = (state.zoom * factor).clamp(0.05, 40.0);
-                // Keep the image point under the pointer in place.
-                let after = Pane {
-                    rect: pane.rect,
-                    zoom: state.zoom,
-                    center: state.center_px,
-                }
-                .to_image(p);
-                state.center_px +=
-                    vec2((before[0] - after[0]) as f32, (before[1] - after[1]) as f32);
-            }
-        }
-        if response.clicked()
-            && let Some(p) = response.interact_pointer_pos()
-        {
-            out.clicked = Some(Hover {
-                side,
-                image_px: pane.to_image(p),
-            });
-        }
+        pane_input(ui, state, pane, i, &mut out);
     }
     // Draw with the state after this frame's input.
     let panes = panes_of(&rects, state);
     for (i, pane) in panes.iter().enumerate() {
-        let painter = ui.painter_at(pane.rect);
-        let img_rect = Rect::from_min_max(pane.to_screen([0.0, 0.0]), {
-            pane.to_screen([f64::from(size.x), f64::from(size.y)])
-        });
-        // An outline, not a fill: a software rasteriser pays for every pixel blended, and
-        // the image covers only part of the pane.
-        painter.rect_stroke(
-            pane.rect,
-            0.0,
-            Stroke::new(1.0, Color32::from_gray(60)),
-            StrokeKind::Inside,
-        );
-        let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
-        match textures {
-            Some(t) => {
-                let base = if layers.binary {
-                    &t.binary[i]
-                } else {
-                    &t.image[i]
-                };
-                painter.image(base.id(), img_rect, uv, Color32::WHITE);
-                if layers.highlights {
-                    painter.add(class_tiles(
-                        t.classes[i].id(),
-                        pane,
-                        size,
-                        &t.class_tiles[i],
-                    ));
-                }
-            }
-            None => {
-                painter.text(
-                    pane.rect.center(),
-                    egui::Align2::CENTER_CENTER,
-                    if frame.is_some() {
-                        "detecting…"
-                    } else {
-                        "no images"
-                    },
-                    egui::FontId::proportional(16.0),
-                    Color32::GRAY,
-                );
-            }
-        }
-        painter.text(
-            pane.rect.left_top() + vec2(6.0, 4.0),
-            egui::Align2::LEFT_TOP,
-            if i == 0 { "left" } else { "right" },
-            egui::FontId::proportional(13.0),
-            Color32::from_gray(220),
-        );
-        if let Some(r) = result {
-            draw_side(&painter, pane, i, layers, r, grasp_px, selection);
-        }
-        // A planned pick waiting for confirmation: approach, grasp, lift.
-        if path_px.len() >= 2 {
-            let colour = Color32::from_rgb(255, 210, 0);
-            let pts: Vec<egui::Pos2> = path_px.iter().map(|p| pane.to_screen(p[i])).collect();
-            for (p, name) in pts.iter().zip(["approach", "grasp", "lift"]) {
-                painter.circle_stroke(*p, 5.0, Stroke::new(2.0, colour));
-                painter.text(
-                    *p + vec2(8.0, 0.0),
-                    egui::Align2::LEFT_CENTER,
-                    name,
-                    egui::FontId::proportional(13.0),
-                    colour,
-                );
-            }
-            painter.add(egui::Shape::line(pts, Stroke::new(2.5, colour)));
-        }
+        draw_pane(ui, pane, i, size, content);
     }
-    if let Some(r) = result
-        && layers.correspondences
+    if let Some(r) = content.result
+        && content.layers.correspondences
     {
-        let painter = ui.painter_at(full);
-        for (k, m) in r.group_matches.iter().enumerate() {
-            let a = panes[0].to_screen(m.left_point_px);
-            let b = panes[1].to_screen(m.right_point_px);
-            painter.line_segment([a, b], Stroke::new(1.0, palette(k).gamma_multiply(0.7)));
-        }
-        for m in &r.end_face_matches {
-            if let (Some(l), Some(rf)) =
-                (r.left.end_faces.get(m.left), r.right.end_faces.get(m.right))
-            {
-                let a = panes[0].to_screen(l.center_px);
-                let b = panes[1].to_screen(rf.center_px);
-                painter.line_segment([a, b], Stroke::new(1.0, Color32::from_rgb(255, 0, 255)));
-            }
-        }
+        draw_correspondences(&ui.painter_at(full), &panes, r);
     }
     ui.advance_cursor_after_rect(full);
     out
 }
 
+/// One pane's input: pan (drag), fit (double click), zoom about the pointer (wheel), and the
+/// image point hovered or clicked, into `out`.
+fn pane_input(ui: &egui::Ui, state: &mut ViewState, pane: &Pane, i: usize, out: &mut ViewResponse) {
+    let side = if i == 0 { Side::Left } else { Side::Right };
+    let response = ui.interact(
+        pane.rect,
+        ui.scope_id().with(("stereo-pane", i)),
+        Sense::click_and_drag(),
+    );
+    if response.dragged() {
+        state.center_px -= response.drag_delta() / state.zoom;
+    }
+    if response.double_clicked() {
+        state.fit_pending = true;
+    }
+    if let Some(p) = response.hover_pos() {
+        out.hover = Some(Hover {
+            side,
+            image_px: pane.to_image(p),
+        });
+        let scroll = ui.input(|inp| inp.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            zoom_about(state, pane, p, scroll);
+        }
+    }
+    if response.clicked()
+        && let Some(p) = response.interact_pointer_pos()
+    {
+        out.clicked = Some(Hover {
+            side,
+            image_px: pane.to_image(p),
+        });
+    }
+}
+
+/// Zooms by the wheel's `scroll`, keeping the image point under the pointer `p` in place.
+fn zoom_about(state: &mut ViewState, pane: &Pane, p: Pos2, scroll: f32) {
+    let before = pane.to_image(p);
+    let factor = (scroll * 0.002).exp();
+    state.zoom = (state.zoom * factor).clamp(0.05, 40.0);
+    let after = Pane {
+        rect: pane.rect,
+        zoom: state.zoom,
+        center: state.center_px,
+    }
+    .to_image(p);
+    state.center_px += vec2((before[0] - after[0]) as f32, (before[1] - after[1]) as f32);
+}
+
+/// One pane: its outline, the image (or why there is none), its name, the result's layers and
+/// a planned pick's path.
+fn draw_pane(ui: &egui::Ui, pane: &Pane, i: usize, size: Vec2, content: &ViewContent<'_>) {
+    let painter = ui.painter_at(pane.rect);
+    // An outline, not a fill: a software rasteriser pays for every pixel blended, and
+    // the image covers only part of the pane.
+    painter.rect_stroke(
+        pane.rect,
+        0.0,
+        Stroke::new(1.0, Color32::from_gray(60)),
+        StrokeKind::Inside,
+    );
+    match content.textures {
+        Some(t) => draw_image(&painter, pane, i, size, content.layers, t),
+        None => {
+            painter.text(
+                pane.rect.center(),
+                egui::Align2::CENTER_CENTER,
+                if content.frame.is_some() {
+                    "detecting…"
+                } else {
+                    "no images"
+                },
+                egui::FontId::proportional(16.0),
+                Color32::GRAY,
+            );
+        }
+    }
+    painter.text(
+        pane.rect.left_top() + vec2(6.0, 4.0),
+        egui::Align2::LEFT_TOP,
+        if i == 0 { "left" } else { "right" },
+        egui::FontId::proportional(13.0),
+        Color32::from_gray(220),
+    );
+    if let Some(r) = content.result {
+        draw_side(&painter, pane, i, content, r);
+    }
+    if content.path_px.len() >= 2 {
+        draw_pick_path(&painter, pane, i, content.path_px);
+    }
+}
+
+/// The source or binary image of pane `i`, and the highlights' class colours over it.
+fn draw_image(
+    painter: &egui::Painter,
+    pane: &Pane,
+    i: usize,
+    size: Vec2,
+    layers: &Layers,
+    t: &ResultTextures,
+) {
+    let img_rect = Rect::from_min_max(pane.to_screen([0.0, 0.0]), {
+        pane.to_screen([f64::from(size.x), f64::from(size.y)])
+    });
+    let uv = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
+    let base = if layers.binary {
+        &t.binary[i]
+    } else {
+        &t.image[i]
+    };
+    painter.image(base.id(), img_rect, uv, Color32::WHITE);
+    if layers.highlights {
+        painter.add(class_tiles(
+            t.classes[i].id(),
+            pane,
+            size,
+            &t.class_tiles[i],
+        ));
+    }
+}
+
+/// A planned pick waiting for confirmation: approach, grasp and lift, named and joined.
+fn draw_pick_path(painter: &egui::Painter, pane: &Pane, i: usize, path_px: &[[[f64; 2]; 2]]) {
+    let colour = Color32::from_rgb(255, 210, 0);
+    let pts: Vec<egui::Pos2> = path_px.iter().map(|p| pane.to_screen(p[i])).collect();
+    for (p, name) in pts.iter().zip(["approach", "grasp", "lift"]) {
+        painter.circle_stroke(*p, 5.0, Stroke::new(2.0, colour));
+        painter.text(
+            *p + vec2(8.0, 0.0),
+            egui::Align2::LEFT_CENTER,
+            name,
+            egui::FontId::proportional(13.0),
+            colour,
+        );
+    }
+    painter.add(egui::Shape::line(pts, Stroke::new(2.5, colour)));
+}
+
+/// Lines joining corresponding points of the two images: group matches in their palette
+/// colour, end-face matches in magenta.
+fn draw_correspondences(painter: &egui::Painter, panes: &[Pane; 2], r: &PipelineOutput) {
+    for (k, m) in r.group_matches.iter().enumerate() {
+        let a = panes[0].to_screen(m.left_point_px);
+        let b = panes[1].to_screen(m.right_point_px);
+        painter.line_segment([a, b], Stroke::new(1.0, palette(k).gamma_multiply(0.7)));
+    }
+    for m in &r.end_face_matches {
+        if let (Some(l), Some(rf)) = (r.left.end_faces.get(m.left), r.right.end_faces.get(m.right))
+        {
+            let a = panes[0].to_screen(l.center_px);
+            let b = panes[1].to_screen(rf.center_px);
+            painter.line_segment([a, b], Stroke::new(1.0, Color32::from_rgb(255, 0, 255)));
+        }
+    }
+}
+
+/// Points round an ellipse of centre `c`, semi-axes `a` and `b` and major axis at `angle`
+/// (image px, rad), on the screen.
 fn ellipse_points(pane: &Pane, c: [f64; 2], a: f64, b: f64, angle: f64) -> Vec<Pos2> {
     let (s, co) = angle.sin_cos();
     (0..49)
@@ -495,57 +543,113 @@ impl Rings {
         egui::Shape::mesh(self.mesh)
     }
 }
-
+/// The result's layers over pane `i`, in the order they stack: groups and their axes,
+/// end-face ellipses, the selected highlight's box, then each spring's grasp, label and
+/// selection ring.
 fn draw_side(
     painter: &egui::Painter,
     pane: &Pane,
     i: usize,
-    layers: &Layers,
+    content: &ViewContent<'_>,
     r: &PipelineOutput,
-    grasp_px: &[[[f64; 2]; 2]],
-    selection: Option<Selection>,
 ) {
-    let side = if i == 0 { &r.left } else { &r.right };
-    let this = if i == 0 { Side::Left } else { Side::Right };
-    let items = &side.highlights.items;
-    // Colour of each group: the palette index of its correspondence, gray when unmatched.
-    let colour_of_group = |g: usize| -> Color32 {
-        r.group_matches
+    let d = SideDrawing {
+        painter,
+        pane,
+        i,
+        this: if i == 0 { Side::Left } else { Side::Right },
+        side: if i == 0 { &r.left } else { &r.right },
+        r,
+    };
+    let (layers, selection) = (content.layers, content.selection);
+    if layers.groups || layers.axes {
+        d.groups(layers, d.selected_group(selection));
+    }
+    if layers.ellipses {
+        d.ellipses();
+    }
+    if let Some(Selection::Highlight(s, h)) = selection
+        && s == d.this
+        && let Some(h) = d.side.highlights.items.get(h)
+    {
+        d.highlight_box(h.bbox_px);
+    }
+    for (k, s) in r.detections.springs.iter().enumerate() {
+        let selected = selection == Some(Selection::Spring(k));
+        if layers.grasps
+            && let Some(g) = content.grasp_px.get(k)
+        {
+            d.grasp(k, pane.to_screen(g[i]), selected);
+        }
+        let at = if i == 0 { &s.left } else { &s.right };
+        let p = pane.to_screen(at.centroid_px);
+        if layers.labels {
+            d.pose_label(p, s, selected);
+        }
+        if selected {
+            painter.circle_stroke(p, 14.0, Stroke::new(2.0, Color32::WHITE));
+        }
+    }
+}
+
+/// One pane's painter with the image side of the result it draws.
+struct SideDrawing<'a> {
+    painter: &'a egui::Painter,
+    pane: &'a Pane,
+    /// 0 left, 1 right.
+    i: usize,
+    this: Side,
+    side: &'a SideResult,
+    r: &'a PipelineOutput,
+}
+
+impl SideDrawing<'_> {
+    /// Colour of group `g`: the palette colour of its correspondence, gray when unmatched.
+    fn group_colour(&self, g: usize) -> Color32 {
+        self.r
+            .group_matches
             .iter()
             .position(|m| {
-                if i == 0 {
+                if self.i == 0 {
                     m.left_group == g
                 } else {
                     m.right_group == g
                 }
             })
             .map_or(Color32::from_gray(150), palette)
-    };
-    let selected_group = match selection {
-        Some(Selection::Group(s, g)) if s == this => Some(g),
-        Some(Selection::Spring(k)) => r.detections.springs.get(k).and_then(|s| {
-            (s.kind == crate::vision::SpringKind::Side).then_some(if i == 0 {
-                s.left.source_id
-            } else {
-                s.right.source_id
-            })
-        }),
-        _ => None,
-    };
-    if layers.groups || layers.axes {
+    }
+
+    /// The group of this image that is selected, itself or as the selected spring's.
+    fn selected_group(&self, selection: Option<Selection>) -> Option<usize> {
+        match selection {
+            Some(Selection::Group(s, g)) if s == self.this => Some(g),
+            Some(Selection::Spring(k)) => self.r.detections.springs.get(k).and_then(|s| {
+                (s.kind == crate::vision::SpringKind::Side).then_some(if self.i == 0 {
+                    s.left.source_id
+                } else {
+                    s.right.source_id
+                })
+            }),
+            _ => None,
+        }
+    }
+
+    /// Each group's members ringed and joined, and its axis; the selected group bolder.
+    fn groups(&self, layers: &Layers, selected_group: Option<usize>) {
+        let (painter, pane) = (self.painter, self.pane);
         let mut rings = [
             Rings::new(painter.ctx(), 3.0, 1.5),
             Rings::new(painter.ctx(), 3.0, 3.5),
         ];
-        for g in &side.groups {
-            let colour = colour_of_group(g.id);
+        for g in &self.side.groups {
+            let colour = self.group_colour(g.id);
             let selected = selected_group == Some(g.id);
             let width = if selected { 3.5 } else { 1.5 };
             if layers.groups {
                 let pts: Vec<Pos2> = g
                     .members
                     .iter()
-                    .filter_map(|&m| items.get(m))
+                    .filter_map(|&m| self.side.highlights.items.get(m))
                     .map(|h| pane.to_screen(h.centroid_px))
                     .collect();
                 rings[usize::from(selected)].add(&pts, colour, pane.rect);
@@ -572,10 +676,12 @@ fn draw_side(
             painter.add(batch.into_shape());
         }
     }
-    if layers.ellipses {
-        for e in &side.end_faces {
-            let matched = r.end_face_matches.iter().any(|m| {
-                if i == 0 {
+
+    /// The end-face ellipses: magenta when matched in the other image, gray when not.
+    fn ellipses(&self) {
+        for e in &self.side.end_faces {
+            let matched = self.r.end_face_matches.iter().any(|m| {
+                if self.i == 0 {
                     m.left == e.id
                 } else {
                     m.right == e.id
@@ -587,77 +693,71 @@ fn draw_side(
                 Color32::from_gray(150)
             };
             let pts = ellipse_points(
-                pane,
+                self.pane,
                 e.center_px,
                 e.semi_major_px,
                 e.semi_minor_px,
                 e.major_axis_rad,
             );
-            painter.add(egui::Shape::line(pts, Stroke::new(1.5, colour)));
+            self.painter
+                .add(egui::Shape::line(pts, Stroke::new(1.5, colour)));
         }
     }
-    if let Some(Selection::Highlight(s, h)) = selection
-        && s == this
-        && let Some(h) = items.get(h)
-    {
-        let [x, y, w, hh] = h.bbox_px;
+
+    /// A white box round the selected highlight's `[x, y, w, h]` box, image px.
+    fn highlight_box(&self, [x, y, w, hh]: [i32; 4]) {
         let rect = Rect::from_min_max(
-            pane.to_screen([f64::from(x) - 1.0, f64::from(y) - 1.0]),
-            pane.to_screen([f64::from(x + w) + 1.0, f64::from(y + hh) + 1.0]),
+            self.pane
+                .to_screen([f64::from(x) - 1.0, f64::from(y) - 1.0]),
+            self.pane
+                .to_screen([f64::from(x + w) + 1.0, f64::from(y + hh) + 1.0]),
         );
-        painter.rect_stroke(
+        self.painter.rect_stroke(
             rect,
             0.0,
             Stroke::new(2.0, Color32::WHITE),
             StrokeKind::Outside,
         );
     }
-    for (k, s) in r.detections.springs.iter().enumerate() {
-        let at = if i == 0 { &s.left } else { &s.right };
-        let p = pane.to_screen(at.centroid_px);
-        let selected = selection == Some(Selection::Spring(k));
-        if layers.grasps
-            && let Some(g) = grasp_px.get(k)
-        {
-            let q = pane.to_screen(g[i]);
-            painter.circle_filled(
-                q,
-                if selected { 6.0 } else { 4.0 },
-                Color32::from_rgb(0, 230, 120),
-            );
-            painter.text(
-                q + vec2(6.0, -6.0),
-                egui::Align2::LEFT_BOTTOM,
-                format!("{}", k + 1),
-                egui::FontId::monospace(13.0),
-                Color32::from_rgb(0, 230, 120),
-            );
-        }
-        if layers.labels {
-            painter.text(
-                p + vec2(8.0, 4.0),
-                egui::Align2::LEFT_TOP,
-                // Zoomed out, the height alone keeps a pile readable; theta and phi appear
-                // when zoomed in and on the selected spring.
-                if pane.zoom >= 0.75 || selected {
-                    format!(
-                        "{:.1} mm\nθ {:.0}° φ {:.0}°",
-                        s.height_mm, s.theta_deg, s.phi_deg
-                    )
-                } else {
-                    format!("{:.0}", s.height_mm)
-                },
-                egui::FontId::monospace(11.0),
-                if selected {
-                    Color32::WHITE
-                } else {
-                    Color32::from_rgb(200, 230, 255)
-                },
-            );
-        }
-        if selected {
-            painter.circle_stroke(p, 14.0, Stroke::new(2.0, Color32::WHITE));
-        }
+
+    /// The grasp point `q` (screen) of spring `k` with its place in the pick order.
+    fn grasp(&self, k: usize, q: Pos2, selected: bool) {
+        self.painter.circle_filled(
+            q,
+            if selected { 6.0 } else { 4.0 },
+            Color32::from_rgb(0, 230, 120),
+        );
+        self.painter.text(
+            q + vec2(6.0, -6.0),
+            egui::Align2::LEFT_BOTTOM,
+            format!("{}", k + 1),
+            egui::FontId::monospace(13.0),
+            Color32::from_rgb(0, 230, 120),
+        );
+    }
+
+    /// Height, theta and phi of spring `s` beside its centroid `p` (screen).
+    fn pose_label(&self, p: Pos2, s: &crate::vision::Spring, selected: bool) {
+        self.painter.text(
+            p + vec2(8.0, 4.0),
+            egui::Align2::LEFT_TOP,
+            // Zoomed out, the height alone keeps a pile readable; theta and phi appear
+            // when zoomed in and on the selected spring.
+            if self.pane.zoom >= 0.75 || selected {
+                format!(
+                    "{:.1} mm\nθ {:.0}° φ {:.0}°",
+                    s.height_mm, s.theta_deg, s.phi_deg
+                )
+            } else {
+                format!("{:.0}", s.height_mm)
+            },
+            egui::FontId::monospace(11.0),
+            if selected {
+                Color32::WHITE
+            } else {
+                Color32::from_rgb(200, 230, 255)
+            },
+        );
     }
 }
 

@@ -4,7 +4,8 @@
 use super::app::WorkbenchApp;
 use super::dialogs::Ask;
 use super::panels::{
-    CalibAction, FitAction, RobotCalibAction, calib_window_ui, fit_window_ui, robot_calib_window_ui,
+    CalibAction, FitAction, FitInputs, RobotCalibAction, calib_window_ui, fit_window_ui,
+    robot_calib_window_ui,
 };
 use super::picking_panel::{PickingAction, picking_window_ui};
 use super::robot_panel::{RobotAction, robot_window_ui};
@@ -44,16 +45,15 @@ impl WorkbenchApp {
             _ => None,
         };
         let truth = self.frame.as_ref().and_then(|f| f.truth.clone());
-        let action = fit_window_ui(
-            ctx,
-            &mut self.fit_panel,
-            self.result.as_deref(),
-            truth.as_deref(),
-            selected,
-            self.focal_baseline_px_mm,
-            self.plane_normal,
-            &self.params,
-        );
+        let inputs = FitInputs {
+            result: self.result.as_deref(),
+            truth: truth.as_deref(),
+            selected_spring: selected,
+            focal_baseline_px_mm: self.focal_baseline_px_mm,
+            plane_normal: self.plane_normal,
+            params: &self.params,
+        };
+        let action = fit_window_ui(ctx, &mut self.fit_panel, &inputs);
         match action {
             Some(FitAction::Apply(fit)) => self.apply_fit(&fit),
             Some(FitAction::Save) => self.save_fit_samples(),
