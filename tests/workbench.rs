@@ -683,7 +683,8 @@ fn go_to_grasp_plans_the_selected_spring_shows_the_path_and_moves_after_confirma
         h.run_steps(1);
         h.get_by_label("Go to grasp of the selected spring…")
             .click();
-        h.run_steps(2);
+        // The plan is made on the planning thread; settle waits until it is back.
+        settle(&mut h);
         if h.state_mut().robot_mut().pending.is_some() {
             planned = Some(k);
             break;

@@ -11,7 +11,7 @@ use super::right_panel::RightTab;
 use super::sources::LiveSettings;
 use super::startup::Startup;
 use super::view::{Layers, ResultTextures, Selection, ViewState};
-use super::worker::{DetectWorker, Frame, RenderWorker};
+use super::worker::{DetectWorker, Frame, PlanWorker, RenderWorker};
 use crate::calib::StereoRig;
 use crate::camera::PairPaths;
 use crate::params::Params;
@@ -91,6 +91,10 @@ pub struct WorkbenchApp {
     pub(super) calib_panel: CalibPanel,
     pub(super) robot_panel: RobotCalibPanel,
     pub(super) robot: super::robot_panel::RobotPanel,
+    /// Plans the pick of the selected spring for the robot window.
+    pub(super) planner: PlanWorker,
+    /// The plan request whose answer is awaited (older answers are dropped).
+    pub(super) plan_awaited: Option<u64>,
     pub(super) picking: super::picking_panel::PickingPanel,
 }
 
@@ -110,6 +114,8 @@ impl WorkbenchApp {
     pub fn new(ctx: &egui::Context, startup: Startup) -> Self {
         let wake_ctx = ctx.clone();
         let detector = DetectWorker::start(move || wake_ctx.request_repaint());
+        let wake_ctx = ctx.clone();
+        let planner = PlanWorker::start(move || wake_ctx.request_repaint());
         let mut app = Self {
             rig: startup.rig,
             calib_path: startup.calib_path,
@@ -166,6 +172,8 @@ impl WorkbenchApp {
             calib_panel: CalibPanel::default(),
             robot_panel: RobotCalibPanel::default(),
             robot: super::robot_panel::RobotPanel::default(),
+            planner,
+            plan_awaited: None,
             picking: super::picking_panel::PickingPanel::default(),
         };
         app.open_start_source(ctx, startup.source);
@@ -200,7 +208,7 @@ impl WorkbenchApp {
         self.dialogs = dialogs;
     }
 
-    /// Whether a detection, render or calibration is still running.
+    /// Whether a detection, render, calibration or pick plan is still running.
     #[must_use]
     pub fn busy(&self) -> bool {
         self.received < self.requested
@@ -208,6 +216,7 @@ impl WorkbenchApp {
             // between the two the workbench would look idle with the old result up.
             || self.render.is_some()
             || self.calib_panel.busy()
+            || self.plan_awaited.is_some()
     }
 
     /// The parallax-correction window's state.
@@ -291,6 +300,7 @@ impl WorkbenchApp {
         self.poll_detection(ctx);
         self.poll_render();
         self.poll_live();
+        self.poll_planning();
     }
 
     /// Keeps the intervals between the last 60 frames (pauses of a second or more left out).

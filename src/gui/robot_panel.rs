@@ -238,8 +238,12 @@ impl RobotPanel {
 /// The colour of failed commands.
 const ERROR_COLOUR: Color32 = Color32::from_rgb(230, 90, 90);
 
-/// The robot window.
-pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) -> Option<RobotAction> {
+/// The robot window; `planning` while the pick asked for is being planned.
+pub fn robot_window_ui(
+    ctx: &egui::Context,
+    panel: &mut RobotPanel,
+    planning: bool,
+) -> Option<RobotAction> {
     panel.poll(ctx);
     let mut action = None;
     let mut open = panel.open;
@@ -258,7 +262,7 @@ pub fn robot_window_ui(ctx: &egui::Context, panel: &mut RobotPanel) -> Option<Ro
             });
             ui.separator();
             ui.add_enabled_ui(panel.connected() && !panel.busy(), |ui| {
-                action = pick_ui(ui, ctx, panel);
+                action = pick_ui(ui, ctx, panel, planning);
             });
             ui.separator();
             for (err, m) in panel.messages.iter().rev().take(6) {
@@ -406,10 +410,22 @@ fn gripper_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) {
     });
 }
 
-/// "Go to grasp": asks for a plan of the selected spring, or shows the planned pick with its
-/// poses to confirm (move) or cancel.
-fn pick_ui(ui: &mut egui::Ui, ctx: &egui::Context, panel: &mut RobotPanel) -> Option<RobotAction> {
+/// "Go to grasp": asks for a plan of the selected spring, says it is planning, or shows the
+/// planned pick with its poses to confirm (move) or cancel.
+fn pick_ui(
+    ui: &mut egui::Ui,
+    ctx: &egui::Context,
+    panel: &mut RobotPanel,
+    planning: bool,
+) -> Option<RobotAction> {
     let Some(p) = panel.pending.clone() else {
+        if planning {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("planning…");
+            });
+            return None;
+        }
         let clicked = ui
             .button("Go to grasp of the selected spring…")
             .on_hover_text("plan a collision-free approach, show it, then confirm")

@@ -46,8 +46,10 @@ impl WorkbenchApp {
         }
         self.frame = Some(Arc::new(frame));
         self.selection = None;
-        // A pick planned on the previous images no longer applies.
-        if self.robot.pending.take().is_some() {
+        // A pick planned, or being planned, on the previous images no longer applies.
+        let planned = self.robot.pending.take().is_some();
+        let planning = self.plan_awaited.take().is_some();
+        if planned || planning {
             self.info("the planned pick was cancelled: new images");
         }
         self.path_px.clear();

@@ -18,8 +18,9 @@ impl WorkbenchApp {
         if self.fit_panel.open {
             self.fit_window(ctx);
         }
+        let planning = self.plan_awaited.is_some();
         if self.robot.open
-            && robot_window_ui(ctx, &mut self.robot) == Some(RobotAction::PlanSelected)
+            && robot_window_ui(ctx, &mut self.robot, planning) == Some(RobotAction::PlanSelected)
         {
             self.plan_selected_pick();
         }

@@ -1,12 +1,16 @@
-//! Background threads of the workbench: the pipeline, the simulated cell's renderer and the
-//! live cameras. The UI thread only sends requests and picks up results; it never waits.
+//! Background threads of the workbench: the pipeline, pick planning, the simulated cell's
+//! renderer and the live cameras. The UI thread only sends requests and picks up results; it
+//! never waits.
 
+use super::robot_panel::PendingPick;
 use crate::calib::StereoRig;
 use crate::camera::live::{CameraSpec, StereoCapture};
 use crate::params::Params;
+use crate::pick::path::PickPath;
 use crate::sim::cell::Cell;
 use crate::sim::scene::SpringTruth;
 use crate::vision::{Pipeline, PipelineOutput};
+use crate::workcell::{CellFrame, PartBox};
 use image::GrayImage;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -123,6 +127,85 @@ fn prepare(
     })
 }
 
+/// A thread that answers requests one at a time, always the newest: requests that pile up
+/// while it works are dropped but the last, so dragging a slider never queues stale runs.
+struct NewestWins<Req, Out> {
+    tx: Option<Sender<Req>>,
+    rx: Receiver<Out>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl<Req: Send + 'static, Out: Send + 'static> NewestWins<Req, Out> {
+    /// Starts the thread `name`; `make` builds the answering function on it (so what it keeps
+    /// between requests never crosses threads), `wake` is called after each answer.
+    fn start<F: FnMut(Req) -> Out>(
+        name: &str,
+        make: impl FnOnce() -> F + Send + 'static,
+        wake: impl Fn() + Send + 'static,
+    ) -> Self {
+        let (tx, requests) = channel::<Req>();
+        let (outcomes, rx) = channel();
+        let handle = std::thread::Builder::new()
+            .name(name.to_owned())
+            .spawn(move || {
+                let mut answer = make();
+                while let Some(request) = newest_request(&requests) {
+                    if outcomes.send(answer(request)).is_err() {
+                        return;
+                    }
+                    wake();
+                }
+            })
+            .ok();
+        Self {
+            tx: Some(tx),
+            rx,
+            handle,
+        }
+    }
+
+    /// Queues a request. A send fails only when the thread died; the UI then shows no new
+    /// results.
+    fn send(&self, request: Req) {
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(request);
+        }
+    }
+
+    /// The newest answer that arrived since the last call, if any.
+    fn newest(&self) -> Option<Out> {
+        let mut newest = None;
+        while let Ok(outcome) = self.rx.try_recv() {
+            newest = Some(outcome);
+        }
+        newest
+    }
+}
+
+impl<Req, Out> Drop for NewestWins<Req, Out> {
+    fn drop(&mut self) {
+        // Closing the channel ends the thread's loop.
+        self.tx = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// Waits for a request and returns the newest of those queued; `None` once the sending side
+/// is gone.
+fn newest_request<Req>(requests: &Receiver<Req>) -> Option<Req> {
+    let mut request = requests.recv().ok()?;
+    loop {
+        match requests.try_recv() {
+            Ok(newer) => request = newer,
+            Err(TryRecvError::Empty) => return Some(request),
+            Err(TryRecvError::Disconnected) => return None,
+        }
+    }
+}
+
+/// A run of the pipeline asked for by the UI.
 struct DetectRequest {
     generation: u64,
     rig: StereoRig,
@@ -131,12 +214,9 @@ struct DetectRequest {
     sent: Instant,
 }
 
-/// The pipeline on its own thread. Requests that pile up while it works are dropped but the
-/// newest, so dragging a slider never queues stale runs.
+/// The pipeline on its own thread; the newest request wins.
 pub struct DetectWorker {
-    tx: Option<Sender<DetectRequest>>,
-    rx: Receiver<DetectOutcome>,
-    handle: Option<JoinHandle<()>>,
+    worker: NewestWins<DetectRequest, DetectOutcome>,
     next_generation: u64,
 }
 
@@ -148,23 +228,14 @@ impl std::fmt::Debug for DetectWorker {
     }
 }
 
-fn detect_loop(
-    requests: &Receiver<DetectRequest>,
-    outcomes: &Sender<DetectOutcome>,
-    wake: &(dyn Fn() + Send),
-) {
+/// The pipeline's answer to each request. It keeps the pipeline (built again when the rig
+/// changes) and which frame's source images the UI already has, so that a slider drag on one
+/// frame sends them only once.
+fn detector() -> impl FnMut(DetectRequest) -> DetectOutcome {
     let mut pipeline: Option<(StereoRig, Pipeline)> = None;
     // The frame (and rig) whose source images the UI already has.
     let mut shown: Option<(Arc<Frame>, StereoRig)> = None;
-    while let Ok(mut request) = requests.recv() {
-        // Only the newest request matters.
-        loop {
-            match requests.try_recv() {
-                Ok(newer) => request = newer,
-                Err(TryRecvError::Empty) => break,
-                Err(TryRecvError::Disconnected) => return,
-            }
-        }
+    move |request| {
         let same_source = shown
             .as_ref()
             .is_some_and(|(f, rig)| Arc::ptr_eq(f, &request.frame) && *rig == request.rig);
@@ -172,19 +243,17 @@ fn detect_loop(
         if result.is_ok() {
             shown = Some((Arc::clone(&request.frame), request.rig.clone()));
         }
-        let outcome = DetectOutcome {
+        DetectOutcome {
             generation: request.generation,
             params: request.params,
             result,
             latency_ms: request.sent.elapsed().as_secs_f64() * 1e3,
-        };
-        if outcomes.send(outcome).is_err() {
-            return;
         }
-        wake();
     }
 }
 
+/// Runs the pipeline on the request's frame, with a new pipeline when the rig is not the one
+/// it was built for.
 fn run_one(
     pipeline: &mut Option<(StereoRig, Pipeline)>,
     request: &DetectRequest,
@@ -211,16 +280,8 @@ impl DetectWorker {
     /// Starts the thread; `wake` is called after each result (the UI's repaint request).
     #[must_use]
     pub fn start(wake: impl Fn() + Send + 'static) -> Self {
-        let (tx, requests) = channel::<DetectRequest>();
-        let (outcomes, rx) = channel();
-        let handle = std::thread::Builder::new()
-            .name("coilpick-detect".to_owned())
-            .spawn(move || detect_loop(&requests, &outcomes, &wake))
-            .ok();
         Self {
-            tx: Some(tx),
-            rx,
-            handle,
+            worker: NewestWins::start("coilpick-detect", detector, wake),
             next_generation: 1,
         }
     }
@@ -229,36 +290,194 @@ impl DetectWorker {
     pub fn request(&mut self, rig: &StereoRig, params: &Params, frame: &Arc<Frame>) -> u64 {
         let generation = self.next_generation;
         self.next_generation += 1;
-        if let Some(tx) = &self.tx {
-            // A send fails only when the thread died; the UI then shows no new results.
-            let _ = tx.send(DetectRequest {
-                generation,
-                rig: rig.clone(),
-                params: params.clone(),
-                frame: Arc::clone(frame),
-                sent: Instant::now(),
-            });
-        }
+        self.worker.send(DetectRequest {
+            generation,
+            rig: rig.clone(),
+            params: params.clone(),
+            frame: Arc::clone(frame),
+            sent: Instant::now(),
+        });
         generation
     }
 
     /// The newest result that arrived since the last call, if any.
     pub fn poll(&mut self) -> Option<DetectOutcome> {
-        let mut newest = None;
-        while let Ok(outcome) = self.rx.try_recv() {
-            newest = Some(outcome);
-        }
-        newest
+        self.worker.newest()
     }
 }
 
-impl Drop for DetectWorker {
-    fn drop(&mut self) {
-        self.tx = None;
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
+/// A pick to plan: a spring of a result, with the rig, the box and the preset.
+#[derive(Debug, Clone)]
+pub struct PlanRequest {
+    /// The result the spring was found in.
+    pub result: Arc<PipelineOutput>,
+    /// The rig it was found with.
+    pub rig: StereoRig,
+    /// The box the pile lies in.
+    pub part_box: PartBox,
+    /// The preset: the spring, the gripper and the stereo row tolerance.
+    pub params: Params,
+    /// The spring to pick (index in pick order).
+    pub spring: usize,
+}
+
+/// A planned pick, ready for the robot window.
+#[derive(Debug, Clone)]
+pub struct PlannedPick {
+    /// The pick, to be confirmed by the operator.
+    pub pending: PendingPick,
+    /// Its approach, grasp and lift in the left and right rectified images, px.
+    pub path_px: Vec<[[f64; 2]; 2]>,
+}
+
+/// What the planning thread sends back.
+#[derive(Debug)]
+pub struct PlanOutcome {
+    /// The request this answers.
+    pub generation: u64,
+    /// What the robot window's messages should say besides the result (error flagged): a
+    /// dense surface that could not be measured.
+    pub notes: Vec<(bool, String)>,
+    /// The planned pick, or why there is none.
+    pub result: Result<PlannedPick, String>,
+}
+
+/// Pick planning on its own thread (the dense surface alone takes about 0.1 s); the newest
+/// request wins.
+pub struct PlanWorker {
+    worker: NewestWins<(u64, PlanRequest), PlanOutcome>,
+    next_generation: u64,
+}
+
+impl std::fmt::Debug for PlanWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanWorker")
+            .field("next_generation", &self.next_generation)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PlanWorker {
+    /// Starts the thread; `wake` is called after each plan (the UI's repaint request).
+    #[must_use]
+    pub fn start(wake: impl Fn() + Send + 'static) -> Self {
+        let answer = || {
+            |(generation, request): (u64, PlanRequest)| {
+                let mut notes = Vec::new();
+                let result = plan_pick(&request, &mut notes);
+                PlanOutcome {
+                    generation,
+                    notes,
+                    result,
+                }
+            }
+        };
+        Self {
+            worker: NewestWins::start("coilpick-plan", answer, wake),
+            next_generation: 1,
         }
     }
+
+    /// Asks for a plan; returns its generation number.
+    pub fn request(&mut self, request: PlanRequest) -> u64 {
+        let generation = self.next_generation;
+        self.next_generation += 1;
+        self.worker.send((generation, request));
+        generation
+    }
+
+    /// The newest plan that arrived since the last call, if any.
+    pub fn poll(&mut self) -> Option<PlanOutcome> {
+        self.worker.newest()
+    }
+}
+
+/// Plans the pick of the request's spring as the trial does: the pile's dense surface (the
+/// plan goes on without it when it cannot be measured, with a note saying so), a
+/// collision-aware approach, and the path in the robot's frame.
+fn plan_pick(
+    request: &PlanRequest,
+    notes: &mut Vec<(bool, String)>,
+) -> Result<PlannedPick, String> {
+    let (rig, part_box, params) = (&request.rig, &request.part_box, &request.params);
+    let rect = match crate::calib::RectifiedRig::new(rig) {
+        Ok(r) => r,
+        Err(e) => return Err(format!("rig: {e}")),
+    };
+    let frame = CellFrame::new(rig, part_box);
+    let robot = crate::pick::geometry::RobotFromCell::of_rig(rig, &rect, part_box);
+    let surface = match crate::pick::surface::DenseSurface::measure(
+        &request.result,
+        &rect,
+        &frame,
+        part_box,
+        &params.vision.spring,
+    ) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            notes.push((true, format!("dense surface: {e}; planning without it")));
+            None
+        }
+    };
+    let planned = crate::pick::planner::plan_detection(
+        &request.result,
+        &rect,
+        &frame,
+        part_box,
+        &params.vision.spring,
+        &params.gripper,
+        params.vision.stereo.max_highlight_row_diff_px,
+        surface.as_ref(),
+        request.spring,
+        true,
+    );
+    let (plan, model) = planned.map_err(|e| format!("spring {}: {e}", request.spring + 1))?;
+    let path = PickPath::of(&plan, &params.gripper, &robot);
+    let path_px = path_in_images(&path, &rect, &frame);
+    let pending = PendingPick {
+        spring: request.spring,
+        summary: pick_summary(&plan, model, &robot),
+        path,
+    };
+    Ok(PlannedPick { pending, path_px })
+}
+
+/// Tilt, clearance, obstacle model and robot frame of a plan, in words.
+fn pick_summary(
+    plan: &crate::pick::planner::GraspPlan,
+    model: crate::pick::planner::ObstacleModel,
+    robot: &crate::pick::geometry::RobotFromCell,
+) -> String {
+    let clearance = if plan.clearance_mm.is_finite() {
+        format!("{:.1} mm", plan.clearance_mm)
+    } else {
+        "unchecked".to_owned()
+    };
+    format!(
+        "tilt {:.0}° · clearance {clearance} · obstacle model {model:?} · {} · robot frame: {}",
+        plan.frame.tilt_deg(),
+        plan.closest.map_or_else(
+            || "nothing near".to_owned(),
+            |c| format!("closest: {}", c.1)
+        ),
+        robot.source
+    )
+}
+
+/// The path's points (cell frame) in the left and right rectified images, px.
+fn path_in_images(
+    path: &PickPath,
+    rect: &crate::calib::RectifiedRig,
+    frame: &CellFrame,
+) -> Vec<[[f64; 2]; 2]> {
+    path.points
+        .iter()
+        .map(|p| {
+            let q = nalgebra::Point3::from(rect.rect_from_left * frame.to_camera(p).coords);
+            let (l, r) = (rect.project_left(&q), rect.project_right(&q));
+            [[l.x, l.y], [r.x, r.y]]
+        })
+        .collect()
 }
 
 /// A render of the simulated cell requested by the operator.
