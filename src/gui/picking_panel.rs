@@ -61,8 +61,8 @@ pub struct PickingPanel {
     /// Nudge (or slide) a detected spring whose grasp a wall or neighbour blocks before
     /// stirring.
     pub nudge: bool,
-    /// The largest force the arm stirs and nudges with, N.
-    pub stir_force_n: f64,
+    /// The largest force the arm stirs and nudges with, N (`None`: as hard as it takes).
+    pub stir_force_n: Option<f64>,
     /// Record the session into this folder.
     pub record_dir: Option<PathBuf>,
     worker: Option<Worker>,
@@ -75,17 +75,19 @@ pub struct PickingPanel {
 }
 
 impl Default for PickingPanel {
+    /// The settings of the library's default trial ([`TrialOptions::DEFAULT`]).
     fn default() -> Self {
+        let d = TrialOptions::DEFAULT;
         Self {
             open: false,
-            springs: 45,
-            runs: 5,
-            seed: 1,
-            collision_check: true,
-            fallback: false,
-            max_stirs: crate::pick::trial::DEFAULT_MAX_STIRS,
-            nudge: true,
-            stir_force_n: crate::pick::trial::STIR_MAX_FORCE_N,
+            springs: d.springs,
+            runs: d.runs,
+            seed: d.seed,
+            collision_check: d.collision_check,
+            fallback: d.fallback,
+            max_stirs: d.max_stirs,
+            nudge: d.nudge,
+            stir_force_n: d.stir_max_force_n,
             record_dir: None,
             worker: None,
             attempts: Vec::new(),
@@ -142,8 +144,8 @@ impl PickingPanel {
             fallback: self.fallback,
             max_stirs: self.max_stirs,
             nudge: self.nudge,
-            stir_max_force_n: Some(self.stir_force_n.max(0.1)),
-            ..TrialOptions::default()
+            stir_max_force_n: self.stir_force_n.map(|f| f.max(0.1)),
+            ..TrialOptions::DEFAULT
         };
         let (tx, rx) = channel();
         let stop = Arc::new(AtomicBool::new(false));
@@ -346,16 +348,16 @@ fn policy_settings_ui(ui: &mut egui::Ui, panel: &mut PickingPanel) {
     );
     ui.end_row();
     ui.label("stir force");
-    ui.add_enabled(
-        panel.collision_check,
-        egui::DragValue::new(&mut panel.stir_force_n)
-            .range(1.0..=100.0)
-            .suffix(" N"),
-    )
-    .on_hover_text(
-        "the largest force the arm pushes the pile with; where the springs \
-         hold the gripper back harder it rises over them",
-    );
+    let hint = "the largest force the arm pushes the pile with; where the springs \
+                hold the gripper back harder it rises over them";
+    match &mut panel.stir_force_n {
+        Some(force) => ui.add_enabled(
+            panel.collision_check,
+            egui::DragValue::new(force).range(1.0..=100.0).suffix(" N"),
+        ),
+        None => ui.label("as hard as it takes"),
+    }
+    .on_hover_text(hint);
     ui.end_row();
 }
 
