@@ -1,15 +1,26 @@
 //! The workbench's state (sources, preset with its undo history, results, selection, log,
-//! windows) and how a frame is laid out. What each part does is in its own file: `startup`,
-//! `measure` (self-measurement and screenshots), `sources`, `detection`, `history`,
-//! `planning`, `top_bar`, `status_bar`, `right_panel`, `central_panel`, `windows`.
+//! windows) and how a frame is laid out. What each part does is in a child module of its own:
+//! `startup`, `measure` (self-measurement and screenshots), `sources`, `detection`,
+//! `history`, `planning`, `top_bar`, `status_bar`, `right_panel`, `central_panel`,
+//! `windows`.
+
+mod central_panel;
+mod detection;
+mod history;
+mod measure;
+mod planning;
+mod right_panel;
+mod sources;
+mod startup;
+mod status_bar;
+mod top_bar;
+mod windows;
+
+pub use measure::{PerfReport, ScreenshotPlan};
+pub use startup::{SAMPLE_LEFT_PNG, SAMPLE_RIGHT_PNG, SAMPLE_TRUTH_JSON, StartSource, Startup};
 
 use super::dialogs::{FileDialogs, NativeDialogs};
-use super::history::History;
-use super::measure::{MeasureState, ScreenshotState};
 use super::panels::{CalibPanel, FitPanel, RobotCalibPanel};
-use super::right_panel::RightTab;
-use super::sources::LiveSettings;
-use super::startup::Startup;
 use super::view::{Layers, ResultTextures, Selection, ViewState};
 use super::worker::{DetectWorker, Frame, PlanWorker, RenderWorker};
 use crate::calib::StereoRig;
@@ -20,6 +31,10 @@ use crate::sim::cell::Cell;
 use crate::vision::PipelineOutput;
 use crate::vision::explain::Section;
 use egui::Color32;
+use history::History;
+use measure::{MeasureState, ScreenshotState};
+use right_panel::RightTab;
+use sources::LiveSettings;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -27,75 +42,75 @@ use std::time::Instant;
 
 /// One line of the log.
 #[derive(Debug, Clone)]
-pub(super) struct LogLine {
-    pub(super) error: bool,
-    pub(super) text: String,
+struct LogLine {
+    error: bool,
+    text: String,
 }
 
 /// The workbench.
 pub struct WorkbenchApp {
-    pub(super) rig: StereoRig,
-    pub(super) calib_path: Option<PathBuf>,
-    pub(super) params: Params,
-    pub(super) preset_path: Option<PathBuf>,
-    pub(super) saved_params: Params,
-    pub(super) history: History,
-    pub(super) undo_base: Option<Params>,
-    pub(super) cell: Cell,
-    pub(super) docs: BTreeMap<String, FieldDoc>,
-    pub(super) dialogs: Box<dyn FileDialogs>,
+    rig: StereoRig,
+    calib_path: Option<PathBuf>,
+    params: Params,
+    preset_path: Option<PathBuf>,
+    saved_params: Params,
+    history: History,
+    undo_base: Option<Params>,
+    cell: Cell,
+    docs: BTreeMap<String, FieldDoc>,
+    dialogs: Box<dyn FileDialogs>,
 
-    pub(super) frame: Option<Arc<Frame>>,
-    pub(super) folder: Vec<PairPaths>,
-    pub(super) folder_index: usize,
-    pub(super) pending_left: Option<PathBuf>,
-    pub(super) sim_springs: usize,
-    pub(super) sim_seed: u64,
-    pub(super) render: Option<RenderWorker>,
-    pub(super) live: LiveSettings,
+    frame: Option<Arc<Frame>>,
+    folder: Vec<PairPaths>,
+    folder_index: usize,
+    pending_left: Option<PathBuf>,
+    sim_springs: usize,
+    sim_seed: u64,
+    render: Option<RenderWorker>,
+    live: LiveSettings,
 
-    pub(super) detector: DetectWorker,
-    pub(super) requested: u64,
-    pub(super) received: u64,
-    pub(super) request_sent: Option<Instant>,
-    pub(super) result: Option<Arc<PipelineOutput>>,
-    pub(super) result_params: Option<Params>,
-    pub(super) textures: Option<ResultTextures>,
-    pub(super) grasp_px: Vec<[[f64; 2]; 2]>,
-    pub(super) path_px: Vec<[[f64; 2]; 2]>,
-    pub(super) last_latency_ms: f64,
-    pub(super) run_error: Option<String>,
+    detector: DetectWorker,
+    requested: u64,
+    received: u64,
+    request_sent: Option<Instant>,
+    result: Option<Arc<PipelineOutput>>,
+    result_params: Option<Params>,
+    textures: Option<ResultTextures>,
+    grasp_px: Vec<[[f64; 2]; 2]>,
+    path_px: Vec<[[f64; 2]; 2]>,
+    last_latency_ms: f64,
+    run_error: Option<String>,
 
-    pub(super) view: ViewState,
-    pub(super) layers: Layers,
-    pub(super) selection: Option<Selection>,
-    pub(super) sections: Vec<Section>,
-    pub(super) filter: String,
-    pub(super) right_tab: RightTab,
-    pub(super) log: Vec<LogLine>,
-    pub(super) frame_times_ms: Vec<f32>,
-    pub(super) last_frame: Option<Instant>,
-    pub(super) screenshot: Option<ScreenshotState>,
-    pub(super) stable: bool,
-    pub(super) ctx: egui::Context,
-    pub(super) measure: Option<MeasureState>,
+    view: ViewState,
+    layers: Layers,
+    selection: Option<Selection>,
+    sections: Vec<Section>,
+    filter: String,
+    right_tab: RightTab,
+    log: Vec<LogLine>,
+    frame_times_ms: Vec<f32>,
+    last_frame: Option<Instant>,
+    screenshot: Option<ScreenshotState>,
+    stable: bool,
+    ctx: egui::Context,
+    measure: Option<MeasureState>,
     /// Whether the window is cleared to the panels' colour, so that they need not paint it.
-    pub(super) clear_paints_panels: bool,
+    clear_paints_panels: bool,
     /// The newest binary images not yet uploaded: they are uploaded when the binary layer is
     /// shown, not with every result (two full-size textures a slider step).
-    pub(super) binary_pending: Option<[egui::ColorImage; 2]>,
-    pub(super) focal_baseline_px_mm: f64,
+    binary_pending: Option<[egui::ColorImage; 2]>,
+    focal_baseline_px_mm: f64,
     /// The reference plane's normal of the last result (for the fit's truth heights).
-    pub(super) plane_normal: [f64; 3],
-    pub(super) fit_panel: FitPanel,
-    pub(super) calib_panel: CalibPanel,
-    pub(super) robot_panel: RobotCalibPanel,
-    pub(super) robot: super::robot_panel::RobotPanel,
+    plane_normal: [f64; 3],
+    fit_panel: FitPanel,
+    calib_panel: CalibPanel,
+    robot_panel: RobotCalibPanel,
+    robot: super::robot_panel::RobotPanel,
     /// Plans the pick of the selected spring for the robot window.
-    pub(super) planner: PlanWorker,
+    planner: PlanWorker,
     /// The plan request whose answer is awaited (older answers are dropped).
-    pub(super) plan_awaited: Option<u64>,
-    pub(super) picking: super::picking_panel::PickingPanel,
+    plan_awaited: Option<u64>,
+    picking: super::picking_panel::PickingPanel,
 }
 
 impl std::fmt::Debug for WorkbenchApp {
@@ -189,7 +204,7 @@ impl WorkbenchApp {
     }
 
     /// A panel's frame: without its fill where the clear colour paints it.
-    pub(super) fn panel_frame(&self, frame: egui::Frame) -> egui::Frame {
+    fn panel_frame(&self, frame: egui::Frame) -> egui::Frame {
         if self.clear_paints_panels {
             frame.fill(Color32::TRANSPARENT)
         } else {
@@ -280,14 +295,14 @@ impl WorkbenchApp {
         self.log.iter().map(|l| (l.error, l.text.clone())).collect()
     }
 
-    pub(super) fn info(&mut self, text: impl Into<String>) {
+    fn info(&mut self, text: impl Into<String>) {
         self.log.push(LogLine {
             error: false,
             text: text.into(),
         });
     }
 
-    pub(super) fn error(&mut self, text: impl Into<String>) {
+    fn error(&mut self, text: impl Into<String>) {
         self.log.push(LogLine {
             error: true,
             text: text.into(),
@@ -295,7 +310,7 @@ impl WorkbenchApp {
     }
 
     /// Takes what the background threads finished since the last frame.
-    pub(super) fn poll_workers(&mut self, ctx: &egui::Context) {
+    fn poll_workers(&mut self, ctx: &egui::Context) {
         self.poll_picking_pair();
         self.poll_detection(ctx);
         self.poll_render();

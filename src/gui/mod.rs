@@ -3,30 +3,20 @@
 //! background thread. Only this module imports egui.
 
 pub mod app;
-mod central_panel;
 pub mod detail;
-mod detection;
 pub mod dialogs;
-mod history;
-mod measure;
 pub mod panels;
 pub mod params_ui;
 pub mod picking_panel;
-mod planning;
 pub mod plots;
-mod right_panel;
 pub mod robot_panel;
-mod sources;
-mod startup;
-mod status_bar;
-mod top_bar;
 pub mod view;
-mod windows;
 pub mod worker;
 
-pub use app::WorkbenchApp;
-pub use measure::{PerfReport, ScreenshotPlan};
-pub use startup::{SAMPLE_LEFT_PNG, SAMPLE_RIGHT_PNG, SAMPLE_TRUTH_JSON, StartSource, Startup};
+pub use app::{
+    PerfReport, SAMPLE_LEFT_PNG, SAMPLE_RIGHT_PNG, SAMPLE_TRUTH_JSON, ScreenshotPlan, StartSource,
+    Startup, WorkbenchApp,
+};
 
 /// Errors of starting the workbench.
 #[derive(Debug, thiserror::Error)]

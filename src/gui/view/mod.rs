@@ -4,7 +4,6 @@
 
 mod marks;
 
-use super::worker::Frame;
 use crate::vision::explain::Side;
 use crate::vision::{PipelineOutput, SideResult};
 use egui::{Color32, Pos2, Rect, Sense, Stroke, StrokeKind, TextureHandle, Vec2, pos2, vec2};
@@ -170,8 +169,8 @@ impl Pane {
 pub struct ViewContent<'a> {
     /// Which layers are drawn.
     pub layers: &'a Layers,
-    /// The pair shown (its size sets the scale).
-    pub frame: Option<&'a Frame>,
+    /// Width and height of the pair's images, px (`None`: no images yet).
+    pub image_size_px: Option<[u32; 2]>,
     /// The result drawn over the images.
     pub result: Option<&'a PipelineOutput>,
     /// The textures of the result's images.
@@ -200,9 +199,9 @@ pub fn stereo_view_ui(
             vec2(half, full.height()),
         ),
     ];
-    let size = content.frame.map_or(vec2(1296.0, 964.0), |f| {
-        vec2(f.left.width() as f32, f.left.height() as f32)
-    });
+    let size = content
+        .image_size_px
+        .map_or(vec2(1296.0, 964.0), |[w, h]| vec2(w as f32, h as f32));
     if state.fit_pending && half > 10.0 {
         state.zoom = (half / size.x).min(full.height() / size.y);
         state.center_px = size / 2.0;
@@ -296,7 +295,7 @@ fn draw_pane(ui: &egui::Ui, pane: &Pane, i: usize, size: Vec2, content: &ViewCon
             painter.text(
                 pane.rect.center(),
                 egui::Align2::CENTER_CENTER,
-                if content.frame.is_some() {
+                if content.image_size_px.is_some() {
                     "detecting…"
                 } else {
                     "no images"

@@ -3,9 +3,9 @@
 //! (`coilpick gui --measure`), and a screenshot once the first result is shown
 //! (`coilpick gui --screenshot`); both close the window when done.
 
-use super::app::WorkbenchApp;
+use super::WorkbenchApp;
 use super::right_panel::RightTab;
-use super::view::{Layers, Selection};
+use crate::gui::view::{Layers, Selection};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;

@@ -1,11 +1,11 @@
 //! The side panels: the tuning panel on the left (every preset field) and, on the right, the
 //! selection's details or the plots of the result.
 
-use super::app::WorkbenchApp;
-use super::detail::detail_ui;
-use super::params_ui::params_ui;
-use super::plots::{area_histogram_ui, direction_curvature_ui, springs_views_ui};
-use super::view::Selection;
+use super::WorkbenchApp;
+use crate::gui::detail::detail_ui;
+use crate::gui::params_ui::params_ui;
+use crate::gui::plots::{area_histogram_ui, direction_curvature_ui, springs_views_ui};
+use crate::gui::view::Selection;
 
 /// What the right panel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,10 +1,10 @@
 //! The images: the layer toggles above them, the selection and its explanation, the tooltip of
 //! the highlight under the pointer and what a click selects.
 
-use super::app::WorkbenchApp;
-use super::detail::sections_for;
+use super::WorkbenchApp;
 use super::right_panel::RightTab;
-use super::view::{Selection, ViewContent, stereo_view_ui};
+use crate::gui::detail::sections_for;
+use crate::gui::view::{Selection, ViewContent, stereo_view_ui};
 use crate::vision::PipelineOutput;
 use crate::vision::explain::{Section, Side, group_of_highlight};
 
@@ -50,7 +50,7 @@ impl WorkbenchApp {
         };
     }
 
-    pub(super) fn hover_and_click(&mut self, ui: &egui::Ui, resp: super::view::ViewResponse) {
+    pub(super) fn hover_and_click(&mut self, ui: &egui::Ui, resp: crate::gui::view::ViewResponse) {
         let Some(r) = self.result.clone() else {
             return;
         };
@@ -143,7 +143,10 @@ impl WorkbenchApp {
         self.upload_pending_binary();
         let content = ViewContent {
             layers: &self.layers,
-            frame: self.frame.as_deref(),
+            image_size_px: self
+                .frame
+                .as_ref()
+                .map(|f| [f.left.width(), f.left.height()]),
             result: self.result.as_deref(),
             textures: self.textures.as_ref(),
             grasp_px: &self.grasp_px,

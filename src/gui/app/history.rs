@@ -1,7 +1,7 @@
 //! The preset's history: undo and redo of edits (one step per drag), the unsaved mark, and
 //! loading and saving the preset and the calibration.
 
-use super::app::WorkbenchApp;
+use super::WorkbenchApp;
 use crate::params::Params;
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! The status bar: where the frame came from, what the result holds, timings, errors and the
 //! log.
 
-use super::app::WorkbenchApp;
+use super::WorkbenchApp;
 use crate::vision::PipelineOutput;
 use egui::Color32;
 

@@ -1,16 +1,16 @@
 //! The tool windows (parallax fit, robot, picking, camera to robot, stereo calibration) and
 //! what their actions do to the workbench.
 
-use super::app::WorkbenchApp;
-use super::dialogs::Ask;
-use super::panels::{
+use super::WorkbenchApp;
+use crate::fit::ParallaxFit;
+use crate::gui::dialogs::Ask;
+use crate::gui::panels::{
     CalibAction, FitAction, FitInputs, RobotCalibAction, calib_window_ui, fit_window_ui,
     robot_calib_window_ui,
 };
-use super::picking_panel::{PickingAction, picking_window_ui};
-use super::robot_panel::{RobotAction, robot_window_ui};
-use super::view::Selection;
-use crate::fit::ParallaxFit;
+use crate::gui::picking_panel::{PickingAction, picking_window_ui};
+use crate::gui::robot_panel::{RobotAction, robot_window_ui};
+use crate::gui::view::Selection;
 
 impl WorkbenchApp {
     /// The open tool windows, each followed by what its action asks of the workbench.

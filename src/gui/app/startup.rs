@@ -1,19 +1,28 @@
 //! What the workbench starts with: the rig, the preset, the simulated cell and the first
 //! frame, by default the sample pile bundled in the program.
 
-use super::app::WorkbenchApp;
-use super::worker::Frame;
+use super::WorkbenchApp;
 use crate::calib::StereoRig;
+use crate::gui::worker::Frame;
 use crate::params::Params;
 use crate::sim::cell::Cell;
 use std::path::PathBuf;
 
 /// The bundled sample pile, left image (PNG).
-pub const SAMPLE_LEFT_PNG: &[u8] = include_bytes!("../../assets/sample/left.png");
+pub const SAMPLE_LEFT_PNG: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/sample/left.png"
+));
 /// The bundled sample pile, right image (PNG).
-pub const SAMPLE_RIGHT_PNG: &[u8] = include_bytes!("../../assets/sample/right.png");
+pub const SAMPLE_RIGHT_PNG: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/sample/right.png"
+));
 /// The bundled sample pile's ground truth.
-pub const SAMPLE_TRUTH_JSON: &str = include_str!("../../assets/sample/truth.json");
+pub const SAMPLE_TRUTH_JSON: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/sample/truth.json"
+));
 
 /// Where the first frame comes from.
 #[derive(Debug, Clone)]

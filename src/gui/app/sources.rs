@@ -2,8 +2,8 @@
 //! a pair of files, a folder of pairs, two live cameras, files dropped on the window and the
 //! picking window's cycles. Each new pair replaces the frame and is sent to detection.
 
-use super::app::WorkbenchApp;
-use super::worker::{Frame, LiveEvent, LiveWorker, RenderRequest, RenderWorker};
+use super::WorkbenchApp;
+use crate::gui::worker::{Frame, LiveEvent, LiveWorker, RenderRequest, RenderWorker};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 

@@ -1,8 +1,8 @@
 //! Detection: requests to the pipeline worker and its results made visible (textures, grasp
 //! points, the selection's explanation).
 
-use super::app::WorkbenchApp;
-use super::view::{ResultTextures, Selection};
+use super::WorkbenchApp;
+use crate::gui::view::{ResultTextures, Selection};
 use egui::TextureOptions;
 use std::time::Instant;
 

@@ -1,9 +1,9 @@
 //! The top bar: the image sources (sample, new pile, files, folder, cameras), the tool
 //! windows, the preset with its history and the calibration.
 
-use super::app::WorkbenchApp;
-use super::dialogs::Ask;
-use super::worker::RenderWorker;
+use super::WorkbenchApp;
+use crate::gui::dialogs::Ask;
+use crate::gui::worker::RenderWorker;
 use crate::sim::cell::Cell;
 
 impl WorkbenchApp {
