@@ -43,73 +43,123 @@ use std::time::Instant;
 /// One line of the log.
 #[derive(Debug, Clone)]
 struct LogLine {
+    /// Whether it reports an error (shown in red).
     error: bool,
+    /// What happened.
     text: String,
 }
 
 /// The workbench.
 pub struct WorkbenchApp {
+    /// The camera rig detections are made with.
     rig: StereoRig,
+    /// The file the rig came from (`None`: built in or calibrated here, not saved).
     calib_path: Option<PathBuf>,
+    /// The preset being edited.
     params: Params,
+    /// The file the preset came from or was saved to.
     preset_path: Option<PathBuf>,
+    /// The preset as loaded or saved last (what "unsaved" and "Reset" compare with).
     saved_params: Params,
+    /// Undo and redo of preset edits.
     history: History,
+    /// The preset before the edit under way (a drag), committed as one undo step.
     undo_base: Option<Params>,
+    /// The simulated cell new piles are rendered in.
     cell: Cell,
+    /// The documentation of every preset field, for the tuning panel's tooltips.
     docs: BTreeMap<String, FieldDoc>,
+    /// The file dialogs (native, or scripted in tests).
     dialogs: Box<dyn FileDialogs>,
 
+    /// The pair shown and detected.
     frame: Option<Arc<Frame>>,
+    /// The pairs of the open folder.
     folder: Vec<PairPaths>,
+    /// Which of them is shown.
     folder_index: usize,
+    /// The left image chosen in "Open pair…", waiting for the right one.
     pending_left: Option<PathBuf>,
+    /// Springs of the next new pile.
     sim_springs: usize,
+    /// Seed of the next new pile.
     sim_seed: u64,
+    /// The render of a new pile, until its frame is taken.
     render: Option<RenderWorker>,
+    /// The live cameras.
     live: LiveSettings,
 
+    /// The pipeline thread.
     detector: DetectWorker,
+    /// Generation of the newest detection requested.
     requested: u64,
+    /// Generation of the newest detection received.
     received: u64,
+    /// When the newest detection was requested.
     request_sent: Option<Instant>,
+    /// The newest result.
     result: Option<Arc<PipelineOutput>>,
+    /// The preset the newest result was made with (what its explanations refer to).
     result_params: Option<Params>,
+    /// The images of the newest result, on the GPU.
     textures: Option<ResultTextures>,
+    /// Each spring's grasp point in the left and right rectified images, px.
     grasp_px: Vec<[[f64; 2]; 2]>,
+    /// The planned pick's approach, grasp and lift in both images, px (empty without one).
     path_px: Vec<[[f64; 2]; 2]>,
+    /// Latency of the newest result from its request, ms.
     last_latency_ms: f64,
+    /// Why the newest request gave no result (invalid parameters, a failed run).
     run_error: Option<String>,
 
+    /// Zoom and pan of the images.
     view: ViewState,
+    /// The layers shown.
     layers: Layers,
+    /// What is selected in the images.
     selection: Option<Selection>,
+    /// The selection's explanation.
     sections: Vec<Section>,
+    /// The tuning panel's field filter.
     filter: String,
+    /// What the right panel shows.
     right_tab: RightTab,
+    /// The log, oldest first.
     log: Vec<LogLine>,
+    /// Intervals between the last frames, ms.
     frame_times_ms: Vec<f32>,
+    /// When the last frame began.
     last_frame: Option<Instant>,
+    /// A screenshot to take of the workbench.
     screenshot: Option<ScreenshotState>,
+    /// Hide what changes from run to run (timings), for snapshot tests.
     stable: bool,
+    /// The UI's context, to wake it from worker threads.
     ctx: egui::Context,
+    /// A measurement of the workbench under way.
     measure: Option<MeasureState>,
     /// Whether the window is cleared to the panels' colour, so that they need not paint it.
     clear_paints_panels: bool,
     /// The newest binary images not yet uploaded: they are uploaded when the binary layer is
     /// shown, not with every result (two full-size textures a slider step).
     binary_pending: Option<[egui::ColorImage; 2]>,
+    /// `f T` of the newest result's rectified rig, px mm (depth = f T / parallax).
     focal_baseline_px_mm: f64,
     /// The reference plane's normal of the last result (for the fit's truth heights).
     plane_normal: [f64; 3],
+    /// The parallax-correction window.
     fit_panel: FitPanel,
+    /// The stereo-calibration window.
     calib_panel: CalibPanel,
+    /// The camera-to-robot window.
     robot_panel: RobotCalibPanel,
+    /// The robot window.
     robot: super::robot_panel::RobotPanel,
     /// Plans the pick of the selected spring for the robot window.
     planner: PlanWorker,
     /// The plan request whose answer is awaited (older answers are dropped).
     plan_awaited: Option<u64>,
+    /// The picking window.
     picking: super::picking_panel::PickingPanel,
 }
 
@@ -295,6 +345,7 @@ impl WorkbenchApp {
         self.log.iter().map(|l| (l.error, l.text.clone())).collect()
     }
 
+    /// Adds a line to the log.
     fn info(&mut self, text: impl Into<String>) {
         self.log.push(LogLine {
             error: false,
@@ -302,6 +353,7 @@ impl WorkbenchApp {
         });
     }
 
+    /// Adds an error to the log.
     fn error(&mut self, text: impl Into<String>) {
         self.log.push(LogLine {
             error: true,

@@ -17,18 +17,24 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, channel};
 
+/// What the trial thread sends the window.
 enum Msg {
+    /// A pick attempt with the pair it was planned on.
     Cycle {
         run: usize,
         attempt: Box<Attempt>,
         left: GrayImage,
         right: GrayImage,
     },
+    /// The trial ended: its report, or why it failed.
     Done(Result<TrialReport, String>),
 }
 
+/// A running trial: its messages and its stop flag.
 struct Worker {
+    /// What the trial thread sends.
     rx: Receiver<Msg>,
+    /// Set to end the trial after the cycle in progress.
     stop: Arc<AtomicBool>,
 }
 
@@ -244,6 +250,7 @@ impl PickingPanel {
     }
 }
 
+/// An attempt's outcome in words.
 fn outcome_text(outcome: &Outcome) -> String {
     match outcome {
         Outcome::Picked { spring } => format!("picked spring {spring}"),

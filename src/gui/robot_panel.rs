@@ -21,8 +21,11 @@ pub enum RobotTarget {
     Address(String),
 }
 
+/// What a driver thread sends back.
 enum Reply {
+    /// The state read.
     State(Result<RobotState, String>),
+    /// A command (named) finished or failed.
     Done(String, Result<(), String>),
 }
 
@@ -120,6 +123,7 @@ impl RobotPanel {
         self.busy > 0
     }
 
+    /// Runs `f` on the driver on a thread of its own; its reply is reported as `what`.
     fn run(
         &mut self,
         what: &str,
@@ -194,6 +198,8 @@ impl RobotPanel {
         self.run("stop", ctx, |d| d.stop());
     }
 
+    /// Takes the threads' replies, reads the state every 300 ms while connected and keeps the
+    /// last 50 messages.
     fn poll(&mut self, ctx: &egui::Context) {
         while let Ok(reply) = self.rx.try_recv() {
             match reply {

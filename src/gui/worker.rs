@@ -67,10 +67,13 @@ pub struct DetectOutcome {
     pub latency_ms: f64,
 }
 
+/// An 8-bit gray image for egui.
 fn gray_image(img: &GrayImage) -> egui::ColorImage {
     egui::ColorImage::from_gray([img.width() as usize, img.height() as usize], img.as_raw())
 }
 
+/// A pipeline result made ready for display: the class layers and their tiles, the binary
+/// images, the source images when `with_source`, and the grasp points in both images.
 fn prepare(
     pipeline: &Pipeline,
     output: PipelineOutput,
@@ -130,8 +133,11 @@ fn prepare(
 /// A thread that answers requests one at a time, always the newest: requests that pile up
 /// while it works are dropped but the last, so dragging a slider never queues stale runs.
 struct NewestWins<Req, Out> {
+    /// Requests to the thread (`None` once dropped, which ends it).
     tx: Option<Sender<Req>>,
+    /// Answers from the thread.
     rx: Receiver<Out>,
+    /// The thread, joined on drop.
     handle: Option<JoinHandle<()>>,
 }
 
@@ -207,16 +213,23 @@ fn newest_request<Req>(requests: &Receiver<Req>) -> Option<Req> {
 
 /// A run of the pipeline asked for by the UI.
 struct DetectRequest {
+    /// Which request this is.
     generation: u64,
+    /// The rig to detect with.
     rig: StereoRig,
+    /// The preset to detect with.
     params: Params,
+    /// The pair.
     frame: Arc<Frame>,
+    /// When it was asked for (for the latency).
     sent: Instant,
 }
 
 /// The pipeline on its own thread; the newest request wins.
 pub struct DetectWorker {
+    /// The pipeline's thread.
     worker: NewestWins<DetectRequest, DetectOutcome>,
+    /// Generation of the next request.
     next_generation: u64,
 }
 
@@ -345,7 +358,9 @@ pub struct PlanOutcome {
 /// Pick planning on its own thread (the dense surface alone takes about 0.1 s); the newest
 /// request wins.
 pub struct PlanWorker {
+    /// The planning thread; requests carry their generation.
     worker: NewestWins<(u64, PlanRequest), PlanOutcome>,
+    /// Generation of the next request.
     next_generation: u64,
 }
 

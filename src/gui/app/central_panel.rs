@@ -9,6 +9,7 @@ use crate::vision::PipelineOutput;
 use crate::vision::explain::{Section, Side, group_of_highlight};
 
 impl WorkbenchApp {
+    /// The layer toggles and the zoom buttons above the images.
     pub(super) fn layers_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal_wrapped(|ui| {
             let l = &mut self.layers;
@@ -43,6 +44,7 @@ impl WorkbenchApp {
         self.refresh_sections();
     }
 
+    /// Explains the selection again (after a new result or a new selection).
     pub(super) fn refresh_sections(&mut self) {
         self.sections = match (&self.result, self.selection, &self.result_params) {
             (Some(r), Some(s), Some(p)) => sections_for(r, p, s),
@@ -50,6 +52,8 @@ impl WorkbenchApp {
         };
     }
 
+    /// The tooltip of the highlight under the pointer, and what a click selects (its
+    /// details shown on the right).
     pub(super) fn hover_and_click(&mut self, ui: &egui::Ui, resp: crate::gui::view::ViewResponse) {
         let Some(r) = self.result.clone() else {
             return;

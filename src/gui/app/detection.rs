@@ -7,6 +7,7 @@ use egui::TextureOptions;
 use std::time::Instant;
 
 impl WorkbenchApp {
+    /// Asks the pipeline thread to detect the frame with the rig and preset in use.
     pub(super) fn request_detection(&mut self) {
         if let Some(frame) = &self.frame {
             self.requested = self.detector.request(&self.rig, &self.params, frame);

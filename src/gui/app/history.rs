@@ -8,7 +8,9 @@ use std::path::Path;
 /// Undo and redo of preset edits.
 #[derive(Debug, Default)]
 pub(super) struct History {
+    /// Presets before each edit, oldest first.
     pub(super) past: Vec<Params>,
+    /// Presets undone, the next redo last.
     pub(super) future: Vec<Params>,
 }
 
@@ -59,6 +61,8 @@ impl WorkbenchApp {
         }
     }
 
+    /// Remembers `previous` as an undo step (the last 200 are kept); a new edit drops what
+    /// could be redone.
     pub(super) fn push_undo(&mut self, previous: Params) {
         if self.history.past.last() != Some(&previous) {
             self.history.past.push(previous);

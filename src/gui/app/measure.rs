@@ -53,23 +53,36 @@ pub struct PerfReport {
 /// The measurement under way.
 #[derive(Debug)]
 pub(super) struct MeasureState {
+    /// Where the report goes.
     path: PathBuf,
+    /// Intervals between the frames measured, ms.
     intervals_ms: Vec<f64>,
+    /// Time spent building each frame's UI, ms.
     ui_ms: Vec<f64>,
+    /// CPU time of each frame as eframe reports it, ms.
     cpu_ms: Vec<f64>,
+    /// Each change's latency to the frame that shows its result, ms.
     latencies_ms: Vec<f64>,
+    /// Each change's latency to its result ready for display, ms.
     result_latencies_ms: Vec<f64>,
+    /// When the change waiting for its result was made.
     change_at: Option<Instant>,
+    /// Frames still to measure before the changes begin.
     frames_left: usize,
 }
 
 /// The screenshot under way.
 #[derive(Debug)]
 pub(super) struct ScreenshotState {
+    /// What to take and where it goes.
     plan: ScreenshotPlan,
+    /// Frames since the first result was shown, all work done.
     settled_frames: u32,
+    /// Whether the screenshot has been asked for.
     requested: bool,
+    /// Where egui's screenshot callback sends the image.
     tx: std::sync::mpsc::Sender<Arc<egui::ColorImage>>,
+    /// Where the image arrives.
     rx: std::sync::mpsc::Receiver<Arc<egui::ColorImage>>,
 }
 
@@ -86,6 +99,8 @@ impl WorkbenchApp {
         });
     }
 
+    /// Once the first result has settled: selects and switches tabs as planned, asks for the
+    /// screenshot, then saves it and closes the window.
     pub(super) fn screenshot_step(&mut self, ctx: &egui::Context) {
         let Some(shot) = &mut self.screenshot else {
             return;
@@ -167,6 +182,8 @@ impl WorkbenchApp {
         });
     }
 
+    /// Records this frame's times; after 200 frames, moves the threshold up and down 30 times,
+    /// timing each change to the frame that shows its result, then writes the report.
     pub(super) fn measure_step(
         &mut self,
         ctx: &egui::Context,
@@ -216,6 +233,7 @@ impl WorkbenchApp {
         }
     }
 
+    /// Writes the report as JSON and closes the window.
     pub(super) fn finish_measurement(&mut self, ctx: &egui::Context) {
         let Some(m) = self.measure.take() else {
             return;

@@ -17,6 +17,7 @@ pub(super) enum RightTab {
 }
 
 impl WorkbenchApp {
+    /// The tuning panel: the field filter and every preset field.
     pub(super) fn tuning_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.label("Tuning");
@@ -37,6 +38,7 @@ impl WorkbenchApp {
         });
     }
 
+    /// The right panel: the selection's details (or the list of springs), or the plots.
     pub(super) fn right_panel_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.selectable_value(&mut self.right_tab, RightTab::Details, "Details");

@@ -10,9 +10,13 @@ use std::sync::Arc;
 /// The live-camera settings.
 #[derive(Debug)]
 pub(super) struct LiveSettings {
+    /// The left camera: device index, GStreamer pipeline or video file.
     pub(super) left: String,
+    /// The right camera, likewise.
     pub(super) right: String,
+    /// The cameras' thread while they run.
     pub(super) worker: Option<LiveWorker>,
+    /// The cameras' frame rate so far, Hz.
     pub(super) frame_rate_hz: f64,
 }
 
@@ -36,6 +40,8 @@ impl WorkbenchApp {
         self.sim_seed = seed;
     }
 
+    /// Shows a new pair and sends it to detection; the selection and a planned pick go, and
+    /// the view fits a pair of another size.
     pub(super) fn set_frame(&mut self, frame: Frame) {
         let size_changed = self
             .frame
@@ -65,6 +71,7 @@ impl WorkbenchApp {
         }
     }
 
+    /// Renders a new pile of the simulated cell in the background, unless one is rendering.
     pub(super) fn new_pile(&mut self, ctx: &egui::Context) {
         if self.render.as_ref().is_some_and(RenderWorker::busy) {
             return;
@@ -127,12 +134,14 @@ impl WorkbenchApp {
         }
     }
 
+    /// Shows the open folder's current pair.
     pub(super) fn show_folder_pair(&mut self) {
         if let Some(p) = self.folder.get(self.folder_index).cloned() {
             self.load_pair(&p.left, &p.right);
         }
     }
 
+    /// Opens what was dropped on the window: a folder of pairs, a preset or two images.
     pub(super) fn handle_dropped_files(&mut self, ctx: &egui::Context) {
         let dropped: Vec<PathBuf> = ctx.input(|i| {
             i.raw
@@ -263,6 +272,7 @@ fn recorded_cycle_beside(left: &Path) -> Option<String> {
     }
 }
 
+/// The ground truth (`truth.json`) of a rendered scene whose folder holds `left`.
 fn load_truth_beside(left: &Path) -> Option<Vec<crate::sim::scene::SpringTruth>> {
     let path = left.parent()?.join("truth.json");
     let text = std::fs::read_to_string(path).ok()?;

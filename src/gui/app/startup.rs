@@ -76,6 +76,7 @@ impl Startup {
     }
 }
 
+/// An embedded image as 8-bit gray.
 fn decode_embedded(bytes: &[u8]) -> Option<image::GrayImage> {
     image::load_from_memory(bytes).ok().map(|i| i.to_luma8())
 }

@@ -124,11 +124,14 @@ fn ring_texture(ctx: &egui::Context, radius_pt: f32, width_pt: f32) -> (TextureH
 /// they were most of a frame on a software rasteriser (`coilpick gui --measure`,
 /// docs/performance.md).
 pub(super) struct Rings {
+    /// One textured square per ring.
     mesh: egui::Mesh,
+    /// Half the side of a ring's square, points.
     half_pt: f32,
 }
 
 impl Rings {
+    /// An empty batch of rings of `radius_pt` and `width_pt`.
     pub(super) fn new(ctx: &egui::Context, radius_pt: f32, width_pt: f32) -> Self {
         let (texture, half_pt) = ring_texture(ctx, radius_pt, width_pt);
         Self {
@@ -150,6 +153,7 @@ impl Rings {
         }
     }
 
+    /// The batch as one mesh.
     pub(super) fn into_shape(self) -> egui::Shape {
         egui::Shape::mesh(self.mesh)
     }

@@ -137,9 +137,13 @@ pub struct ViewResponse {
     pub clicked: Option<Hover>,
 }
 
+/// One image's pane: where it is on the screen, with the shared zoom and pan.
 struct Pane {
+    /// The pane on the screen.
     rect: Rect,
+    /// Screen points per image pixel.
     zoom: f32,
+    /// Image point at the pane's centre, px.
     center: Vec2,
 }
 
@@ -153,11 +157,13 @@ fn panes_of(rects: &[Rect; 2], state: &ViewState) -> [Pane; 2] {
 }
 
 impl Pane {
+    /// Screen position of image point `p`, px.
     fn to_screen(&self, p: [f64; 2]) -> Pos2 {
         let v = (vec2(p[0] as f32, p[1] as f32) - self.center) * self.zoom;
         self.rect.center() + v
     }
 
+    /// Image point (px) at screen position `s`.
     fn to_image(&self, s: Pos2) -> [f64; 2] {
         let p = (s - self.rect.center()) / self.zoom + self.center;
         [f64::from(p.x), f64::from(p.y)]
@@ -448,12 +454,17 @@ fn draw_side(
 
 /// One pane's painter with the image side of the result it draws.
 struct SideDrawing<'a> {
+    /// Paints into the pane.
     painter: &'a egui::Painter,
+    /// The pane.
     pane: &'a Pane,
     /// 0 left, 1 right.
     i: usize,
+    /// Which image.
     this: Side,
+    /// The result of that image.
     side: &'a SideResult,
+    /// The whole result (matches and springs).
     r: &'a PipelineOutput,
 }
 
