@@ -4,6 +4,7 @@
 use super::view::palette;
 use super::worker::Frame;
 use crate::params::Params;
+use crate::sim::scene::SpringTruth;
 use crate::vision::PipelineOutput;
 use crate::vision::highlights::HighlightClass;
 use crate::workcell::PartBox;
@@ -203,6 +204,7 @@ pub fn direction_curvature_ui(ui: &mut egui::Ui, result: &PipelineOutput) {
         });
 }
 
+/// The ends of an axis `half_mm` either side of `center`, in coordinates `x` and `y`.
 fn axis_segment(
     center: [f64; 3],
     axis: [f64; 3],
@@ -225,6 +227,21 @@ pub fn springs_views_ui(
     part_box: &PartBox,
     params: &Params,
 ) {
+    let truth = frame.and_then(|f| f.truth.as_deref());
+    ui.label("Top view (camera x, y; mm)");
+    top_view_plot(ui, result, truth, part_box, params);
+    ui.label("Side view (camera x; height above the floor, mm)");
+    side_view_plot(ui, result, truth, part_box);
+}
+
+/// The springs' axes from above over the box outline, the truth's beneath in gray.
+fn top_view_plot(
+    ui: &mut egui::Ui,
+    result: &PipelineOutput,
+    truth: Option<&[SpringTruth]>,
+    part_box: &PartBox,
+    params: &Params,
+) {
     let half = 0.5 * params.vision.spring.free_length_mm;
     let [w, d] = part_box.inner_size_mm;
     let [cx, cy] = part_box.center_mm;
@@ -235,8 +252,6 @@ pub fn springs_views_ui(
         [cx - w / 2.0, cy + d / 2.0],
         [cx - w / 2.0, cy - d / 2.0],
     ];
-    let truth = frame.and_then(|f| f.truth.as_ref());
-    ui.label("Top view (camera x, y; mm)");
     Plot::new("top-view")
         .height(170.0)
         .data_aspect(1.0)
@@ -266,7 +281,17 @@ pub fn springs_views_ui(
                 );
             }
         });
-    ui.label("Side view (camera x; height above the floor, mm)");
+}
+
+/// The springs' heights over camera x above the box floor, the truth's as open circles.
+fn side_view_plot(
+    ui: &mut egui::Ui,
+    result: &PipelineOutput,
+    truth: Option<&[SpringTruth]>,
+    part_box: &PartBox,
+) {
+    let w = part_box.inner_size_mm[0];
+    let cx = part_box.center_mm[0];
     Plot::new("side-view").height(120.0).show(ui, |plot| {
         plot.line(
             Line::new(
