@@ -13,14 +13,10 @@ pub mod robot_panel;
 pub mod view;
 pub mod worker;
 
-pub use app::{PerfReport, ScreenshotPlan, StartSource, Startup, WorkbenchApp};
-
-/// The bundled sample pile, left image (PNG).
-pub const SAMPLE_LEFT_PNG: &[u8] = include_bytes!("../../assets/sample/left.png");
-/// The bundled sample pile, right image (PNG).
-pub const SAMPLE_RIGHT_PNG: &[u8] = include_bytes!("../../assets/sample/right.png");
-/// The bundled sample pile's ground truth.
-pub const SAMPLE_TRUTH_JSON: &str = include_str!("../../assets/sample/truth.json");
+pub use app::{
+    PerfReport, SAMPLE_LEFT_PNG, SAMPLE_RIGHT_PNG, SAMPLE_TRUTH_JSON, ScreenshotPlan, StartSource,
+    Startup, WorkbenchApp,
+};
 
 /// Errors of starting the workbench.
 #[derive(Debug, thiserror::Error)]
