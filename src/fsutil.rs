@@ -36,7 +36,10 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 ///
 /// # Errors
 /// An encoding error (as `InvalidData`) or any I/O error of writing the file.
-pub fn write_image_atomically<P, C>(path: &Path, image: &image::ImageBuffer<P, C>) -> std::io::Result<()>
+pub fn write_image_atomically<P, C>(
+    path: &Path,
+    image: &image::ImageBuffer<P, C>,
+) -> std::io::Result<()>
 where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,

@@ -162,6 +162,32 @@ fn spread_of(points: impl Iterator<Item = Point3<f64>>, mean: &Vector3<f64>) -> 
     (rms, ratio)
 }
 
+/// Refuses camera or robot point sets that coincide or lie on a line; the camera points' RMS
+/// spread, mm.
+fn check_spread(
+    pairs: &[PointPair],
+    cam_mean: &Vector3<f64>,
+    robot_mean: &Vector3<f64>,
+) -> Result<f64, RigidFitError> {
+    let (spread_mm, ratio) = spread_of(pairs.iter().map(|p| p.camera_mm), cam_mean);
+    if spread_mm < 1e-9 {
+        return Err(RigidFitError::Coincident { spread_mm });
+    }
+    if ratio < MIN_SPREAD_RATIO {
+        return Err(RigidFitError::Collinear { ratio });
+    }
+    let (robot_spread_mm, robot_ratio) = spread_of(pairs.iter().map(|p| p.robot_mm), robot_mean);
+    if robot_spread_mm < 1e-9 {
+        return Err(RigidFitError::RobotCoincident {
+            spread_mm: robot_spread_mm,
+        });
+    }
+    if robot_ratio < MIN_SPREAD_RATIO {
+        return Err(RigidFitError::RobotCollinear { ratio: robot_ratio });
+    }
+    Ok(spread_mm)
+}
+
 /// Fits `robot_from_camera` to point pairs by least squares (Kabsch / Umeyama without scale).
 ///
 /// # Errors
@@ -188,30 +214,7 @@ pub fn fit_robot_from_camera(pairs: &[PointPair]) -> Result<RigidFit, RigidFitEr
         .iter()
         .fold(Vector3::zeros(), |s, p| s + p.robot_mm.coords)
         / n;
-    // Spread of the camera points: singular values of the centred set (via its scatter).
-    let scatter = pairs.iter().fold(Matrix3::zeros(), |s, p| {
-        let c = p.camera_mm.coords - cam_mean;
-        s + c * c.transpose()
-    });
-    let mut spread = scatter.symmetric_eigenvalues().map(|v| v.max(0.0).sqrt());
-    spread.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
-    let spread_mm = (spread.iter().map(|s| s * s).sum::<f64>() / n).sqrt();
-    if spread_mm < 1e-9 {
-        return Err(RigidFitError::Coincident { spread_mm });
-    }
-    let ratio = spread[1] / spread[0];
-    if ratio < MIN_SPREAD_RATIO {
-        return Err(RigidFitError::Collinear { ratio });
-    }
-    let (robot_spread_mm, robot_ratio) = spread_of(pairs.iter().map(|p| p.robot_mm), &robot_mean);
-    if robot_spread_mm < 1e-9 {
-        return Err(RigidFitError::RobotCoincident {
-            spread_mm: robot_spread_mm,
-        });
-    }
-    if robot_ratio < MIN_SPREAD_RATIO {
-        return Err(RigidFitError::RobotCollinear { ratio: robot_ratio });
-    }
+    let spread_mm = check_spread(pairs, &cam_mean, &robot_mean)?;
     // Cross-covariance H = sum (c - c_mean) (r - r_mean)^T; R = V diag(1, 1, d) U^T.
     let h = pairs.iter().fold(Matrix3::zeros(), |s, p| {
         s + (p.camera_mm.coords - cam_mean) * (p.robot_mm.coords - robot_mean).transpose()

@@ -120,6 +120,17 @@ fn intrinsics(k: &[f64], d: &[f64]) -> CameraIntrinsics {
     }
 }
 
+/// One camera's intrinsics from the matrices `keys` (camera matrix, distortion) of `fs`.
+fn read_camera(
+    fs: &FileStorage,
+    (m, d): (&str, &str),
+    path: &Path,
+) -> Result<CameraIntrinsics, CalibError> {
+    let k = values(&read_matrix(fs, m, path)?, m, path, &[9])?;
+    let dist = values(&read_matrix(fs, d, path)?, d, path, &[4, 5])?;
+    Ok(intrinsics(&k, &dist))
+}
+
 /// Builds a rig from OpenCV's `intrinsics.yml` and `extrinsics.yml`.
 ///
 /// Distortion vectors with more than five coefficients are refused (the rational model is not
@@ -133,30 +144,8 @@ pub fn import_opencv_yaml(
     options: &ImportOptions,
 ) -> Result<StereoRig, CalibError> {
     let fs = open(intrinsics_path)?;
-    let k1 = values(
-        &read_matrix(&fs, "M1", intrinsics_path)?,
-        "M1",
-        intrinsics_path,
-        &[9],
-    )?;
-    let d1 = values(
-        &read_matrix(&fs, "D1", intrinsics_path)?,
-        "D1",
-        intrinsics_path,
-        &[4, 5],
-    )?;
-    let k2 = values(
-        &read_matrix(&fs, "M2", intrinsics_path)?,
-        "M2",
-        intrinsics_path,
-        &[9],
-    )?;
-    let d2 = values(
-        &read_matrix(&fs, "D2", intrinsics_path)?,
-        "D2",
-        intrinsics_path,
-        &[4, 5],
-    )?;
+    let left = read_camera(&fs, ("M1", "D1"), intrinsics_path)?;
+    let right = read_camera(&fs, ("M2", "D2"), intrinsics_path)?;
     let fs = open(extrinsics_path)?;
     let r = values(
         &read_matrix(&fs, "R", extrinsics_path)?,
@@ -178,7 +167,6 @@ pub fn import_opencv_yaml(
             problem: format!("the scale to millimetres must be a positive number, got {s}"),
         });
     }
-    let (left, right) = (intrinsics(&k1, &d1), intrinsics(&k2, &d2));
     // The intrinsics are checked against the file they came from.
     for (key, cam) in [("M1", &left), ("M2", &right)] {
         super::check_camera(cam, options.image_size).map_err(|(field, problem)| {

@@ -232,6 +232,34 @@ impl Pipeline {
         Ok(notes)
     }
 
+    /// The stereo stage: the parallax expected at the median depth, the group and end-face
+    /// correspondences; a note when the cap on correspondences is reached.
+    fn correspond(
+        &self,
+        lside: &SideResult,
+        rside: &SideResult,
+        notes: &mut Vec<String>,
+    ) -> Result<(f64, Vec<GroupMatch>, Vec<EndFaceMatch>), VisionError> {
+        let expected = self.rig.disparity_px(self.config.stereo.median_depth_mm);
+        let group_matches =
+            stereo::match_groups(lside.view(), rside.view(), expected, &self.config.stereo)?;
+        let end_face_matches = stereo::match_end_faces(
+            &lside.end_faces,
+            &rside.end_faces,
+            expected,
+            &self.config.stereo,
+        );
+        let max_matches = self.config.stereo.max_correspondences;
+        if group_matches.len() >= max_matches {
+            notes.push(format!(
+                "{} group correspondences, the most kept (stereo.max_correspondences): more \
+                 would not be a pile of springs, and the best-ranked were taken",
+                group_matches.len()
+            ));
+        }
+        Ok((expected, group_matches, end_face_matches))
+    }
+
     /// Runs every stage and keeps every intermediate result. The two images are processed in
     /// parallel up to the stereo stage.
     ///
@@ -274,24 +302,9 @@ impl Pipeline {
         let grouping_ms = ms_since(t);
 
         let t = Instant::now();
-        let expected = self.rig.disparity_px(self.config.stereo.median_depth_mm);
-        let group_matches =
-            stereo::match_groups(lside.view(), rside.view(), expected, &self.config.stereo)?;
-        let end_face_matches = stereo::match_end_faces(
-            &lside.end_faces,
-            &rside.end_faces,
-            expected,
-            &self.config.stereo,
-        );
+        let (expected, group_matches, end_face_matches) =
+            self.correspond(&lside, &rside, &mut notes)?;
         let stereo_ms = ms_since(t);
-        let max_matches = self.config.stereo.max_correspondences;
-        if group_matches.len() >= max_matches {
-            notes.push(format!(
-                "{} group correspondences, the most kept (stereo.max_correspondences): more \
-                 would not be a pile of springs, and the best-ranked were taken",
-                group_matches.len()
-            ));
-        }
 
         let t = Instant::now();
         let (springs, rejected) = estimate::springs(
