@@ -10,6 +10,7 @@ pub mod chessboard;
 mod file;
 pub mod hand_eye;
 mod rectify;
+mod validate;
 mod yaml;
 
 pub use file::{load_rig, save_rig};
@@ -338,138 +339,29 @@ impl StereoRig {
     /// # Errors
     /// [`CalibError::Invalid`] naming the first bad field.
     pub fn validate(&self, path: &std::path::Path) -> Result<(), CalibError> {
-        let bad = |field: &str, problem: &str| CalibError::Invalid {
+        let bad = |(field, problem): (String, String)| CalibError::Invalid {
             path: path.to_owned(),
-            field: field.to_owned(),
-            problem: problem.to_owned(),
+            field,
+            problem,
         };
         let [w, h] = self.image_size;
-        if !(MIN_IMAGE_SIDE_PX..=MAX_IMAGE_SIDE_PX).contains(&w)
-            || !(MIN_IMAGE_SIDE_PX..=MAX_IMAGE_SIDE_PX).contains(&h)
-        {
-            return Err(bad(
-                "image_size",
-                &format!(
-                    "width and height must lie between {MIN_IMAGE_SIDE_PX} and \
-                     {MAX_IMAGE_SIDE_PX} px, got {w}x{h}"
-                ),
-            ));
-        }
+        validate::image_size(self.image_size).map_err(bad)?;
         if let Some(p) = self.pixel_size_um
             && !(p.is_finite() && p > 0.0)
         {
-            return Err(bad("pixel_size_um", "must be a positive number"));
+            return Err(bad((
+                "pixel_size_um".to_owned(),
+                "must be a positive number".to_owned(),
+            )));
         }
         for (side, cam) in [("left", &self.left), ("right", &self.right)] {
             validate_camera(cam, [f64::from(w), f64::from(h)])
-                .map_err(|(field, problem)| bad(&format!("{side}.{field}"), &problem))?;
+                .map_err(|(field, problem)| bad((format!("{side}.{field}"), problem)))?;
         }
-        let r = self.right_from_left.stored_rotation();
-        if r.iter().any(|v| !v.is_finite()) {
-            return Err(bad("right_from_left.rotation", "must be finite numbers"));
-        }
-        // Files written by OpenCV carry about six significant digits; accept what rounding
-        // explains, and use the nearest exact rotation (`RightFromLeft::rotation_matrix`).
-        let deviation = (r.transpose() * r - Matrix3::identity()).abs().max();
-        if deviation > 1e-4 || r.determinant() < 0.0 {
-            return Err(bad(
-                "right_from_left.rotation",
-                &format!(
-                    "is not a rotation matrix (R^T R must be I within 1e-4, det R = 1; \
-                     R^T R is off by {deviation:.2e})"
-                ),
-            ));
-        }
-        let turn_deg = ((r.trace() - 1.0) * 0.5)
-            .clamp(-1.0, 1.0)
-            .acos()
-            .to_degrees();
-        if turn_deg > MAX_CAMERA_TURN_DEG {
-            return Err(bad(
-                "right_from_left.rotation",
-                &format!(
-                    "turns the right camera {turn_deg:.1} deg from the left one; a stereo pair \
-                     faces the same way (at most {MAX_CAMERA_TURN_DEG} deg)"
-                ),
-            ));
-        }
-        let t = self.right_from_left.translation();
-        if t.iter().any(|v| !v.is_finite()) || t.norm() < 1e-6 {
-            return Err(bad(
-                "right_from_left.translation_mm",
-                "must be finite and non-zero (it is the baseline)",
-            ));
-        }
-        if !(MIN_BASELINE_MM..=MAX_BASELINE_MM).contains(&t.norm()) {
-            return Err(bad(
-                "right_from_left.translation_mm",
-                &format!(
-                    "gives a baseline of {:.3} mm; it must lie between {MIN_BASELINE_MM} and \
-                     {MAX_BASELINE_MM} mm",
-                    t.norm()
-                ),
-            ));
-        }
-        // OpenCV's T maps left-camera points into the right camera: the right camera lies to
-        // the right of the left one when T's x is negative, and the pair is side by side when
-        // x carries most of it.
-        if t.x > -0.5 * t.norm() {
-            return Err(bad(
-                "right_from_left.translation_mm",
-                &format!(
-                    "[{:.3}, {:.3}, {:.3}] does not put the right camera to the right of the left \
-                     one (x must be negative and the larger part: OpenCV's T maps left-camera \
-                     points into the right camera; were the images swapped, or the sign of \
-                     --mm-per-unit?)",
-                    t.x, t.y, t.z
-                ),
-            ));
-        }
-        let n = self.reference_plane.normal_vector();
-        if n.iter().any(|v| !v.is_finite()) || (n.norm() - 1.0).abs() > 1e-6 {
-            return Err(bad("reference_plane.normal", "must be a unit vector"));
-        }
-        if n.z <= 0.0 {
-            return Err(bad(
-                "reference_plane.normal",
-                "must point away from the cameras (positive z)",
-            ));
-        }
-        let d = self.reference_plane.distance_mm;
-        if !(MIN_FLOOR_MM..=MAX_FLOOR_MM).contains(&d) {
-            return Err(bad(
-                "reference_plane.distance_mm",
-                &format!(
-                    "must lie between {MIN_FLOOR_MM} and {MAX_FLOOR_MM} mm, got {}",
-                    crate::config::show(d)
-                ),
-            ));
-        }
+        validate::camera_pair(&self.right_from_left).map_err(bad)?;
+        validate::reference_plane(&self.reference_plane).map_err(bad)?;
         if let Some(robot) = &self.robot_from_camera {
-            let r = robot.rotation_matrix();
-            if r.iter().any(|v| !v.is_finite()) {
-                return Err(bad("robot_from_camera.rotation", "must be finite numbers"));
-            }
-            let deviation = (r.transpose() * r - Matrix3::identity()).abs().max();
-            if deviation > 1e-4 || r.determinant() < 0.0 {
-                return Err(bad(
-                    "robot_from_camera.rotation",
-                    &format!(
-                        "is not a rotation matrix (R^T R must be I within 1e-4, det R = 1; \
-                         R^T R is off by {deviation:.2e})"
-                    ),
-                ));
-            }
-            if robot
-                .translation_mm
-                .iter()
-                .any(|v| !(v.is_finite() && v.abs() <= MAX_ROBOT_OFFSET_MM))
-            {
-                return Err(bad(
-                    "robot_from_camera.translation_mm",
-                    &format!("must be finite numbers within {MAX_ROBOT_OFFSET_MM} mm"),
-                ));
-            }
+            validate::robot(robot).map_err(bad)?;
         }
         Ok(())
     }
