@@ -2,8 +2,10 @@
 //! says of each detection, and the supervised "go to grasp" refusing a false one.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use coilpick::pick::cycle::{Picker, Setup};
 use coilpick::pick::geometry::ObstacleKind;
-use coilpick::pick::planner::{NoGrasp, Planner, plan_detection};
+use coilpick::pick::options::TrialOptions;
+use coilpick::pick::planner::{NoGrasp, Planner};
 use coilpick::pick::surface::{DenseSurface, dense_obstacles};
 use coilpick::pick::targets::{in_spring_cylinder, targets_in_cell};
 use coilpick::vision::PipelineOutput;
@@ -132,10 +134,6 @@ fn the_dense_surface_bears_out_the_detections_and_is_seen_through_a_false_one() 
 #[test]
 fn go_to_grasp_refuses_a_detection_the_surface_is_seen_through_and_plans_the_real_ones() {
     let (truth, params, pipeline, mut output, frame) = sample_run();
-    let rect = pipeline.rig();
-    let spec = &params.vision.spring;
-    let g = &params.gripper;
-    let surface = DenseSurface::measure(&output, rect, &frame, &truth.cell.part_box, spec).unwrap();
     // A false pairing: the first detection brought 7 % nearer the cameras along its line of
     // sight, some 50 mm over the pile.
     let mut ghost = output.detections.springs[0].clone();
@@ -143,37 +141,49 @@ fn go_to_grasp_refuses_a_detection_the_surface_is_seen_through_and_plans_the_rea
     ghost.grasp_mm = ghost.grasp_mm.map(|v| 0.93 * v);
     output.detections.springs.push(ghost);
     let ghost = output.detections.springs.len() - 1;
-    let row = params.vision.stereo.max_highlight_row_diff_px;
-    let plan = |i: usize, surface: Option<&DenseSurface>| {
-        plan_detection(
-            &output,
-            rect,
-            &frame,
-            &truth.cell.part_box,
-            spec,
-            g,
-            row,
-            surface,
-            i,
-            true,
-        )
+    let pair = (output.left.image.clone(), output.right.image.clone());
+    let output = std::sync::Arc::new(output);
+    // As the workbench plans a supervised pick: the cycle's picker, with and without the
+    // dense surface.
+    let with_surface = TrialOptions::DEFAULT;
+    let without_surface = TrialOptions {
+        dense_surface: false,
+        ..TrialOptions::DEFAULT
     };
-    match plan(ghost, Some(&surface)) {
+    let plans = |options: &TrialOptions| {
+        let setup = Setup {
+            pipeline: &pipeline,
+            params: &params,
+            part_box: &truth.cell.part_box,
+            frame,
+            options,
+        };
+        let picker = Picker::new(setup);
+        let seen = picker
+            .observation_of(
+                std::sync::Arc::clone(&output),
+                pair.clone(),
+                0.0,
+                std::time::Instant::now(),
+            )
+            .unwrap();
+        (0..=ghost)
+            .map(|i| picker.plan_detection(&seen, i))
+            .collect::<Vec<_>>()
+    };
+    let surface = plans(&with_surface);
+    match &surface[ghost] {
         Err(NoGrasp::SeenThrough { evidence }) => assert!(evidence.through >= 40),
         other => panic!("{other:?}"),
     }
-    assert!(!matches!(
-        plan(ghost, None),
-        Err(NoGrasp::SeenThrough { .. })
-    ));
-    let planned = (0..ghost)
-        .filter(|&i| plan(i, Some(&surface)).is_ok())
-        .count();
+    let plain = plans(&without_surface);
+    assert!(!matches!(plain[ghost], Err(NoGrasp::SeenThrough { .. })));
+    let planned = surface[..ghost].iter().filter(|p| p.is_ok()).count();
     assert!(planned >= 3, "{planned} of {ghost}");
     // No real detection is refused as seen through.
-    for i in 0..ghost {
+    for (i, p) in surface[..ghost].iter().enumerate() {
         assert!(
-            !matches!(plan(i, Some(&surface)), Err(NoGrasp::SeenThrough { .. })),
+            !matches!(p, Err(NoGrasp::SeenThrough { .. })),
             "detection {i}"
         );
     }

@@ -78,6 +78,36 @@ impl PairSource for FolderSource {
     }
 }
 
+/// One pair, given again at every capture: what a supervised pick of a pair already seen
+/// (the workbench's images) captures.
+#[derive(Debug, Clone)]
+pub struct FixedPair {
+    left: GrayImage,
+    right: GrayImage,
+}
+
+impl FixedPair {
+    /// The source of `left` and `right`.
+    #[must_use]
+    pub fn new(left: GrayImage, right: GrayImage) -> Self {
+        Self { left, right }
+    }
+}
+
+impl PairSource for FixedPair {
+    fn next_pair(&mut self) -> Result<(GrayImage, GrayImage), String> {
+        Ok((self.left.clone(), self.right.clone()))
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "a fixed pair of {}x{}",
+            self.left.width(),
+            self.left.height()
+        )
+    }
+}
+
 impl PairSource for StereoCapture {
     fn next_pair(&mut self) -> Result<(GrayImage, GrayImage), String> {
         self.grab().map_err(|e| e.to_string())

@@ -10,6 +10,7 @@ pub mod params_ui;
 pub mod picking_panel;
 pub mod plots;
 pub mod robot_panel;
+pub mod supervised;
 pub mod view;
 pub mod worker;
 

@@ -30,7 +30,7 @@ enum Reply {
 }
 
 /// A pick planned for the selected spring, waiting for the operator's confirmation.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Clone)]
 pub struct PendingPick {
     /// The detection (position in pick order).
     pub spring: usize,
@@ -38,6 +38,24 @@ pub struct PendingPick {
     pub path: crate::pick::path::PickPath,
     /// Tilt, clearance, obstacle model and robot frame, in words.
     pub summary: String,
+    /// What executes it once confirmed.
+    pub job: Arc<crate::gui::supervised::SupervisedPick>,
+}
+
+impl std::fmt::Debug for PendingPick {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingPick")
+            .field("spring", &self.spring)
+            .field("path", &self.path)
+            .field("summary", &self.summary)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PartialEq for PendingPick {
+    fn eq(&self, other: &Self) -> bool {
+        self.spring == other.spring && self.path == other.path && self.summary == other.summary
+    }
 }
 
 /// What the robot window asks of the app.
@@ -130,6 +148,17 @@ impl RobotPanel {
         ctx: &egui::Context,
         f: impl FnOnce(&dyn Driver) -> Result<(), crate::robot::RobotError> + Send + 'static,
     ) {
+        self.run_shared(what, ctx, move |d| f(d.as_ref()).map_err(|e| e.to_string()));
+    }
+
+    /// Runs `f` with the shared driver on a thread of its own; its reply is reported as
+    /// `what`.
+    fn run_shared(
+        &mut self,
+        what: &str,
+        ctx: &egui::Context,
+        f: impl FnOnce(Arc<dyn Driver>) -> Result<(), String> + Send + 'static,
+    ) {
         let Some(driver) = self.driver.clone() else {
             return;
         };
@@ -138,7 +167,7 @@ impl RobotPanel {
         let spawned = std::thread::Builder::new()
             .name("coilpick-robot".to_owned())
             .spawn(move || {
-                let r = f(driver.as_ref()).map_err(|e| e.to_string());
+                let r = f(driver);
                 let _ = tx.send(Reply::Done(what, r));
                 wake.request_repaint();
             });
@@ -177,19 +206,17 @@ impl RobotPanel {
         }
     }
 
-    /// Runs the confirmed pick: open, joint move to the approach, straight down to the grasp,
-    /// close, straight up to the lift pose. Every pose goes through the safety limits.
+    /// Runs the confirmed pick with the picking cycle's own execution (open, joint move to the
+    /// approach, down to the grasp, close, straight up to the lift pose, where the spring stays
+    /// held for the operator). Every pose goes through the safety limits.
     pub fn execute_pending(&mut self, ctx: &egui::Context) {
         let Some(p) = self.pending.take() else {
             return;
         };
-        let [approach, grasp, lift] = p.path.poses;
-        self.run(&format!("pick spring {}", p.spring + 1), ctx, move |d| {
-            d.set_gripper(Gripper::Open)?;
-            d.move_joint(&approach)?;
-            d.move_linear(&grasp)?;
-            d.set_gripper(Gripper::Closed)?;
-            d.move_linear(&lift)
+        let job = Arc::clone(&p.job);
+        let safety = self.safety.clone();
+        self.run_shared(&format!("pick spring {}", p.spring + 1), ctx, move |d| {
+            job.execute(d, safety)
         });
     }
 

@@ -6,11 +6,10 @@ use super::robot_panel::PendingPick;
 use crate::calib::StereoRig;
 use crate::camera::live::{CameraSpec, StereoCapture};
 use crate::params::Params;
-use crate::pick::path::PickPath;
 use crate::sim::cell::Cell;
 use crate::sim::scene::SpringTruth;
 use crate::vision::{Pipeline, PipelineOutput};
-use crate::workcell::{CellFrame, PartBox};
+use crate::workcell::PartBox;
 use image::GrayImage;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -379,7 +378,7 @@ impl PlanWorker {
         let answer = || {
             |(generation, request): (u64, PlanRequest)| {
                 let mut notes = Vec::new();
-                let result = plan_pick(&request, &mut notes);
+                let result = super::supervised::plan_pick(&request, &mut notes);
                 PlanOutcome {
                     generation,
                     notes,
@@ -405,94 +404,6 @@ impl PlanWorker {
     pub fn poll(&mut self) -> Option<PlanOutcome> {
         self.worker.newest()
     }
-}
-
-/// Plans the pick of the request's spring as the trial does: the pile's dense surface (the
-/// plan goes on without it when it cannot be measured, with a note saying so), a
-/// collision-aware approach, and the path in the robot's frame.
-fn plan_pick(
-    request: &PlanRequest,
-    notes: &mut Vec<(bool, String)>,
-) -> Result<PlannedPick, String> {
-    let (rig, part_box, params) = (&request.rig, &request.part_box, &request.params);
-    let rect = match crate::calib::RectifiedRig::new(rig) {
-        Ok(r) => r,
-        Err(e) => return Err(format!("rig: {e}")),
-    };
-    let frame = CellFrame::new(rig, part_box);
-    let robot = crate::pick::geometry::RobotFromCell::of_rig(rig, &rect, part_box);
-    let surface = match crate::pick::surface::DenseSurface::measure(
-        &request.result,
-        &rect,
-        &frame,
-        part_box,
-        &params.vision.spring,
-    ) {
-        Ok(s) => Some(s),
-        Err(e) => {
-            notes.push((true, format!("dense surface: {e}; planning without it")));
-            None
-        }
-    };
-    let planned = crate::pick::planner::plan_detection(
-        &request.result,
-        &rect,
-        &frame,
-        part_box,
-        &params.vision.spring,
-        &params.gripper,
-        params.vision.stereo.max_highlight_row_diff_px,
-        surface.as_ref(),
-        request.spring,
-        true,
-    );
-    let (plan, model) = planned.map_err(|e| format!("spring {}: {e}", request.spring + 1))?;
-    let path = PickPath::of(&plan, &params.gripper, &robot);
-    let path_px = path_in_images(&path, &rect, &frame);
-    let pending = PendingPick {
-        spring: request.spring,
-        summary: pick_summary(&plan, model, &robot),
-        path,
-    };
-    Ok(PlannedPick { pending, path_px })
-}
-
-/// Tilt, clearance, obstacle model and robot frame of a plan, in words.
-fn pick_summary(
-    plan: &crate::pick::planner::GraspPlan,
-    model: crate::pick::planner::ObstacleModel,
-    robot: &crate::pick::geometry::RobotFromCell,
-) -> String {
-    let clearance = if plan.clearance_mm.is_finite() {
-        format!("{:.1} mm", plan.clearance_mm)
-    } else {
-        "unchecked".to_owned()
-    };
-    format!(
-        "tilt {:.0}° · clearance {clearance} · obstacle model {model:?} · {} · robot frame: {}",
-        plan.frame.tilt_deg(),
-        plan.closest.map_or_else(
-            || "nothing near".to_owned(),
-            |c| format!("closest: {}", c.1)
-        ),
-        robot.source
-    )
-}
-
-/// The path's points (cell frame) in the left and right rectified images, px.
-fn path_in_images(
-    path: &PickPath,
-    rect: &crate::calib::RectifiedRig,
-    frame: &CellFrame,
-) -> Vec<[[f64; 2]; 2]> {
-    path.points
-        .iter()
-        .map(|p| {
-            let q = nalgebra::Point3::from(rect.rect_from_left * frame.to_camera(p).coords);
-            let (l, r) = (rect.project_left(&q), rect.project_right(&q));
-            [[l.x, l.y], [r.x, r.y]]
-        })
-        .collect()
 }
 
 /// A render of the simulated cell requested by the operator.

@@ -128,6 +128,17 @@ impl CellArm {
         })
     }
 
+    /// A driver already connected and set up by its owner (the workbench's robot window),
+    /// behind `safety`; moves are timed on the wall clock.
+    #[must_use]
+    pub fn attached(driver: Box<dyn Driver>, safety: Safety) -> Self {
+        Self {
+            driver,
+            safety,
+            sim: None,
+        }
+    }
+
     /// Moves (joint or linear) and returns the motion time, s.
     ///
     /// # Errors

@@ -8,13 +8,11 @@
 use super::geometry::{
     GripperPart, ObstacleKind, Placed, ToolFrame, box_obstacles, clearance, swept_gripper,
 };
-use super::surface::{DenseSurface, SURFACE_BALL_MM, SurfaceEvidence};
-use super::targets::{Target, highlight_points, in_spring_cylinder, targets_in_cell};
-use crate::calib::RectifiedRig;
+use super::surface::{SURFACE_BALL_MM, SurfaceEvidence};
+use super::targets::{Target, in_spring_cylinder};
 use crate::spring::SpringSpec;
-use crate::vision::PipelineOutput;
 use crate::vision::grasp::GraspMode;
-use crate::workcell::{CellFrame, GripperConfig, PartBox};
+use crate::workcell::{GripperConfig, PartBox};
 use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -506,68 +504,6 @@ impl Planner {
             tried,
         })
     }
-}
-
-/// Plans the pick of detection `index` of `output` as the trial does: the cautious obstacle
-/// models first ([`ObstacleModel`]), with the dense `surface` when given (its evidence
-/// refuses a detection it was seen through and drops such detections as obstacles; its
-/// steel off the other detections is kept clear of by the two most cautious models); the
-/// paper's unchecked grasp when `collision_check` is off.
-///
-/// # Errors
-/// [`NoGrasp`] of the least cautious model tried when no approach is free.
-#[allow(clippy::too_many_arguments)]
-pub fn plan_detection(
-    output: &PipelineOutput,
-    rect: &RectifiedRig,
-    frame: &CellFrame,
-    part_box: &PartBox,
-    spec: &SpringSpec,
-    gripper: &GripperConfig,
-    max_row_diff_px: f64,
-    surface: Option<&DenseSurface>,
-    index: usize,
-    collision_check: bool,
-) -> Result<(GraspPlan, ObstacleModel), NoGrasp> {
-    let targets = targets_in_cell(&output.detections, rect, frame);
-    if index >= targets.len() {
-        return Err(NoGrasp::NoSuchDetection { index });
-    }
-    if !collision_check {
-        let p = Planner::new(part_box, spec, gripper, targets);
-        return p.paper_grasp(index).map(|g| (g, ObstacleModel::Unchecked));
-    }
-    let judged = surface.map(|s| s.judge(part_box, spec, &targets));
-    if let Some((_, evidence)) = &judged
-        && evidence[index].contradicts()
-    {
-        return Err(NoGrasp::SeenThrough {
-            evidence: evidence[index],
-        });
-    }
-    let points = highlight_points(output, rect, frame, part_box, spec, max_row_diff_px);
-    let points = match surface {
-        Some(s) => s.borne_out_points(points, spec),
-        None => points,
-    };
-    let mut last = Err(NoGrasp::TooWide);
-    for model in ObstacleModel::tiers(true, true, true) {
-        let mut p = Planner::new(part_box, spec, gripper, targets.clone());
-        if let Some(r) = model.ball_radius_mm(spec) {
-            p = p.with_points(&points, r);
-        }
-        if let Some((steel, evidence)) = &judged
-            && model.uses_surface()
-        {
-            p = p.with_surface(steel, evidence);
-        }
-        match p.plan(index) {
-            Ok(g) => return Ok((g, model)),
-            Err(e @ NoGrasp::OutsideBox { .. }) => return Err(e),
-            Err(e) => last = Err(e),
-        }
-    }
-    last
 }
 
 #[cfg(test)]

@@ -12,6 +12,24 @@ use crate::robot::{Gripper, Pose};
 use nalgebra::Vector3;
 
 impl<W: PickWorld> Run<'_, W> {
+    /// Executes a pick an operator chose and confirmed ([`super::Picker::plan_detection`] on
+    /// `seen`), as a cycle executes its own: open, approach, guarded descent, close, lift and
+    /// put down, or retreat; the attempt, also kept in [`Run::attempts`].
+    ///
+    /// # Errors
+    /// [`CycleError`] when the arm or the cell fail.
+    pub fn pick_planned(
+        &mut self,
+        seen: &Observation,
+        plan: &GraspPlan,
+        model: ObstacleModel,
+    ) -> Result<Attempt, CycleError> {
+        let ranking = self.picker.rank(seen);
+        let attempt = self.pick(seen, &ranking, 0, plan, model, CycleTimes::default())?;
+        self.attempts.push(attempt.clone());
+        Ok(attempt)
+    }
+
     /// Executes the pick of `plan`: open, approach, descend (guarded), close where the
     /// fingertips still reach past the axis, and lift and put down what is held, or retreat.
     pub(super) fn pick(
@@ -43,11 +61,11 @@ impl<W: PickWorld> Run<'_, W> {
         };
         let (outcome, closed_empty, motion_s) = self.execute_pick(plan, &seen.targets)?;
         match &outcome {
-            Outcome::Picked { .. } => self.memory.pick_held(),
-            Outcome::Failed { .. } => self.memory.pick_failed(
+            Outcome::Picked { .. } => self.picker.memory.pick_held(),
+            Outcome::Failed { .. } => self.picker.memory.pick_failed(
                 plan.frame.grasp,
                 closed_empty,
-                self.options.max_tries_per_place,
+                self.picker.options.max_tries_per_place,
             ),
         }
         attempt.outcome = outcome;
@@ -63,7 +81,7 @@ impl<W: PickWorld> Run<'_, W> {
         plan: &GraspPlan,
         targets: &[Target],
     ) -> Result<(Outcome, bool, f64), CycleError> {
-        let g = &self.params.gripper;
+        let g = &self.picker.params.gripper;
         let robot_from_cell = self.world.robot_from_cell().clone();
         let poses = PickPoses {
             approach: robot_from_cell.pose(
@@ -96,7 +114,7 @@ impl<W: PickWorld> Run<'_, W> {
         let closes = contact.is_none_or(|c| c.short_mm <= g.guard_close_within_mm);
         if closes {
             self.arm.driver.set_gripper(Gripper::Closed)?;
-            motion_s += self.options.gripper_time_s;
+            motion_s += self.picker.options.gripper_time_s;
         }
         let judgement = self.world.judge(
             self.arm,
@@ -127,7 +145,7 @@ impl<W: PickWorld> Run<'_, W> {
         plan: &GraspPlan,
         poses: &PickPoses,
     ) -> Result<(Option<Contact>, f64), CycleError> {
-        let g = &self.params.gripper;
+        let g = &self.picker.params.gripper;
         let arm = self.arm;
         arm.driver.set_gripper(Gripper::Open)?;
         let mut motion_s = arm.go(&poses.approach, false)?;
@@ -153,17 +171,18 @@ impl<W: PickWorld> Run<'_, W> {
         if matches!(contact.kind, ObstacleKind::Floor | ObstacleKind::Wall) {
             return;
         }
-        let g = &self.params.gripper;
+        let g = &self.picker.params.gripper;
         let x = 0.5 * opening_mm + 0.5 * g.finger_thickness_mm;
         let (x, z) = match contact.part {
             GripperPart::FingerMinus => (-x, g.tip_depth_mm),
             GripperPart::FingerPlus => (x, g.tip_depth_mm),
             GripperPart::Palm => (0.0, g.tip_depth_mm - g.finger_length_mm),
         };
-        self.memory.felt.push(stopped_at.to_cell(x, 0.0, z));
+        self.picker.memory.felt.push(stopped_at.to_cell(x, 0.0, z));
     }
 
-    /// Lifts the held spring `index`, puts it down and opens; the outcome. The motion time is
+    /// Lifts the held spring `index` and, with [`Run::put_down`], puts it down and opens; the
+    /// outcome. The motion time is
     /// added to `motion_s`.
     fn lift_and_put_down(
         &mut self,
@@ -174,9 +193,11 @@ impl<W: PickWorld> Run<'_, W> {
         let arm = self.arm;
         *motion_s += arm.go(&poses.lift, true)?;
         let spring = self.world.take_out(index);
-        *motion_s += arm.go(&self.drop_pose, false)?;
-        arm.driver.set_gripper(Gripper::Open)?;
-        *motion_s += self.options.gripper_time_s;
+        if self.put_down {
+            *motion_s += arm.go(&self.drop_pose, false)?;
+            arm.driver.set_gripper(Gripper::Open)?;
+            *motion_s += self.picker.options.gripper_time_s;
+        }
         Ok(Outcome::Picked { spring })
     }
 
@@ -192,7 +213,7 @@ impl<W: PickWorld> Run<'_, W> {
         let arm = self.arm;
         if closed {
             arm.driver.set_gripper(Gripper::Open)?;
-            *motion_s += self.options.gripper_time_s;
+            *motion_s += self.picker.options.gripper_time_s;
         }
         *motion_s += arm.go(&poses.approach, true)?;
         self.world.disturb(touched);
@@ -213,7 +234,7 @@ impl<W: PickWorld> Run<'_, W> {
             known.get(j).map(|s| s.center)
         });
         if let Some(c) = hit_center {
-            let radius = 0.5 * self.params.vision.spring.outer_diameter_mm;
+            let radius = 0.5 * self.picker.params.vision.spring.outer_diameter_mm;
             let seen = targets.iter().any(|t| (t.center - c).norm() < radius);
             detail.push_str(&format!(
                 " ({}, centre {:.0} mm below the grasp)",
@@ -232,10 +253,15 @@ impl<W: PickWorld> Run<'_, W> {
         why: String,
         detected: usize,
     ) -> Result<Option<StirRecord>, CycleError> {
-        let g = &self.params.gripper;
-        let o = self.options;
+        let g = &self.picker.params.gripper;
+        let o = self.picker.options;
         // The arm follows the fingertips' path the physics pushes the pile along.
-        let path = plan.path(g, self.part_box, o.stir_speed_mm_s, o.stir_max_force_n);
+        let path = plan.path(
+            g,
+            self.picker.part_box,
+            o.stir_speed_mm_s,
+            o.stir_max_force_n,
+        );
         let closing = Vector3::from(plan.closing);
         let robot_from_cell = self.world.robot_from_cell();
         let Some(poses) = path

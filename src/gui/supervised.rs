@@ -1,0 +1,174 @@
+//! The supervised pick of the spring selected in the images: planned on the planning thread
+//! as a picking cycle plans (`pick::cycle::Picker`), shown with its path, and once the operator
+//! confirms, executed with the cycle's own execution (`pick::cycle::Run::pick_planned`) in a
+//! real cell of the pair seen and the robot window's arm, stopping at the lift with the spring
+//! held.
+
+use super::robot_panel::PendingPick;
+use super::worker::{PlanRequest, PlannedPick};
+use crate::camera::source::FixedPair;
+use crate::params::Params;
+use crate::pick::arm::CellArm;
+use crate::pick::cycle::{Observation, Picker, Run, Setup};
+use crate::pick::geometry::RobotFromCell;
+use crate::pick::options::TrialOptions;
+use crate::pick::path::PickPath;
+use crate::pick::planner::{GraspPlan, ObstacleModel};
+use crate::pick::real_cell::RealCell;
+use crate::pick::report::Outcome;
+use crate::robot::{Driver, Safety};
+use crate::vision::Pipeline;
+use crate::workcell::{CellFrame, PartBox};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// A planned pick and what executing it needs: the pair seen, the plan, the preset, the box,
+/// the policy and the robot frame.
+pub struct SupervisedPick {
+    seen: Observation,
+    plan: GraspPlan,
+    model: ObstacleModel,
+    robot: RobotFromCell,
+    frame: CellFrame,
+    options: TrialOptions,
+    part_box: PartBox,
+    params: Params,
+    pipeline: Pipeline,
+}
+
+impl SupervisedPick {
+    /// Executes the pick with `driver` (connected, behind `safety`): the cycle's execution in
+    /// a real cell of the pair seen, up to the lift with the spring held.
+    ///
+    /// # Errors
+    /// What the arm refused or the cell failed, in words; a pick that failed, with its cause.
+    pub fn execute(&self, driver: Arc<dyn Driver>, safety: Safety) -> Result<(), String> {
+        let world = RealCell::new(
+            Box::new(FixedPair::new(
+                self.seen.left.clone(),
+                self.seen.right.clone(),
+            )),
+            self.robot.clone(),
+        );
+        let arm = CellArm::attached(Box::new(driver), safety);
+        let setup = Setup {
+            pipeline: &self.pipeline,
+            params: &self.params,
+            part_box: &self.part_box,
+            frame: self.frame,
+            options: &self.options,
+        };
+        let mut run = Run::new(world, &arm, setup, 0);
+        run.put_down = false;
+        let attempt = run
+            .pick_planned(&self.seen, &self.plan, self.model)
+            .map_err(|e| e.to_string())?;
+        match attempt.outcome {
+            Outcome::Picked { .. } => Ok(()),
+            Outcome::Failed { cause, detail } => Err(format!("{}: {detail}", cause.name())),
+        }
+    }
+}
+
+/// Plans the pick of the request's spring as a cycle does (`pick::cycle::Picker`): the
+/// pile's dense surface (the plan goes on without it when it cannot be measured, with a note
+/// saying so), a collision-aware approach with the obstacle models in order, and the path in
+/// the robot's frame; with what executes it once the operator confirms.
+pub(super) fn plan_pick(
+    request: &PlanRequest,
+    notes: &mut Vec<(bool, String)>,
+) -> Result<PlannedPick, String> {
+    let (rig, part_box, params) = (&request.rig, &request.part_box, &request.params);
+    let pipeline = Pipeline::new(rig, params.vision.clone()).map_err(|e| format!("rig: {e}"))?;
+    let frame = CellFrame::new(rig, part_box);
+    let robot = RobotFromCell::of_rig(rig, pipeline.rig(), part_box);
+    let result = &request.result;
+    let pair = (result.left.image.clone(), result.right.image.clone());
+    let mut options = TrialOptions::DEFAULT;
+    let observe = |options: &TrialOptions| {
+        let setup = Setup {
+            pipeline: &pipeline,
+            params,
+            part_box,
+            frame,
+            options,
+        };
+        Picker::new(setup).observation_of(Arc::clone(result), pair.clone(), 0.0, Instant::now())
+    };
+    let seen = match observe(&options) {
+        Ok(seen) => seen,
+        Err(e) => {
+            notes.push((true, format!("dense surface: {e}; planning without it")));
+            options.dense_surface = false;
+            observe(&options).map_err(|e| format!("detection: {e}"))?
+        }
+    };
+    let setup = Setup {
+        pipeline: &pipeline,
+        params,
+        part_box,
+        frame,
+        options: &options,
+    };
+    let planned = Picker::new(setup).plan_detection(&seen, request.spring);
+    let (plan, model) = planned.map_err(|e| format!("spring {}: {e}", request.spring + 1))?;
+    let path = PickPath::of(&plan, &params.gripper, &robot);
+    let path_px = path_in_images(&path, pipeline.rig(), &frame);
+    let summary = pick_summary(&plan, model, &robot);
+    let job = SupervisedPick {
+        seen,
+        plan,
+        model,
+        robot,
+        frame,
+        options,
+        part_box: part_box.clone(),
+        params: params.clone(),
+        pipeline,
+    };
+    let pending = PendingPick {
+        spring: request.spring,
+        summary,
+        path,
+        job: Arc::new(job),
+    };
+    Ok(PlannedPick { pending, path_px })
+}
+
+/// Tilt, clearance, obstacle model and robot frame of a plan, in words.
+fn pick_summary(
+    plan: &crate::pick::planner::GraspPlan,
+    model: crate::pick::planner::ObstacleModel,
+    robot: &crate::pick::geometry::RobotFromCell,
+) -> String {
+    let clearance = if plan.clearance_mm.is_finite() {
+        format!("{:.1} mm", plan.clearance_mm)
+    } else {
+        "unchecked".to_owned()
+    };
+    format!(
+        "tilt {:.0}° · clearance {clearance} · obstacle model {model:?} · {} · robot frame: {}",
+        plan.frame.tilt_deg(),
+        plan.closest.map_or_else(
+            || "nothing near".to_owned(),
+            |c| format!("closest: {}", c.1)
+        ),
+        robot.source
+    )
+}
+
+/// The path's points (cell frame) in the left and right rectified images, px.
+fn path_in_images(
+    path: &PickPath,
+    rect: &crate::calib::RectifiedRig,
+    frame: &CellFrame,
+) -> Vec<[[f64; 2]; 2]> {
+    path.points
+        .iter()
+        .map(|p| {
+            let q = nalgebra::Point3::from(rect.rect_from_left * frame.to_camera(p).coords);
+            let (l, r) = (rect.project_left(&q), rect.project_right(&q));
+            [[l.x, l.y], [r.x, r.y]]
+        })
+        .collect()
+}

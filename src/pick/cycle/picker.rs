@@ -1,0 +1,439 @@
+//! What a cycle decides, whatever cell it runs in and whoever executes it: [`Picker`] detects
+//! in a pair, ranks the detections, plans the first one an obstacle model lets the gripper
+//! reach, or else a push of the pile, and remembers between cycles what happened. The run of
+//! cycles (`super::Run`) drives it with a cell and an arm; a supervised pick and a vision
+//! server drive it with the pairs and outcomes they are given.
+
+use super::{Observation, Planned, Ranking, Setup};
+use crate::params::Params;
+use crate::pick::geometry::ObstacleKind;
+use crate::pick::options::TrialOptions;
+use crate::pick::order::{RunMemory, pick_order, plausible_first};
+use crate::pick::planner::{GraspPlan, NoGrasp, ObstacleModel, Planner};
+use crate::pick::push::{
+    EntryProbe, StirPlan, nudge_direction, plan_nudge_of, plan_slide_of, plan_sweep, slide_sense,
+};
+use crate::pick::surface::{DenseSurface, SurfaceEvidence};
+use crate::pick::targets::{highlight_points, resting, targets_in_cell};
+use crate::vision::{Pipeline, PipelineOutput, VisionError};
+use crate::workcell::{CellFrame, PartBox};
+use image::GrayImage;
+use nalgebra::{Point3, Vector3};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The deciding half of a run: its setup and its memory.
+pub struct Picker<'a> {
+    /// The pipeline (its rig is the cell's).
+    pub pipeline: &'a Pipeline,
+    /// The preset.
+    pub params: &'a Params,
+    /// The part box.
+    pub part_box: &'a PartBox,
+    /// The cell frame of the rig and the box.
+    pub frame: CellFrame,
+    /// The picking policy.
+    pub options: &'a TrialOptions,
+    /// What the run remembers between cycles.
+    pub memory: RunMemory,
+}
+
+impl<'a> Picker<'a> {
+    /// A picker with `setup` and nothing remembered yet.
+    #[must_use]
+    pub fn new(setup: Setup<'a>) -> Self {
+        Self {
+            pipeline: setup.pipeline,
+            params: setup.params,
+            part_box: setup.part_box,
+            frame: setup.frame,
+            options: setup.options,
+            memory: RunMemory::default(),
+        }
+    }
+
+    /// The planner of obstacle model `model` for what `seen` shows: the box, the recognised
+    /// springs, the bodies (or points) under the unrecognised highlights, the steel the arm
+    /// felt, and the dense surface's steel where the model uses it.
+    fn planner_for(&self, model: ObstacleModel, seen: &Observation) -> Planner {
+        let o = self.options;
+        let spec = &self.params.vision.spring;
+        let mut planner = Planner::new(
+            self.part_box,
+            spec,
+            &self.params.gripper,
+            seen.targets.clone(),
+        );
+        if o.highlight_points
+            && let Some(r) = model.ball_radius_mm(spec)
+        {
+            planner = planner.with_points(&seen.points, r);
+        }
+        if o.collision_check && !self.memory.felt.is_empty() {
+            planner = planner.with_felt(&self.memory.felt, 0.5 * spec.outer_diameter_mm);
+        }
+        if model.uses_surface() && !seen.evidence.is_empty() {
+            planner = planner.with_surface(&seen.surface, &seen.evidence);
+        }
+        planner
+    }
+
+    /// The pick of detection `index` (position in pick order) of `seen`, chosen by an
+    /// operator: planned as a cycle plans, with the obstacle models most cautious first down
+    /// to half-size bodies under the unrecognised highlights (the paper's grasp, unchecked,
+    /// without collision check), and refused where the dense surface was seen through it.
+    ///
+    /// # Errors
+    /// [`NoGrasp`] of the least cautious model tried when no approach is free, or why the
+    /// detection is not tried at all.
+    pub fn plan_detection(
+        &self,
+        seen: &Observation,
+        index: usize,
+    ) -> Result<(GraspPlan, ObstacleModel), NoGrasp> {
+        if index >= seen.targets.len() {
+            return Err(NoGrasp::NoSuchDetection { index });
+        }
+        let o = self.options;
+        if !o.collision_check {
+            let planner = self.planner_for(ObstacleModel::Unchecked, seen);
+            return planner
+                .paper_grasp(index)
+                .map(|g| (g, ObstacleModel::Unchecked));
+        }
+        if let Some(evidence) = seen.evidence.get(index)
+            && evidence.contradicts()
+        {
+            return Err(NoGrasp::SeenThrough {
+                evidence: *evidence,
+            });
+        }
+        let mut last = Err(NoGrasp::TooWide);
+        for model in ObstacleModel::tiers(true, o.highlight_points, true) {
+            match self.planner_for(model, seen).plan(index) {
+                Ok(g) => return Ok((g, model)),
+                Err(e @ NoGrasp::OutsideBox { .. }) => return Err(e),
+                Err(e) => last = Err(e),
+            }
+        }
+        last
+    }
+
+    /// Detects in a pair (taken in `capture_s`): the detections in the cell frame, the dense
+    /// surface's evidence and the unrecognised highlights.
+    ///
+    /// # Errors
+    /// [`VisionError`] when detection fails.
+    pub fn see(
+        &self,
+        left: GrayImage,
+        right: GrayImage,
+        capture_s: f64,
+    ) -> Result<Observation, VisionError> {
+        let t = Instant::now();
+        let output = self.pipeline.run_full(&left, &right)?;
+        self.observation_of(Arc::new(output), (left, right), capture_s, t)
+    }
+
+    /// What a cycle sees in the pipeline's `output` of `pair`: the detections in the cell
+    /// frame, the dense surface's evidence (with the policy's dense surface) and the
+    /// unrecognised highlights; `started`: when detection began, for the times.
+    ///
+    /// # Errors
+    /// [`VisionError`] when the dense surface fails.
+    pub fn observation_of(
+        &self,
+        output: Arc<PipelineOutput>,
+        (left, right): (GrayImage, GrayImage),
+        capture_s: f64,
+        started: Instant,
+    ) -> Result<Observation, VisionError> {
+        let t = started;
+        let rect = self.pipeline.rig();
+        let spec = &self.params.vision.spring;
+        let targets = targets_in_cell(&output.detections, rect, &self.frame);
+        let o = self.options;
+        // The dense surface: what it says of each detection, and the steel of it that no
+        // detection it bears out explains (the planner's obstacles).
+        let dense = if o.collision_check && o.highlight_points && o.dense_surface {
+            Some(DenseSurface::measure(
+                &output,
+                rect,
+                &self.frame,
+                self.part_box,
+                spec,
+            )?)
+        } else {
+            None
+        };
+        let (surface, evidence) = dense.as_ref().map_or_else(
+            || (Vec::new(), Vec::new()),
+            |d| d.judge(self.part_box, spec, &targets),
+        );
+        let detect_s = t.elapsed().as_secs_f64();
+        let points = if o.collision_check {
+            let points = highlight_points(
+                &output,
+                rect,
+                &self.frame,
+                self.part_box,
+                spec,
+                self.params.vision.stereo.max_highlight_row_diff_px,
+            );
+            // Highlights paired with the wrong partner float where the surface shows what
+            // lies behind them.
+            match &dense {
+                Some(d) => d.borne_out_points(points, spec),
+                None => points,
+            }
+        } else {
+            Vec::new()
+        };
+        Ok(Observation {
+            left,
+            right,
+            output,
+            targets,
+            dense,
+            surface,
+            evidence,
+            points,
+            capture_s,
+            detect_s,
+        })
+    }
+
+    /// The pick order: highest first, grasps that failed earlier in the run last, places that
+    /// failed `max_tries_per_place` times not at all, detections the dense surface was seen
+    /// through not at all, and implausible ones (floating or doubtful) after the others or,
+    /// while stirring may still bring a better one within reach, not yet.
+    pub(super) fn rank(&self, seen: &Observation) -> Ranking {
+        let o = self.options;
+        let grasps: Vec<Point3<f64>> = seen.targets.iter().map(|t| t.grasp).collect();
+        let failed = self.memory.failed_places();
+        let (mut order, given_up) =
+            pick_order(&grasps, &failed, o.retry_radius_mm, o.max_tries_per_place);
+        let resting = resting(&seen.targets, &seen.points, &self.params.vision.spring);
+        let before = order.len();
+        order.retain(|&i| {
+            !seen
+                .evidence
+                .get(i)
+                .is_some_and(SurfaceEvidence::contradicts)
+        });
+        let not_there = before - order.len();
+        let confidences: Vec<f64> = seen
+            .targets
+            .iter()
+            .map(|t| {
+                seen.output
+                    .detections
+                    .springs
+                    .get(t.detection)
+                    .map_or(1.0, |s| s.confidence)
+            })
+            .collect();
+        let deferred = if o.collision_check && o.highlight_points {
+            let defer = self.memory.stirs_in_a_row < o.max_stirs;
+            plausible_first(
+                &mut order,
+                &resting,
+                &confidences,
+                defer.then_some(o.min_confidence),
+            )
+        } else {
+            0
+        };
+        Ranking {
+            order,
+            given_up,
+            not_there,
+            deferred,
+            resting,
+            confidences,
+        }
+    }
+
+    /// The first detection in pick order that an obstacle model, most cautious first, lets the
+    /// gripper reach.
+    pub(super) fn plan(&self, seen: &Observation, ranking: &Ranking) -> Planned {
+        let o = self.options;
+        let mut planned = Planned {
+            chosen: None,
+            blocked: 0,
+            blockers: BTreeMap::new(),
+            blocked_by: Vec::new(),
+        };
+        for model in o.tiers(self.memory.stirs_in_a_row) {
+            planned.blockers.clear();
+            planned.blocked_by.clear();
+            let planner = self.planner_for(model, seen);
+            planned.blocked = 0;
+            for &i in &ranking.order {
+                let plan = if model == ObstacleModel::Unchecked {
+                    planner.paper_grasp(i)
+                } else {
+                    planner.plan(i)
+                };
+                match plan {
+                    Ok(p) => {
+                        planned.chosen = Some((p, model));
+                        return planned;
+                    }
+                    Err(e) => {
+                        planned.blocked += 1;
+                        if let NoGrasp::Blocked { kind: Some(k), .. } = &e {
+                            planned.blocked_by.push((i, *k));
+                        }
+                        *planned.blockers.entry(blocker_name(&e)).or_insert(0) += 1;
+                    }
+                }
+            }
+        }
+        planned
+    }
+
+    /// Why nothing could be grasped, in words.
+    pub(super) fn why_nothing(
+        &self,
+        seen: &Observation,
+        ranking: &Ranking,
+        planned: &Planned,
+        too_many_failures: bool,
+    ) -> String {
+        let o = self.options;
+        if too_many_failures {
+            return format!("{} failed picks in a row", self.memory.consecutive_failures);
+        }
+        if seen.targets.is_empty() {
+            return "nothing detected".to_owned();
+        }
+        let by: Vec<String> = planned
+            .blockers
+            .iter()
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+        let by = by.join(", ");
+        let closest = if by.is_empty() {
+            String::new()
+        } else {
+            format!(" (closest to: {by})")
+        };
+        let mut why = format!(
+            "no feasible grasp among {} detected{closest}",
+            ranking.order.len()
+        );
+        if ranking.given_up > 0 {
+            why.push_str(&format!(
+                "; {} more given up after {} failed tries each",
+                ranking.given_up,
+                o.max_tries_per_place.max(1)
+            ));
+        }
+        if ranking.not_there > 0 {
+            why.push_str(&format!(
+                "; {} not tried: the dense surface was seen through them",
+                ranking.not_there
+            ));
+        }
+        if ranking.deferred > 0 {
+            why.push_str(&format!(
+                "; {} implausible (floating or confidence under {}) kept for after stirring",
+                ranking.deferred, o.min_confidence
+            ));
+        }
+        why
+    }
+
+    /// The stir of the pile through its crowded top: what is known to be steel, the
+    /// unrecognised highlights and the tops of the recognised springs, shows where it is.
+    pub(super) fn sweep(
+        &self,
+        seen: &Observation,
+        stirs: usize,
+        entry: EntryProbe<'_>,
+    ) -> Option<StirPlan> {
+        let spec = &self.params.vision.spring;
+        let steel: Vec<Point3<f64>> = seen
+            .points
+            .iter()
+            .copied()
+            .chain(
+                seen.targets
+                    .iter()
+                    .map(|t| t.center + Vector3::z() * (0.5 * spec.outer_diameter_mm)),
+            )
+            .collect();
+        plan_sweep(
+            self.part_box,
+            spec,
+            &self.params.gripper,
+            &steel,
+            stirs,
+            &self.memory.swept,
+            entry,
+        )
+    }
+
+    /// When nothing can be grasped, a detected spring blocked by a wall or a neighbour is
+    /// nudged away from it, once per place until a pick holds, before the whole pile is
+    /// stirred: the first blocked detection, highest first, for which a nudge can be planned
+    /// (one that cannot, such as an upright spring in a corner, does not hold up the others).
+    /// The plan, what it does in words, and the detection's centre.
+    pub(super) fn nudge(
+        &self,
+        seen: &Observation,
+        planned: &Planned,
+        entry: EntryProbe<'_>,
+    ) -> Option<(StirPlan, String, Point3<f64>)> {
+        let spec = &self.params.vision.spring;
+        let g = &self.params.gripper;
+        let targets = &seen.targets;
+        planned.blocked_by.iter().find_map(|&(i, kind)| {
+            let t = &targets[i];
+            if self
+                .memory
+                .nudged_near(&t.center, self.options.retry_radius_mm)
+            {
+                return None;
+            }
+            let what = match kind {
+                ObstacleKind::Wall => "the box wall".to_owned(),
+                ObstacleKind::Spring(j) => format!("detection {}", targets[j].detection),
+                _ => "what blocks it".to_owned(),
+            };
+            let d = t.detection;
+            // Lying alongside a neighbour it touches: slid lengthwise out from beside it,
+            // where drawing it sideways only rolls it back.
+            if let ObstacleKind::Spring(j) = kind
+                && let Some(sense) = slide_sense(self.part_box, spec, targets, i, j)
+            {
+                let plan = plan_slide_of(self.part_box, spec, g, t, sense, entry)?;
+                let how = format!("sliding detection {d} along its axis from beside {what}");
+                return Some((plan, how, t.center));
+            }
+            let away = nudge_direction(self.part_box, targets, i, kind)?;
+            let plan = plan_nudge_of(self.part_box, spec, g, t, &away, entry)?;
+            Some((
+                plan,
+                format!("nudging detection {d} away from {what}"),
+                t.center,
+            ))
+        })
+    }
+}
+
+/// What blocked a detection, in the words of a run's end: "a detected spring", the obstacle's
+/// name, "outside the box", or why no grasp was tried.
+fn blocker_name(e: &NoGrasp) -> String {
+    match e {
+        NoGrasp::Blocked {
+            kind: Some(ObstacleKind::Spring(_)),
+            ..
+        } => "a detected spring".to_owned(),
+        NoGrasp::Blocked { .. } => e.closest(),
+        NoGrasp::OutsideBox { .. } => "outside the box".to_owned(),
+        other => other.to_string(),
+    }
+}
