@@ -202,8 +202,11 @@ pub fn find_corners(
 ) -> Result<Option<Vec<Point2<f64>>>, opencv::Error> {
     let mat = crate::cv::gray_as_mat(image)?;
     let mut corners = Vector::<Point2f>::new();
-    let flags =
-        opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE;
+    // The fast check rejects an image without a board in milliseconds; without it OpenCV
+    // searches a textured image (noise, a pile of springs) for minutes.
+    let flags = opencv::calib3d::CALIB_CB_ADAPTIVE_THRESH
+        | opencv::calib3d::CALIB_CB_NORMALIZE_IMAGE
+        | opencv::calib3d::CALIB_CB_FAST_CHECK;
     if !opencv::calib3d::find_chessboard_corners(&mat, board.pattern(), &mut corners, flags)? {
         return Ok(None);
     }
