@@ -21,8 +21,9 @@ pub use startup::{SAMPLE_LEFT_PNG, SAMPLE_RIGHT_PNG, SAMPLE_TRUTH_JSON, StartSou
 
 use super::dialogs::{FileDialogs, NativeDialogs};
 use super::panels::{CalibPanel, FitPanel, RobotCalibPanel};
+use super::supervised::PlanWorker;
 use super::view::{Layers, ResultTextures, Selection, ViewState};
-use super::worker::{DetectWorker, Frame, PlanWorker, RenderWorker};
+use super::worker::{DetectWorker, Frame, RenderWorker};
 use crate::calib::StereoRig;
 use crate::camera::PairPaths;
 use crate::params::Params;

@@ -3,6 +3,7 @@
 //! own so the UI never waits on the network; stop is sent on its own thread at once, whatever
 //! else is running. All motion goes through the safety limits (`robot::SafeDriver`).
 
+use super::supervised::PendingPick;
 use crate::robot::melfa::{MelfaClient, MelfaConfig};
 use crate::robot::safety::{SafeDriver, Safety};
 use crate::robot::sim::{SimArm, SimArmConfig};
@@ -27,35 +28,6 @@ enum Reply {
     State(Result<RobotState, String>),
     /// A command (named) finished or failed.
     Done(String, Result<(), String>),
-}
-
-/// A pick planned for the selected spring, waiting for the operator's confirmation.
-#[derive(Clone)]
-pub struct PendingPick {
-    /// The detection (position in pick order).
-    pub spring: usize,
-    /// Approach, grasp and lift.
-    pub path: crate::pick::path::PickPath,
-    /// Tilt, clearance, obstacle model and robot frame, in words.
-    pub summary: String,
-    /// What executes it once confirmed.
-    pub job: Arc<crate::gui::supervised::SupervisedPick>,
-}
-
-impl std::fmt::Debug for PendingPick {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PendingPick")
-            .field("spring", &self.spring)
-            .field("path", &self.path)
-            .field("summary", &self.summary)
-            .finish_non_exhaustive()
-    }
-}
-
-impl PartialEq for PendingPick {
-    fn eq(&self, other: &Self) -> bool {
-        self.spring == other.spring && self.path == other.path && self.summary == other.summary
-    }
 }
 
 /// What the robot window asks of the app.

@@ -4,8 +4,8 @@
 //! real cell of the pair seen and the robot window's arm, stopping at the lift with the spring
 //! held.
 
-use super::robot_panel::PendingPick;
-use super::worker::{PlanRequest, PlannedPick};
+use super::worker::NewestWins;
+use crate::calib::StereoRig;
 use crate::camera::source::FixedPair;
 use crate::params::Params;
 use crate::pick::arm::CellArm;
@@ -18,6 +18,7 @@ use crate::pick::real_cell::RealCell;
 use crate::pick::report::Outcome;
 use crate::robot::{Driver, Safety};
 use crate::vision::Pipeline;
+use crate::vision::PipelineOutput;
 use crate::workcell::{CellFrame, PartBox};
 use std::sync::Arc;
 use std::time::Instant;
@@ -171,4 +172,121 @@ fn path_in_images(
             [[l.x, l.y], [r.x, r.y]]
         })
         .collect()
+}
+
+/// A pick to plan: a spring of a result, with the rig, the box and the preset.
+#[derive(Debug, Clone)]
+pub struct PlanRequest {
+    /// The result the spring was found in.
+    pub result: Arc<PipelineOutput>,
+    /// The rig it was found with.
+    pub rig: StereoRig,
+    /// The box the pile lies in.
+    pub part_box: PartBox,
+    /// The preset: the spring, the gripper and the stereo row tolerance.
+    pub params: Params,
+    /// The spring to pick (index in pick order).
+    pub spring: usize,
+}
+
+/// A planned pick, ready for the robot window.
+#[derive(Debug, Clone)]
+pub struct PlannedPick {
+    /// The pick, to be confirmed by the operator.
+    pub pending: PendingPick,
+    /// Its approach, grasp and lift in the left and right rectified images, px.
+    pub path_px: Vec<[[f64; 2]; 2]>,
+}
+
+/// What the planning thread sends back.
+#[derive(Debug)]
+pub struct PlanOutcome {
+    /// The request this answers.
+    pub generation: u64,
+    /// What the robot window's messages should say besides the result (error flagged): a
+    /// dense surface that could not be measured.
+    pub notes: Vec<(bool, String)>,
+    /// The planned pick, or why there is none.
+    pub result: Result<PlannedPick, String>,
+}
+
+/// Pick planning on its own thread (the dense surface alone takes about 0.1 s); the newest
+/// request wins.
+pub struct PlanWorker {
+    /// The planning thread; requests carry their generation.
+    worker: NewestWins<(u64, PlanRequest), PlanOutcome>,
+    /// Generation of the next request.
+    next_generation: u64,
+}
+
+impl std::fmt::Debug for PlanWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanWorker")
+            .field("next_generation", &self.next_generation)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PlanWorker {
+    /// Starts the thread; `wake` is called after each plan (the UI's repaint request).
+    #[must_use]
+    pub fn start(wake: impl Fn() + Send + 'static) -> Self {
+        let answer = || {
+            |(generation, request): (u64, PlanRequest)| {
+                let mut notes = Vec::new();
+                let result = plan_pick(&request, &mut notes);
+                PlanOutcome {
+                    generation,
+                    notes,
+                    result,
+                }
+            }
+        };
+        Self {
+            worker: NewestWins::start("coilpick-plan", answer, wake),
+            next_generation: 1,
+        }
+    }
+
+    /// Asks for a plan; returns its generation number.
+    pub fn request(&mut self, request: PlanRequest) -> u64 {
+        let generation = self.next_generation;
+        self.next_generation += 1;
+        self.worker.send((generation, request));
+        generation
+    }
+
+    /// The newest plan that arrived since the last call, if any.
+    pub fn poll(&mut self) -> Option<PlanOutcome> {
+        self.worker.newest()
+    }
+}
+
+/// A pick planned for the selected spring, waiting for the operator's confirmation.
+#[derive(Clone)]
+pub struct PendingPick {
+    /// The detection (position in pick order).
+    pub spring: usize,
+    /// Approach, grasp and lift.
+    pub path: crate::pick::path::PickPath,
+    /// Tilt, clearance, obstacle model and robot frame, in words.
+    pub summary: String,
+    /// What executes it once confirmed.
+    pub job: Arc<SupervisedPick>,
+}
+
+impl std::fmt::Debug for PendingPick {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingPick")
+            .field("spring", &self.spring)
+            .field("path", &self.path)
+            .field("summary", &self.summary)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PartialEq for PendingPick {
+    fn eq(&self, other: &Self) -> bool {
+        self.spring == other.spring && self.path == other.path && self.summary == other.summary
+    }
 }

@@ -2,14 +2,12 @@
 //! renderer and the live cameras. The UI thread only sends requests and picks up results; it
 //! never waits.
 
-use super::robot_panel::PendingPick;
 use crate::calib::StereoRig;
 use crate::camera::live::{CameraSpec, StereoCapture};
 use crate::params::Params;
 use crate::sim::cell::Cell;
 use crate::sim::scene::SpringTruth;
 use crate::vision::{Pipeline, PipelineOutput};
-use crate::workcell::PartBox;
 use image::GrayImage;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -131,7 +129,7 @@ fn prepare(
 
 /// A thread that answers requests one at a time, always the newest: requests that pile up
 /// while it works are dropped but the last, so dragging a slider never queues stale runs.
-struct NewestWins<Req, Out> {
+pub(crate) struct NewestWins<Req, Out> {
     /// Requests to the thread (`None` once dropped, which ends it).
     tx: Option<Sender<Req>>,
     /// Answers from the thread.
@@ -143,7 +141,7 @@ struct NewestWins<Req, Out> {
 impl<Req: Send + 'static, Out: Send + 'static> NewestWins<Req, Out> {
     /// Starts the thread `name`; `make` builds the answering function on it (so what it keeps
     /// between requests never crosses threads), `wake` is called after each answer.
-    fn start<F: FnMut(Req) -> Out>(
+    pub(crate) fn start<F: FnMut(Req) -> Out>(
         name: &str,
         make: impl FnOnce() -> F + Send + 'static,
         wake: impl Fn() + Send + 'static,
@@ -171,14 +169,14 @@ impl<Req: Send + 'static, Out: Send + 'static> NewestWins<Req, Out> {
 
     /// Queues a request. A send fails only when the thread died; the UI then shows no new
     /// results.
-    fn send(&self, request: Req) {
+    pub(crate) fn send(&self, request: Req) {
         if let Some(tx) = &self.tx {
             let _ = tx.send(request);
         }
     }
 
     /// The newest answer that arrived since the last call, if any.
-    fn newest(&self) -> Option<Out> {
+    pub(crate) fn newest(&self) -> Option<Out> {
         let mut newest = None;
         while let Ok(outcome) = self.rx.try_recv() {
             newest = Some(outcome);
@@ -314,94 +312,6 @@ impl DetectWorker {
 
     /// The newest result that arrived since the last call, if any.
     pub fn poll(&mut self) -> Option<DetectOutcome> {
-        self.worker.newest()
-    }
-}
-
-/// A pick to plan: a spring of a result, with the rig, the box and the preset.
-#[derive(Debug, Clone)]
-pub struct PlanRequest {
-    /// The result the spring was found in.
-    pub result: Arc<PipelineOutput>,
-    /// The rig it was found with.
-    pub rig: StereoRig,
-    /// The box the pile lies in.
-    pub part_box: PartBox,
-    /// The preset: the spring, the gripper and the stereo row tolerance.
-    pub params: Params,
-    /// The spring to pick (index in pick order).
-    pub spring: usize,
-}
-
-/// A planned pick, ready for the robot window.
-#[derive(Debug, Clone)]
-pub struct PlannedPick {
-    /// The pick, to be confirmed by the operator.
-    pub pending: PendingPick,
-    /// Its approach, grasp and lift in the left and right rectified images, px.
-    pub path_px: Vec<[[f64; 2]; 2]>,
-}
-
-/// What the planning thread sends back.
-#[derive(Debug)]
-pub struct PlanOutcome {
-    /// The request this answers.
-    pub generation: u64,
-    /// What the robot window's messages should say besides the result (error flagged): a
-    /// dense surface that could not be measured.
-    pub notes: Vec<(bool, String)>,
-    /// The planned pick, or why there is none.
-    pub result: Result<PlannedPick, String>,
-}
-
-/// Pick planning on its own thread (the dense surface alone takes about 0.1 s); the newest
-/// request wins.
-pub struct PlanWorker {
-    /// The planning thread; requests carry their generation.
-    worker: NewestWins<(u64, PlanRequest), PlanOutcome>,
-    /// Generation of the next request.
-    next_generation: u64,
-}
-
-impl std::fmt::Debug for PlanWorker {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PlanWorker")
-            .field("next_generation", &self.next_generation)
-            .finish_non_exhaustive()
-    }
-}
-
-impl PlanWorker {
-    /// Starts the thread; `wake` is called after each plan (the UI's repaint request).
-    #[must_use]
-    pub fn start(wake: impl Fn() + Send + 'static) -> Self {
-        let answer = || {
-            |(generation, request): (u64, PlanRequest)| {
-                let mut notes = Vec::new();
-                let result = super::supervised::plan_pick(&request, &mut notes);
-                PlanOutcome {
-                    generation,
-                    notes,
-                    result,
-                }
-            }
-        };
-        Self {
-            worker: NewestWins::start("coilpick-plan", answer, wake),
-            next_generation: 1,
-        }
-    }
-
-    /// Asks for a plan; returns its generation number.
-    pub fn request(&mut self, request: PlanRequest) -> u64 {
-        let generation = self.next_generation;
-        self.next_generation += 1;
-        self.worker.send((generation, request));
-        generation
-    }
-
-    /// The newest plan that arrived since the last call, if any.
-    pub fn poll(&mut self) -> Option<PlanOutcome> {
         self.worker.newest()
     }
 }

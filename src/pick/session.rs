@@ -114,6 +114,28 @@ impl SessionWriter {
                 cycles: existing,
             });
         }
+        // Anything else named like a cycle (a file `cycle-0001`) would stop the recording at
+        // that cycle, after the work before it: refused before the first cycle instead.
+        if let Some(clash) = std::fs::read_dir(dir)
+            .map_err(io(dir))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| {
+                p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("cycle-"))
+            })
+        {
+            return Err(SessionError::Io {
+                path: clash,
+                source: std::io::Error::new(
+                    std::io::ErrorKind::AlreadyExists,
+                    "is in the way of the cycle folders; choose a new folder",
+                ),
+            });
+        }
+        // The folder must take files: a read-only one fails here, not after the first cycle.
+        let probe = dir.join(".coilpick-write-check");
+        std::fs::write(&probe, b"").map_err(io(dir))?;
+        std::fs::remove_file(&probe).map_err(io(&probe))?;
         Ok(Self {
             dir: dir.to_owned(),
             cycles: 0,
@@ -181,5 +203,45 @@ impl SessionWriter {
         std::fs::rename(&tmp, &done).map_err(io(&done))?;
         self.cycles = n;
         Ok(done)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_with_cycles_or_a_file_in_their_way_is_refused_before_the_first_cycle() {
+        let path = std::env::temp_dir().join(format!("coilpick-session-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&path);
+        std::fs::create_dir_all(&path).unwrap();
+        let dir = Scratch(path);
+        // Empty: accepted, and nothing is left behind by the write check.
+        SessionWriter::create(dir.path()).unwrap();
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        // A plain file where the first cycle's folder goes.
+        std::fs::write(dir.path().join("cycle-0001"), b"x").unwrap();
+        let e = SessionWriter::create(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("cycle-0001") && e.contains("in the way"), "{e}");
+        // A recorded cycle.
+        std::fs::remove_file(dir.path().join("cycle-0001")).unwrap();
+        std::fs::create_dir(dir.path().join("cycle-0001")).unwrap();
+        let e = SessionWriter::create(dir.path()).unwrap_err();
+        assert!(matches!(e, SessionError::NotEmpty { cycles: 1, .. }), "{e}");
+    }
+
+    /// A folder removed when the test ends.
+    struct Scratch(PathBuf);
+
+    impl Scratch {
+        fn path(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
     }
 }

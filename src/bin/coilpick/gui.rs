@@ -78,7 +78,17 @@ pub fn run(args: &GuiArgs) -> Result<()> {
     }
     startup.source = match (&args.pair, &args.folder, args.pile) {
         (Some(p), _, _) if p.len() == 2 => StartSource::Pair(p[0].clone(), p[1].clone()),
-        (_, Some(d), _) => StartSource::Folder(d.clone()),
+        (_, Some(d), _) => {
+            // A folder without pairs is the command's error, not a window showing nothing.
+            let pairs = coilpick::camera::pairs_in_folder(d)
+                .with_context(|| format!("{}: cannot read the folder", d.display()))?;
+            anyhow::ensure!(
+                !pairs.is_empty(),
+                "{}: no stereo pairs (leftNN/rightNN images or scene folders with left/right)",
+                d.display()
+            );
+            StartSource::Folder(d.clone())
+        }
         (_, _, Some(n)) => StartSource::Pile {
             springs: n,
             seed: args.seed,

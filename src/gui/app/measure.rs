@@ -84,7 +84,14 @@ pub(super) struct ScreenshotState {
     tx: std::sync::mpsc::Sender<Arc<egui::ColorImage>>,
     /// Where the image arrives.
     rx: std::sync::mpsc::Receiver<Arc<egui::ColorImage>>,
+    /// When the screenshot was planned: past [`SCREENSHOT_DEADLINE`] it is taken of whatever
+    /// is on screen.
+    planned_at: Instant,
 }
+
+/// The longest a screenshot waits for the first result before it shows what is on screen
+/// (a source that never gives a result must not keep the window open).
+const SCREENSHOT_DEADLINE: std::time::Duration = std::time::Duration::from_secs(120);
 
 impl WorkbenchApp {
     /// Takes a screenshot once the first result is on screen, saves it and closes the window.
@@ -96,6 +103,7 @@ impl WorkbenchApp {
             requested: false,
             tx,
             rx,
+            planned_at: Instant::now(),
         });
     }
 
@@ -130,7 +138,15 @@ impl WorkbenchApp {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             return;
         }
-        if self.result.is_none() || self.received < self.requested || shot.requested {
+        // Ready once the first result is shown, or once the source failed (its error is in the
+        // log and nothing is under way), or at the deadline.
+        let failed = self.result.is_none() && !self.busy() && self.log.iter().any(|l| l.error);
+        let shown = self.result.is_some() && self.received >= self.requested;
+        let Some(shot) = &mut self.screenshot else {
+            return;
+        };
+        let late = shot.planned_at.elapsed() > SCREENSHOT_DEADLINE;
+        if !(shown || failed || late) || shot.requested {
             ctx.request_repaint();
             return;
         }

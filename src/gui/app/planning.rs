@@ -1,11 +1,11 @@
 //! Planning the pick of the selected spring for the robot window. The plan is made on the
-//! planning thread ([`crate::gui::worker::PlanWorker`]); the robot window says "planning…" until
+//! planning thread ([`crate::gui::supervised::PlanWorker`]); the robot window says "planning…" until
 //! it is back, then shows it and its path is drawn on the images, waiting for the operator's
 //! confirmation.
 
 use super::WorkbenchApp;
+use crate::gui::supervised::PlanRequest;
 use crate::gui::view::Selection;
-use crate::gui::worker::PlanRequest;
 
 impl WorkbenchApp {
     /// Asks for the plan of the pick of the selected spring; a newer request replaces one not

@@ -28,6 +28,11 @@ impl WorkbenchApp {
         if let Some(e) = &self.run_error {
             ui.colored_label(ERROR_COLOUR, e);
         }
+        // The newest line of the log, when it is an error, stays in sight: a pair that could
+        // not be opened must not hide behind the collapsed log.
+        if let Some(last) = self.log.last().filter(|l| l.error) {
+            ui.colored_label(ERROR_COLOUR, &last.text);
+        }
         self.log_ui(ui);
     }
 
