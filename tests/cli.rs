@@ -202,6 +202,24 @@ fn empty_scene_and_colour_images() {
 }
 
 #[test]
+fn a_scene_without_springs_has_no_recall_rather_than_a_perfect_one() {
+    let dir = scratch("no-springs");
+    let scene = dir.join("scene");
+    let o = coilpick(&["sim", "--springs", "0", "--out", scene.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = coilpick(&["eval", "--json", scene.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["scenes"], 1);
+    for figure in ["recall_all", "recall_pickable", "precision", "mean_abs_height_mm"] {
+        assert!(v.get(figure).is_none(), "{figure} given without data: {v}");
+    }
+    let o = coilpick(&["eval", scene.to_str().unwrap()]);
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("recall (all)          n/a"), "{table}");
+}
+
+#[test]
 fn demo_prints_a_table() {
     let o = coilpick(&["demo"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -162,11 +162,14 @@ pub struct CategorySummary {
     /// Matched springs in the category.
     pub count: usize,
     /// Mean |delta height|, mm.
-    pub mean_abs_height_mm: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_abs_height_mm: Option<f64>,
     /// Mean horizontal error, mm.
-    pub mean_horizontal_mm: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_horizontal_mm: Option<f64>,
     /// Mean |delta theta|, degrees.
-    pub mean_abs_theta_deg: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_abs_theta_deg: Option<f64>,
 }
 
 /// Figures over many scenes.
@@ -175,19 +178,26 @@ pub struct Summary {
     /// Scenes judged.
     pub scenes: usize,
     /// Recall over pickable springs (visible fraction >= 0.7).
-    pub recall_pickable: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recall_pickable: Option<f64>,
     /// Recall over all springs.
-    pub recall_all: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recall_all: Option<f64>,
     /// Matched detections over all detections.
-    pub precision: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision: Option<f64>,
     /// Mean |delta height|, mm.
-    pub mean_abs_height_mm: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_abs_height_mm: Option<f64>,
     /// Largest |delta height|, mm.
-    pub max_abs_height_mm: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_abs_height_mm: Option<f64>,
     /// Mean horizontal error, mm.
-    pub mean_horizontal_mm: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_horizontal_mm: Option<f64>,
     /// Mean angle between estimated and true axes, degrees.
-    pub mean_axis_deg: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_axis_deg: Option<f64>,
     /// theta ~ 0.
     pub flat: CategorySummary,
     /// 0 < theta < 90.
@@ -220,13 +230,15 @@ pub fn axis_height_over_mm(
     truth.height_mm - s * u.dot(&n)
 }
 
-fn ratio(a: usize, b: usize) -> f64 {
-    if b == 0 { 1.0 } else { a as f64 / b as f64 }
+/// `a / b`, or `None` when there is nothing to divide by (no truth springs: no recall).
+fn ratio(a: usize, b: usize) -> Option<f64> {
+    (b > 0).then(|| a as f64 / b as f64)
 }
 
-fn mean(values: impl Iterator<Item = f64>) -> f64 {
+/// The mean, or `None` of nothing.
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
-    if n == 0 { 0.0 } else { sum / n as f64 }
+    (n > 0).then(|| sum / n as f64)
 }
 
 impl Summary {
@@ -252,7 +264,10 @@ impl Summary {
             recall_all: ratio(all.len(), scores.iter().map(|s| s.truth_count).sum()),
             precision: ratio(all.len(), scores.iter().map(|s| s.detection_count).sum()),
             mean_abs_height_mm: mean(all.iter().map(|m| m.height_mm.abs())),
-            max_abs_height_mm: all.iter().map(|m| m.height_mm.abs()).fold(0.0, f64::max),
+            max_abs_height_mm: all
+                .iter()
+                .map(|m| m.height_mm.abs())
+                .reduce(f64::max),
             mean_horizontal_mm: mean(all.iter().map(|m| m.horizontal_mm)),
             mean_axis_deg: mean(all.iter().map(|m| m.axis_deg)),
             flat: category(Category::Flat),
@@ -261,20 +276,21 @@ impl Summary {
         }
     }
 
-    /// A plain-text table.
+    /// A plain-text table; a figure without data (no truth springs, no matches) is `n/a`.
     #[must_use]
     pub fn table(&self) -> String {
         let mut s = format!(
-            "scenes {}\nrecall (pickable)  {:6.1} %\nrecall (all)       {:6.1} %\nprecision          {:6.1} %\n\
-             mean |dH|          {:6.2} mm   (max {:.2} mm)\nmean horizontal    {:6.2} mm\nmean axis error    {:6.2} deg\n",
+            "scenes {}\nrecall (pickable)  {}\nrecall (all)       {}\nprecision          {}\n\
+             mean |dH|          {}   (max {})\nmean horizontal    {}\nmean axis error    {}\n",
             self.scenes,
-            100.0 * self.recall_pickable,
-            100.0 * self.recall_all,
-            100.0 * self.precision,
-            self.mean_abs_height_mm,
-            self.max_abs_height_mm,
-            self.mean_horizontal_mm,
-            self.mean_axis_deg,
+            with_unit(self.recall_pickable.map(|r| 100.0 * r), 1, "%"),
+            with_unit(self.recall_all.map(|r| 100.0 * r), 1, "%"),
+            with_unit(self.precision.map(|r| 100.0 * r), 1, "%"),
+            with_unit(self.mean_abs_height_mm, 2, "mm"),
+            self.max_abs_height_mm
+                .map_or_else(|| "n/a".to_owned(), |v| format!("{v:.2} mm")),
+            with_unit(self.mean_horizontal_mm, 2, "mm"),
+            with_unit(self.mean_axis_deg, 2, "deg"),
         );
         s.push_str("category     n   |dH| mm  horiz mm  |dtheta| deg\n");
         for (name, c) in [
@@ -283,11 +299,31 @@ impl Summary {
             ("theta~90", &self.upright),
         ] {
             s.push_str(&format!(
-                "{name:<10} {:>4}   {:7.2}   {:7.2}   {:7.2}\n",
-                c.count, c.mean_abs_height_mm, c.mean_horizontal_mm, c.mean_abs_theta_deg
+                "{name:<10} {:>4}   {}   {}   {}\n",
+                c.count,
+                show(c.mean_abs_height_mm, 7, 2),
+                show(c.mean_horizontal_mm, 7, 2),
+                show(c.mean_abs_theta_deg, 7, 2)
             ));
         }
         s
+    }
+}
+
+/// `value` with `decimals` decimals and its unit, right-aligned in a column of six figures,
+/// or `n/a`.
+fn with_unit(value: Option<f64>, decimals: usize, unit: &str) -> String {
+    match value {
+        Some(v) => format!("{v:6.decimals$} {unit}"),
+        None => format!("{:>6}", "n/a"),
+    }
+}
+
+/// `value` with `decimals` decimals right-aligned in `width`, or `n/a`.
+fn show(value: Option<f64>, width: usize, decimals: usize) -> String {
+    match value {
+        Some(v) => format!("{v:>width$.decimals$}"),
+        None => format!("{:>width$}", "n/a"),
     }
 }
 

@@ -136,11 +136,15 @@ pub fn demo() -> Result<()> {
         );
         let summary = coilpick::eval::Summary::of(std::slice::from_ref(&score));
         write_stdout(&format!(
-            "against the scene's truth: {} of {} pickable springs found, precision {:.0} %, mean |dH| {:.2} mm",
+            "against the scene's truth: {} of {} pickable springs found, precision {}, mean |dH| {}",
             score.pickable_found,
             score.pickable_count,
-            100.0 * summary.precision,
-            summary.mean_abs_height_mm
+            summary
+                .precision
+                .map_or_else(|| "n/a".to_owned(), |p| format!("{:.0} %", 100.0 * p)),
+            summary
+                .mean_abs_height_mm
+                .map_or_else(|| "n/a".to_owned(), |h| format!("{h:.2} mm"))
         ))?;
     }
     let overlay = std::env::temp_dir().join("coilpick-demo-overlay.png");
