@@ -427,6 +427,30 @@ fn calib_robot_fits_and_stores_robot_from_camera() {
         s(&calib),
     ]);
     assert_one_line_error(&o, &["points.csv", "collinear"]);
+    // One pair measured 30 mm off: the fit is refused and the file keeps what it had.
+    robot_points(&points, &camera);
+    let text = std::fs::read_to_string(&points).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let last = lines.pop().unwrap();
+    let (head, z) = last.rsplit_once(',').unwrap();
+    lines.push(format!("{head},{}", z.parse::<f64>().unwrap() + 30.0));
+    std::fs::write(&points, lines.join("\n") + "\n").unwrap();
+    let before = std::fs::read(&calib).unwrap();
+    let o = coilpick(&[
+        "calib",
+        "robot",
+        "--points",
+        s(&points),
+        "--calib",
+        s(&calib),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("points.csv") && err.contains("--max-rms-mm") && err.contains("residual_mm"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&calib).unwrap(), before);
     robot_points(&points, &camera[..2]);
     let o = coilpick(&[
         "calib",

@@ -211,7 +211,12 @@ fn a_scene_without_springs_has_no_recall_rather_than_a_perfect_one() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["scenes"], 1);
-    for figure in ["recall_all", "recall_pickable", "precision", "mean_abs_height_mm"] {
+    for figure in [
+        "recall_all",
+        "recall_pickable",
+        "precision",
+        "mean_abs_height_mm",
+    ] {
         assert!(v.get(figure).is_none(), "{figure} given without data: {v}");
     }
     let o = coilpick(&["eval", scene.to_str().unwrap()]);
@@ -299,6 +304,27 @@ fn calib_import_writes_a_rig_that_detect_accepts() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+
+    // A negative scale reaches the check (not clap's "unexpected argument") and is refused.
+    let o = coilpick(&[
+        "calib",
+        "import",
+        "--intrinsics",
+        intrinsics.to_str().unwrap(),
+        "--extrinsics",
+        extrinsics.to_str().unwrap(),
+        "--image-size",
+        "1296x964",
+        "--mm-per-unit",
+        "-30",
+        "--floor-mm",
+        "782",
+        "--out",
+        dir.join("negative.json").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("positive number, got -30"), "{}", stderr(&o));
+    assert!(!dir.join("negative.json").exists());
 
     // A rotation that is not one is refused, naming the file and the key.
     std::fs::write(

@@ -264,10 +264,7 @@ impl Summary {
             recall_all: ratio(all.len(), scores.iter().map(|s| s.truth_count).sum()),
             precision: ratio(all.len(), scores.iter().map(|s| s.detection_count).sum()),
             mean_abs_height_mm: mean(all.iter().map(|m| m.height_mm.abs())),
-            max_abs_height_mm: all
-                .iter()
-                .map(|m| m.height_mm.abs())
-                .reduce(f64::max),
+            max_abs_height_mm: all.iter().map(|m| m.height_mm.abs()).reduce(f64::max),
             mean_horizontal_mm: mean(all.iter().map(|m| m.horizontal_mm)),
             mean_axis_deg: mean(all.iter().map(|m| m.axis_deg)),
             flat: category(Category::Flat),

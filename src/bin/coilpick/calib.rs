@@ -39,10 +39,10 @@ pub struct ImportArgs {
     #[arg(long, value_parser = parse_size)]
     image_size: [u32; 2],
     /// Millimetres per unit of T (the square size stereo_calib was given; its default is 1).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 1.0)]
     mm_per_unit: f64,
     /// Distance from the left camera to the bin floor, mm.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     floor_mm: f64,
     /// Name of the rig.
     #[arg(long, default_value = "imported")]
@@ -76,7 +76,7 @@ pub struct CalibrateArgs {
     #[arg(long, value_parser = parse_board, value_name = "COLSxROWS")]
     board: [u32; 2],
     /// Side of one square, mm.
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     square: f64,
     /// Output calibration file (JSON).
     #[arg(long, value_name = "calib/NAME.json")]
@@ -93,7 +93,7 @@ pub struct CalibrateArgs {
     #[arg(long, value_delimiter = ',', value_name = "left03.jpg,...")]
     exclude: Vec<String>,
     /// Distance of the bin floor from the left camera, mm (default: the farthest board).
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     floor_mm: Option<f64>,
     /// Name of the rig (default: the output file's stem).
     #[arg(long)]
@@ -115,6 +115,15 @@ pub struct RobotArgs {
     /// Print the fit as JSON.
     #[arg(long)]
     json: bool,
+    /// Refuse the fit (write nothing) when its RMS residual passes this, mm: a pair measured
+    /// wrongly, or points given in the wrong frame, must not reach the robot.
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "MM",
+        default_value_t = 3.0
+    )]
+    max_rms_mm: f64,
 }
 
 fn parse_size(text: &str) -> Result<[u32; 2], String> {
@@ -367,10 +376,34 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
 
 /// Runs `coilpick calib robot`.
 fn robot(args: &RobotArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.max_rms_mm.is_finite() && args.max_rms_mm > 0.0,
+        "--max-rms-mm must be a positive number of mm, not {}",
+        args.max_rms_mm
+    );
     let mut rig = calib::load_rig(&args.calib)?;
     let pairs = hand_eye::load_point_pairs(&args.points)?;
     let fit = hand_eye::fit_robot_from_camera(&pairs)
         .with_context(|| format!("{}", args.points.display()))?;
+    let worst = fit
+        .residuals_mm
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i + 1);
+    let table = residual_table(&pairs, &fit);
+    if fit.rms_mm > args.max_rms_mm {
+        eprint!("{table}");
+    }
+    anyhow::ensure!(
+        fit.rms_mm <= args.max_rms_mm,
+        "{}: the fit's RMS residual {:.2} mm passes --max-rms-mm {:.2} mm (worst: point {worst}, \
+         {:.2} mm); nothing written. Check that both columns hold the same points, in mm",
+        args.points.display(),
+        fit.rms_mm,
+        args.max_rms_mm,
+        fit.max_mm
+    );
     rig.robot_from_camera = Some(fit.transform.clone());
     let out = args.out.as_ref().unwrap_or(&args.calib);
     calib::save_rig(&rig, out)?;
@@ -379,9 +412,33 @@ fn robot(args: &RobotArgs) -> Result<()> {
             "calib": out,
             "points": args.points,
             "robot_from_camera": fit.transform,
+            "rms_mm": fit.rms_mm,
+            "max_mm": fit.max_mm,
         });
         return write_stdout(&serde_json::to_string_pretty(&value)?);
     }
+    let t = fit.transform.translation_mm;
+    let r = fit.transform.rotation_matrix();
+    let angle_deg = ((r.trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    write_stdout(&format!(
+        "{table}robot_from_camera from {} points: rotation {:.3} deg, translation [{:.2}, {:.2}, {:.2}] mm\n\
+         residuals: RMS {:.3} mm, max {:.3} mm (point {worst})\nwritten into {}",
+        pairs.len(),
+        angle_deg,
+        t[0],
+        t[1],
+        t[2],
+        fit.rms_mm,
+        fit.max_mm,
+        out.display()
+    ))
+}
+
+/// The point pairs and each one's residual after the fit, one line each.
+fn residual_table(pairs: &[hand_eye::PointPair], fit: &hand_eye::RigidFit) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -402,32 +459,7 @@ fn robot(args: &RobotArgs) -> Result<()> {
             r
         );
     }
-    let worst = fit
-        .residuals_mm
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i + 1);
-    let t = fit.transform.translation_mm;
-    let r = fit.transform.rotation_matrix();
-    let angle_deg = ((r.trace() - 1.0) / 2.0)
-        .clamp(-1.0, 1.0)
-        .acos()
-        .to_degrees();
-    let _ = write!(
-        s,
-        "robot_from_camera from {} points: rotation {:.3} deg, translation [{:.2}, {:.2}, {:.2}] mm\n\
-         residuals: RMS {:.3} mm, max {:.3} mm (point {worst})\nwritten into {}",
-        pairs.len(),
-        angle_deg,
-        t[0],
-        t[1],
-        t[2],
-        fit.rms_mm,
-        fit.max_mm,
-        out.display()
-    );
-    write_stdout(&s)
+    s
 }
 
 #[cfg(test)]

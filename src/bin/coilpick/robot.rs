@@ -17,10 +17,10 @@ pub struct RobotEmuArgs {
     #[arg(long, default_value = "127.0.0.1")]
     bind: String,
     /// Cartesian speed of the simulated arm at 100 % override, mm/s.
-    #[arg(long, default_value_t = SimArmConfig::default().max_speed_mm_s)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = SimArmConfig::default().max_speed_mm_s)]
     speed_mm_s: f64,
     /// Real seconds per simulated second (0.1 runs moves ten times faster).
-    #[arg(long, default_value_t = SimArmConfig::default().time_scale)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = SimArmConfig::default().time_scale)]
     time_scale: f64,
 }
 

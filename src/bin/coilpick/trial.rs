@@ -60,7 +60,7 @@ pub struct TrialArgs {
     max_stirs: usize,
     /// The largest force the arm stirs the pile with, N; where the pile holds the gripper
     /// back harder it rises over the jam.
-    #[arg(long, default_value_t = DEFAULT.stir_max_force_n.unwrap_or(STIR_MAX_FORCE_N))]
+    #[arg(allow_negative_numbers = true, long, default_value_t = DEFAULT.stir_max_force_n.unwrap_or(STIR_MAX_FORCE_N))]
     stir_force: f64,
     /// Stir as hard as it takes (a kinematic tool, no force limit): the gripper can squeeze
     /// springs into each other against the walls.
@@ -74,7 +74,7 @@ pub struct TrialArgs {
     /// Try detections with a confidence under this (few of their highlights paired), and
     /// those that could only float, only once `--max-stirs` stirs in a row brought nothing
     /// else within reach (0: only the floating ones wait).
-    #[arg(long, default_value_t = DEFAULT.min_confidence)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = DEFAULT.min_confidence)]
     min_confidence: f64,
     /// Descend unguarded, as the paper's arm: through whatever is in the way instead of
     /// stopping at the first contact (the preset's `gripper.guarded_descent`).
