@@ -58,9 +58,14 @@ fn station_mm(
         let mut local = spring.clone();
         local.pitch_mm = spring.wire_diameter_mm
             + (spring.pitch_mm - spring.wire_diameter_mm) * k as f64 / (PITCH_STEPS - 1) as f64;
-        let Some((mirror, _)) =
-            super::specular::mirror_points(rig, &local, &pose.center, &pose.axis, &observed, light)
-        else {
+        let Some(mirror) = super::specular::left_mirror_point(
+            rig,
+            &local,
+            &pose.center,
+            &pose.axis,
+            &observed,
+            light,
+        ) else {
             continue;
         };
         let d = observed - rig.project_left(&mirror);

@@ -412,14 +412,16 @@ impl Grower<'_> {
             let mut best: Option<(f64, usize, f64)> = None; // (error, id, steps)
             self.grid
                 .for_each_near(end_p, spacing * (max_gap + cfg.spacing_tolerance), |id| {
-                    if chain.contains(&id) {
-                        return;
-                    }
+                    // The cheap geometric tests first: most highlights near the end lie
+                    // behind it or off the line.
                     let other = &self.highlights[id];
                     let d = sub(other.centroid_px, end_p);
                     let along = d[0] * direction[0] + d[1] * direction[1];
+                    if along <= 0.0 {
+                        return;
+                    }
                     let across = (d[1] * direction[0] - d[0] * direction[1]).abs();
-                    if along <= 0.0 || across > cfg.max_line_offset_px {
+                    if across > cfg.max_line_offset_px || chain.contains(&id) {
                         return;
                     }
                     let steps = (along / spacing).round();

@@ -195,6 +195,36 @@ pub fn mirror_points(
     left_px: &Point2<f64>,
     light_mm: &Point3<f64>,
 ) -> Option<(Point3<f64>, Point3<f64>)> {
+    let (turn, angle, left) = left_turn(rig, spring, center, axis, left_px, light_mm)?;
+    let right_camera = Point3::new(rig.baseline_mm, 0.0, 0.0);
+    let right = turn.mirror_point(angle, &right_camera, light_mm)?;
+    Some((left, right.1))
+}
+
+/// The left camera's mirror point alone, as [`mirror_points`] finds it (for what needs no
+/// right one: reading a highlight's place along the axis).
+#[must_use]
+pub fn left_mirror_point(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    center: &Point3<f64>,
+    axis: &Vector3<f64>,
+    left_px: &Point2<f64>,
+    light_mm: &Point3<f64>,
+) -> Option<Point3<f64>> {
+    left_turn(rig, spring, center, axis, left_px, light_mm).map(|(_, _, left)| left)
+}
+
+/// The turn through the left camera's mirror point for `left_px`, the point's angle on it and
+/// the point.
+fn left_turn(
+    rig: &RectifiedRig,
+    spring: &SpringSpec,
+    center: &Point3<f64>,
+    axis: &Vector3<f64>,
+    left_px: &Point2<f64>,
+    light_mm: &Point3<f64>,
+) -> Option<(Turn, f64, Point3<f64>)> {
     let axis = axis.try_normalize(1e-9)?;
     let (e1, _) = super::optics::across_axis(&axis);
     let e2 = axis.cross(&e1);
@@ -206,7 +236,6 @@ pub fn mirror_points(
     let across = offset - axis * station_mm;
     let near = across.dot(&e2).atan2(across.dot(&e1));
     let left_camera = Point3::origin();
-    let right_camera = Point3::new(rig.baseline_mm, 0.0, 0.0);
     // Screw the turn along the axis until the left mirror point projects onto the observed
     // pixel (along the axis' image direction; across it the pose decides): the ray's meeting
     // with the coil is only a first guess, since the mirror point on an inclined turn is not
@@ -233,8 +262,7 @@ pub fn mirror_points(
         turn.station = center + axis * (station_mm - lead_mm * left.0);
         left = turn.mirror_point(left.0, &left_camera, light_mm)?;
     }
-    let right = turn.mirror_point(left.0, &right_camera, light_mm)?;
-    Some((left.1, right.1))
+    Some((turn, left.0, left.1))
 }
 
 /// Where the left camera's ray through `left_px` first meets the cylinder of `radius_mm` about
