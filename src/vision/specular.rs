@@ -21,8 +21,9 @@ const NEAR_WINDOW_RAD: f64 = std::f64::consts::FRAC_PI_4;
 const NEAR_STEPS: usize = 6;
 /// Most steps refining a root in its bracket.
 const REFINE_STEPS: usize = 40;
-/// A root's bracket this narrow, radians, is done with (1e-9 rad is a nanometre on the coil).
-const ROOT_TOLERANCE_RAD: f64 = 1e-9;
+/// A root's bracket this narrow, radians, is done with (1e-6 rad is 5 nm on a 5 mm coil
+/// radius, far below what a pixel resolves).
+const ROOT_TOLERANCE_RAD: f64 = 1e-6;
 /// Rounds of screwing the turn along the axis onto the observed highlight.
 const SCREW_STEPS: usize = 2;
 
