@@ -61,6 +61,8 @@ impl Default for MelfaConfig {
 const SLOT_CONTROL: u32 = 1;
 /// The slot of `EXEC` requests (program execution).
 const SLOT_EXEC: u32 = 9;
+/// The longest reply line read, bytes (a `PPOSF` reply is about 100).
+const MAX_REPLY_BYTES: usize = 4096;
 
 struct Conn {
     writer: TcpStream,
@@ -175,34 +177,62 @@ impl MelfaClient {
             .write_all(line.as_bytes())
             .and_then(|()| conn.writer.flush())
             .map_err(|e| dropped(&e))?;
-        let mut buf = Vec::new();
+        self.read_reply(conn, command)
+    }
+
+    /// Reads one CR-terminated reply within the read timeout in all (not per read: a peer
+    /// that trickles bytes must not hold the request longer) and at most [`MAX_REPLY_BYTES`]
+    /// long (a peer that never sends CR must not fill memory).
+    fn read_reply(&self, conn: &mut Conn, command: &str) -> Result<String, RobotError> {
+        let timeout = Duration::from_secs_f64(self.config.read_timeout_s.max(0.001));
+        let deadline = Instant::now() + timeout;
+        let timed_out = || RobotError::Timeout {
+            command: command.to_owned(),
+            timeout_s: self.config.read_timeout_s,
+        };
+        let dropped = |message: String| RobotError::ConnectionDropped {
+            command: command.to_owned(),
+            message,
+        };
+        let mut buf: Vec<u8> = Vec::new();
         loop {
-            match conn.reader.read_until(b'\r', &mut buf) {
-                Ok(0) => {
-                    return Err(RobotError::ConnectionDropped {
-                        command: command.to_owned(),
-                        message: "closed by the controller".to_owned(),
-                    });
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(timed_out());
+            }
+            conn.reader
+                .get_ref()
+                .set_read_timeout(Some(left))
+                .map_err(|e| dropped(e.to_string()))?;
+            let chunk = match conn.reader.fill_buf() {
+                Ok([]) => return Err(dropped("closed by the controller".to_owned())),
+                Ok(chunk) => chunk,
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    return Err(timed_out());
                 }
-                Ok(_) => {
-                    if buf.last() != Some(&b'\r') {
-                        continue; // EOF in the middle of a line: the next read reports it
-                    }
-                    let text = String::from_utf8_lossy(&buf).trim().to_owned();
-                    if text.is_empty() {
-                        buf.clear();
-                        continue; // a stray LF or empty line
-                    }
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+                Err(e) => return Err(dropped(e.to_string())),
+            };
+            let (taken, ended) = match chunk.iter().position(|&b| b == b'\r') {
+                Some(i) => (i + 1, true),
+                None => (chunk.len(), false),
+            };
+            buf.extend_from_slice(&chunk[..taken]);
+            conn.reader.consume(taken);
+            if buf.len() > MAX_REPLY_BYTES {
+                return Err(RobotError::Protocol {
+                    command: command.to_owned(),
+                    reply: format!(
+                        "a reply longer than {MAX_REPLY_BYTES} bytes without an end of line"
+                    ),
+                });
+            }
+            if ended {
+                let text = String::from_utf8_lossy(&buf).trim().to_owned();
+                if !text.is_empty() {
                     return Ok(text);
                 }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    return Err(RobotError::Timeout {
-                        command: command.to_owned(),
-                        timeout_s: self.config.read_timeout_s,
-                    });
-                }
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                Err(e) => return Err(dropped(&e)),
+                buf.clear(); // a stray LF or an empty line
             }
         }
     }
@@ -258,9 +288,10 @@ impl MelfaClient {
             std::thread::sleep(poll);
         }
         let reached = self.position()?;
-        if reached.distance_mm(target) > self.config.reach_tolerance_mm
-            || reached.rotation_deg(target) > 0.01
-        {
+        // Written so that a position that is not a number counts as not reached.
+        let close = reached.distance_mm(target) <= self.config.reach_tolerance_mm
+            && reached.rotation_deg(target) <= 0.01;
+        if !close {
             return Err(RobotError::Stopped { target: *target });
         }
         Ok(())
@@ -295,7 +326,11 @@ fn parse_pposf(data: &str) -> Option<Pose> {
     let mut v = [f64::NAN; 6];
     for (i, name) in ["X", "Y", "Z", "A", "B", "C"].iter().enumerate() {
         let k = tokens.iter().position(|t| t == name)?;
-        v[i] = tokens.get(k + 1)?.parse().ok()?;
+        v[i] = tokens
+            .get(k + 1)?
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())?;
     }
     Some(Pose::from_array(v))
 }
@@ -445,6 +480,90 @@ mod tests {
         .unwrap();
         assert_eq!(p, Pose::new(400.0, -12.5, 300.0, 180.0, 0.0, 90.0));
         assert!(parse_pposf("X;1;Y;2").is_none());
+        // A position that is not a number is no position (a move would count as reached).
+        assert!(parse_pposf("X;NaN;Y;0;Z;0;A;0;B;0;C;0").is_none());
+        assert!(parse_pposf("X;0;Y;inf;Z;0;A;0;B;0;C;0").is_none());
+    }
+
+    /// A stand-in controller on loopback that accepts `OPEN` and `CNTLON`, then answers the
+    /// next request with `reply` (called with the stream until it returns false).
+    fn stand_in(
+        reply: impl FnOnce(&mut TcpStream) + Send + 'static,
+    ) -> (String, std::thread::JoinHandle<()>) {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap().to_string();
+        let handle = std::thread::spawn(move || {
+            let (mut stream, _) = listener.accept().unwrap();
+            let mut reader = BufReader::new(stream.try_clone().unwrap());
+            let mut line = Vec::new();
+            for _ in 0..3 {
+                line.clear();
+                reader.read_until(b'\r', &mut line).unwrap();
+                if line.ends_with(b"OPEN=NARCUSR\r") || line.ends_with(b"CNTLON\r") {
+                    stream.write_all(b"QoK\r").unwrap();
+                }
+            }
+            reply(&mut stream);
+        });
+        (addr, handle)
+    }
+
+    #[test]
+    fn a_reply_that_never_ends_is_cut_off_in_time_and_in_size() {
+        // Bytes without an end of line, a chunk every 20 ms for 3 s.
+        let (addr, peer) = stand_in(|stream| {
+            let chunk = vec![b'A'; 1 << 20];
+            let start = Instant::now();
+            while start.elapsed() < Duration::from_secs(3) {
+                if stream.write_all(&chunk).is_err() {
+                    return; // the client hung up, as it should
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        });
+        let client = MelfaClient::new(MelfaConfig {
+            addr,
+            read_timeout_s: 0.3,
+            ..MelfaConfig::default()
+        });
+        client.connect().unwrap();
+        let start = Instant::now();
+        let e = client.state().unwrap_err();
+        assert!(
+            start.elapsed() < Duration::from_secs(1),
+            "{:?}",
+            start.elapsed()
+        );
+        assert!(
+            matches!(e, RobotError::Protocol { .. } | RobotError::Timeout { .. }),
+            "{e}"
+        );
+        assert!(!client.is_connected());
+        peer.join().unwrap();
+    }
+
+    #[test]
+    fn a_reply_trickled_a_byte_at_a_time_times_out_in_all() {
+        let (addr, peer) = stand_in(|stream| {
+            for _ in 0..40 {
+                if stream.write_all(b"Q").is_err() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        });
+        let client = MelfaClient::new(MelfaConfig {
+            addr,
+            read_timeout_s: 0.3,
+            ..MelfaConfig::default()
+        });
+        client.connect().unwrap();
+        let start = Instant::now();
+        let e = client.state().unwrap_err();
+        let took = start.elapsed();
+        assert!(matches!(e, RobotError::Timeout { .. }), "{e}");
+        assert!(took < Duration::from_millis(800), "{took:?}");
+        peer.join().unwrap();
     }
 
     #[test]
