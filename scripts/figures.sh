@@ -46,6 +46,7 @@ FIGURES=(
   test-pile-physics
   # docs/performance.md
   bench-pipeline
+  bench-pathological
   sim-pile45-seed1
   sim-single-seed1
   detect-pile45-seed1-sim
@@ -190,6 +191,10 @@ fig_bench_pipeline() {
     printf '\n}\n'
   } >"$tmp" || { rm -f "$tmp"; return 1; }
   mv "$tmp" "$OUT/bench-pipeline.json"
+}
+
+fig_bench_pathological() {
+  emit bench-pathological txt "$CARGO" bench --bench pathological
 }
 
 fig_sim_pile45_seed1() {

@@ -323,7 +323,11 @@ fn calib_import_writes_a_rig_that_detect_accepts() {
         dir.join("negative.json").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("positive number, got -30"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("positive number, got -30"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!dir.join("negative.json").exists());
 
     // A rotation that is not one is refused, naming the file and the key.
