@@ -65,7 +65,7 @@ impl<W: PickWorld> Run<'_, W> {
             Outcome::Failed { .. } => self.picker.memory.pick_failed(
                 plan.frame.grasp,
                 closed_empty,
-                self.picker.options.max_tries_per_place,
+                self.picker.setup.options.max_tries_per_place,
             ),
         }
         attempt.outcome = outcome;
@@ -81,7 +81,7 @@ impl<W: PickWorld> Run<'_, W> {
         plan: &GraspPlan,
         targets: &[Target],
     ) -> Result<(Outcome, bool, f64), CycleError> {
-        let g = &self.picker.params.gripper;
+        let g = &self.picker.setup.params.gripper;
         let robot_from_cell = self.world.robot_from_cell().clone();
         let poses = PickPoses {
             approach: robot_from_cell.pose(
@@ -114,7 +114,7 @@ impl<W: PickWorld> Run<'_, W> {
         let closes = contact.is_none_or(|c| c.short_mm <= g.guard_close_within_mm);
         if closes {
             self.arm.driver.set_gripper(Gripper::Closed)?;
-            motion_s += self.picker.options.gripper_time_s;
+            motion_s += self.picker.setup.options.gripper_time_s;
         }
         let judgement = self.world.judge(
             self.arm,
@@ -145,7 +145,7 @@ impl<W: PickWorld> Run<'_, W> {
         plan: &GraspPlan,
         poses: &PickPoses,
     ) -> Result<(Option<Contact>, f64), CycleError> {
-        let g = &self.picker.params.gripper;
+        let g = &self.picker.setup.params.gripper;
         let arm = self.arm;
         arm.driver.set_gripper(Gripper::Open)?;
         let mut motion_s = arm.go(&poses.approach, false)?;
@@ -171,7 +171,7 @@ impl<W: PickWorld> Run<'_, W> {
         if matches!(contact.kind, ObstacleKind::Floor | ObstacleKind::Wall) {
             return;
         }
-        let g = &self.picker.params.gripper;
+        let g = &self.picker.setup.params.gripper;
         let x = 0.5 * opening_mm + 0.5 * g.finger_thickness_mm;
         let (x, z) = match contact.part {
             GripperPart::FingerMinus => (-x, g.tip_depth_mm),
@@ -196,7 +196,7 @@ impl<W: PickWorld> Run<'_, W> {
         if self.put_down {
             *motion_s += arm.go(&self.drop_pose, false)?;
             arm.driver.set_gripper(Gripper::Open)?;
-            *motion_s += self.picker.options.gripper_time_s;
+            *motion_s += self.picker.setup.options.gripper_time_s;
         }
         Ok(Outcome::Picked { spring })
     }
@@ -213,7 +213,7 @@ impl<W: PickWorld> Run<'_, W> {
         let arm = self.arm;
         if closed {
             arm.driver.set_gripper(Gripper::Open)?;
-            *motion_s += self.picker.options.gripper_time_s;
+            *motion_s += self.picker.setup.options.gripper_time_s;
         }
         *motion_s += arm.go(&poses.approach, true)?;
         self.world.disturb(touched);
@@ -234,7 +234,7 @@ impl<W: PickWorld> Run<'_, W> {
             known.get(j).map(|s| s.center)
         });
         if let Some(c) = hit_center {
-            let radius = 0.5 * self.picker.params.vision.spring.outer_diameter_mm;
+            let radius = 0.5 * self.picker.setup.params.vision.spring.outer_diameter_mm;
             let seen = targets.iter().any(|t| (t.center - c).norm() < radius);
             detail.push_str(&format!(
                 " ({}, centre {:.0} mm below the grasp)",
@@ -253,12 +253,12 @@ impl<W: PickWorld> Run<'_, W> {
         why: String,
         detected: usize,
     ) -> Result<Option<StirRecord>, CycleError> {
-        let g = &self.picker.params.gripper;
-        let o = self.picker.options;
+        let g = &self.picker.setup.params.gripper;
+        let o = self.picker.setup.options;
         // The arm follows the fingertips' path the physics pushes the pile along.
         let path = plan.path(
             g,
-            self.picker.part_box,
+            self.picker.setup.part_box,
             o.stir_speed_mm_s,
             o.stir_max_force_n,
         );

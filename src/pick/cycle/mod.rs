@@ -191,13 +191,13 @@ impl<'a, W: PickWorld> Run<'a, W> {
     /// The preset the run picks with.
     #[must_use]
     pub fn params(&self) -> &Params {
-        self.picker.params
+        self.picker.setup.params
     }
 
     /// The most attempts the run makes.
     #[must_use]
     pub fn max_attempts(&self) -> usize {
-        ATTEMPTS_PER_SPRING * self.picker.options.springs + EXTRA_ATTEMPTS
+        ATTEMPTS_PER_SPRING * self.picker.setup.options.springs + EXTRA_ATTEMPTS
     }
 
     /// Captures a pair and detects in it ([`Picker::see`]).
@@ -234,8 +234,8 @@ impl<'a, W: PickWorld> Run<'a, W> {
         self.last_targets = seen.targets.clone();
         let t = Instant::now();
         let ranking = self.picker.rank(&seen);
-        let too_many_failures =
-            self.picker.memory.consecutive_failures >= self.picker.options.max_consecutive_failures;
+        let too_many_failures = self.picker.memory.consecutive_failures
+            >= self.picker.setup.options.max_consecutive_failures;
         let planned = if too_many_failures {
             Planned {
                 chosen: None,
@@ -262,7 +262,7 @@ impl<'a, W: PickWorld> Run<'a, W> {
         let why = self
             .picker
             .why_nothing(&seen, &ranking, &planned, too_many_failures);
-        let o = self.picker.options;
+        let o = self.picker.setup.options;
         let detected = seen.targets.len();
         if o.collision_check
             && o.nudge
@@ -297,10 +297,10 @@ impl<'a, W: PickWorld> Run<'a, W> {
 
     /// Keeps the record of a push, and forgets the failed places and felt steel it reached.
     fn pushed(&mut self, record: StirRecord) -> CycleStep {
-        let spec = &self.picker.params.vision.spring;
+        let spec = &self.picker.setup.params.vision.spring;
         let reach_mm = 0.5 * spec.free_length_mm
             + 0.5 * spec.outer_diameter_mm
-            + 0.5 * self.picker.params.gripper.finger_width_mm;
+            + 0.5 * self.picker.setup.params.gripper.finger_width_mm;
         self.picker.memory.pushed(&record.plan, reach_mm);
         self.stirs.push(record);
         CycleStep::Pushed(self.stirs.len() - 1)

@@ -5,9 +5,8 @@
 //! server drive it with the pairs and outcomes they are given.
 
 use super::{Observation, Planned, Ranking, Setup};
-use crate::params::Params;
 use crate::pick::geometry::ObstacleKind;
-use crate::pick::options::TrialOptions;
+
 use crate::pick::order::{RunMemory, pick_order, plausible_first};
 use crate::pick::planner::{GraspPlan, NoGrasp, ObstacleModel, Planner};
 use crate::pick::push::{
@@ -15,8 +14,7 @@ use crate::pick::push::{
 };
 use crate::pick::surface::{DenseSurface, SurfaceEvidence};
 use crate::pick::targets::{highlight_points, resting, targets_in_cell};
-use crate::vision::{Pipeline, PipelineOutput, VisionError};
-use crate::workcell::{CellFrame, PartBox};
+use crate::vision::{PipelineOutput, VisionError};
 use image::GrayImage;
 use nalgebra::{Point3, Vector3};
 use std::collections::BTreeMap;
@@ -25,16 +23,8 @@ use std::time::Instant;
 
 /// The deciding half of a run: its setup and its memory.
 pub struct Picker<'a> {
-    /// The pipeline (its rig is the cell's).
-    pub pipeline: &'a Pipeline,
-    /// The preset.
-    pub params: &'a Params,
-    /// The part box.
-    pub part_box: &'a PartBox,
-    /// The cell frame of the rig and the box.
-    pub frame: CellFrame,
-    /// The picking policy.
-    pub options: &'a TrialOptions,
+    /// The pipeline, the preset, the box, its frame and the policy.
+    pub setup: Setup<'a>,
     /// What the run remembers between cycles.
     pub memory: RunMemory,
 }
@@ -44,11 +34,7 @@ impl<'a> Picker<'a> {
     #[must_use]
     pub fn new(setup: Setup<'a>) -> Self {
         Self {
-            pipeline: setup.pipeline,
-            params: setup.params,
-            part_box: setup.part_box,
-            frame: setup.frame,
-            options: setup.options,
+            setup,
             memory: RunMemory::default(),
         }
     }
@@ -57,12 +43,12 @@ impl<'a> Picker<'a> {
     /// springs, the bodies (or points) under the unrecognised highlights, the steel the arm
     /// felt, and the dense surface's steel where the model uses it.
     fn planner_for(&self, model: ObstacleModel, seen: &Observation) -> Planner {
-        let o = self.options;
-        let spec = &self.params.vision.spring;
+        let o = self.setup.options;
+        let spec = &self.setup.params.vision.spring;
         let mut planner = Planner::new(
-            self.part_box,
+            self.setup.part_box,
             spec,
-            &self.params.gripper,
+            &self.setup.params.gripper,
             seen.targets.clone(),
         );
         if o.highlight_points
@@ -95,7 +81,7 @@ impl<'a> Picker<'a> {
         if index >= seen.targets.len() {
             return Err(NoGrasp::NoSuchDetection { index });
         }
-        let o = self.options;
+        let o = self.setup.options;
         if !o.collision_check {
             let planner = self.planner_for(ObstacleModel::Unchecked, seen);
             return planner
@@ -132,7 +118,7 @@ impl<'a> Picker<'a> {
         capture_s: f64,
     ) -> Result<Observation, VisionError> {
         let t = Instant::now();
-        let output = self.pipeline.run_full(&left, &right)?;
+        let output = self.setup.pipeline.run_full(&left, &right)?;
         self.observation_of(Arc::new(output), (left, right), capture_s, t)
     }
 
@@ -150,18 +136,18 @@ impl<'a> Picker<'a> {
         started: Instant,
     ) -> Result<Observation, VisionError> {
         let t = started;
-        let rect = self.pipeline.rig();
-        let spec = &self.params.vision.spring;
-        let targets = targets_in_cell(&output.detections, rect, &self.frame);
-        let o = self.options;
+        let rect = self.setup.pipeline.rig();
+        let spec = &self.setup.params.vision.spring;
+        let targets = targets_in_cell(&output.detections, rect, &self.setup.frame);
+        let o = self.setup.options;
         // The dense surface: what it says of each detection, and the steel of it that no
         // detection it bears out explains (the planner's obstacles).
         let dense = if o.collision_check && o.highlight_points && o.dense_surface {
             Some(DenseSurface::measure(
                 &output,
                 rect,
-                &self.frame,
-                self.part_box,
+                &self.setup.frame,
+                self.setup.part_box,
                 spec,
             )?)
         } else {
@@ -169,17 +155,17 @@ impl<'a> Picker<'a> {
         };
         let (surface, evidence) = dense.as_ref().map_or_else(
             || (Vec::new(), Vec::new()),
-            |d| d.judge(self.part_box, spec, &targets),
+            |d| d.judge(self.setup.part_box, spec, &targets),
         );
         let detect_s = t.elapsed().as_secs_f64();
         let points = if o.collision_check {
             let points = highlight_points(
                 &output,
                 rect,
-                &self.frame,
-                self.part_box,
+                &self.setup.frame,
+                self.setup.part_box,
                 spec,
-                self.params.vision.stereo.max_highlight_row_diff_px,
+                self.setup.params.vision.stereo.max_highlight_row_diff_px,
             );
             // Highlights paired with the wrong partner float where the surface shows what
             // lies behind them.
@@ -209,12 +195,16 @@ impl<'a> Picker<'a> {
     /// through not at all, and implausible ones (floating or doubtful) after the others or,
     /// while stirring may still bring a better one within reach, not yet.
     pub(super) fn rank(&self, seen: &Observation) -> Ranking {
-        let o = self.options;
+        let o = self.setup.options;
         let grasps: Vec<Point3<f64>> = seen.targets.iter().map(|t| t.grasp).collect();
         let failed = self.memory.failed_places();
         let (mut order, given_up) =
             pick_order(&grasps, &failed, o.retry_radius_mm, o.max_tries_per_place);
-        let resting = resting(&seen.targets, &seen.points, &self.params.vision.spring);
+        let resting = resting(
+            &seen.targets,
+            &seen.points,
+            &self.setup.params.vision.spring,
+        );
         let before = order.len();
         order.retain(|&i| {
             !seen
@@ -258,7 +248,7 @@ impl<'a> Picker<'a> {
     /// The first detection in pick order that an obstacle model, most cautious first, lets the
     /// gripper reach.
     pub(super) fn plan(&self, seen: &Observation, ranking: &Ranking) -> Planned {
-        let o = self.options;
+        let o = self.setup.options;
         let mut planned = Planned {
             chosen: None,
             blocked: 0,
@@ -302,7 +292,7 @@ impl<'a> Picker<'a> {
         planned: &Planned,
         too_many_failures: bool,
     ) -> String {
-        let o = self.options;
+        let o = self.setup.options;
         if too_many_failures {
             return format!("{} failed picks in a row", self.memory.consecutive_failures);
         }
@@ -354,7 +344,7 @@ impl<'a> Picker<'a> {
         stirs: usize,
         entry: EntryProbe<'_>,
     ) -> Option<StirPlan> {
-        let spec = &self.params.vision.spring;
+        let spec = &self.setup.params.vision.spring;
         let steel: Vec<Point3<f64>> = seen
             .points
             .iter()
@@ -366,9 +356,9 @@ impl<'a> Picker<'a> {
             )
             .collect();
         plan_sweep(
-            self.part_box,
+            self.setup.part_box,
             spec,
-            &self.params.gripper,
+            &self.setup.params.gripper,
             &steel,
             stirs,
             &self.memory.swept,
@@ -387,14 +377,14 @@ impl<'a> Picker<'a> {
         planned: &Planned,
         entry: EntryProbe<'_>,
     ) -> Option<(StirPlan, String, Point3<f64>)> {
-        let spec = &self.params.vision.spring;
-        let g = &self.params.gripper;
+        let spec = &self.setup.params.vision.spring;
+        let g = &self.setup.params.gripper;
         let targets = &seen.targets;
         planned.blocked_by.iter().find_map(|&(i, kind)| {
             let t = &targets[i];
             if self
                 .memory
-                .nudged_near(&t.center, self.options.retry_radius_mm)
+                .nudged_near(&t.center, self.setup.options.retry_radius_mm)
             {
                 return None;
             }
@@ -407,14 +397,14 @@ impl<'a> Picker<'a> {
             // Lying alongside a neighbour it touches: slid lengthwise out from beside it,
             // where drawing it sideways only rolls it back.
             if let ObstacleKind::Spring(j) = kind
-                && let Some(sense) = slide_sense(self.part_box, spec, targets, i, j)
+                && let Some(sense) = slide_sense(self.setup.part_box, spec, targets, i, j)
             {
-                let plan = plan_slide_of(self.part_box, spec, g, t, sense, entry)?;
+                let plan = plan_slide_of(self.setup.part_box, spec, g, t, sense, entry)?;
                 let how = format!("sliding detection {d} along its axis from beside {what}");
                 return Some((plan, how, t.center));
             }
-            let away = nudge_direction(self.part_box, targets, i, kind)?;
-            let plan = plan_nudge_of(self.part_box, spec, g, t, &away, entry)?;
+            let away = nudge_direction(self.setup.part_box, targets, i, kind)?;
+            let plan = plan_nudge_of(self.setup.part_box, spec, g, t, &away, entry)?;
             Some((
                 plan,
                 format!("nudging detection {d} away from {what}"),
