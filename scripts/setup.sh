@@ -3,11 +3,13 @@
 # already. Safe to run again and again. Uses sudo when not root.
 set -euo pipefail
 
-# System OpenCV for the opencv crate (its bindings are generated with libclang), and Mesa so
-# that GUI tests render on the CPU and the GUI runs under Xvfb.
+# System OpenCV for the opencv crate (its bindings are generated with libclang), Mesa so
+# that GUI tests render on the CPU and the GUI runs under Xvfb, and Python 3 for the example
+# client the vision server is tested with (standard library only).
 packages=(
   pkg-config libopencv-dev clang libclang-dev
   libegl-mesa0 libgl1-mesa-dri mesa-vulkan-drivers libegl1 libxkbcommon-x11-0 xvfb
+  python3
 )
 
 if ! command -v cargo >/dev/null 2>&1; then

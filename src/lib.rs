@@ -20,6 +20,7 @@ pub mod params;
 pub mod params_docs;
 pub mod pick;
 pub mod robot;
+pub mod serve;
 pub mod sim;
 pub mod spring;
 pub mod vision;

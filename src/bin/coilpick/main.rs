@@ -13,6 +13,7 @@ mod fit;
 mod gui;
 mod output;
 mod robot;
+mod serve;
 mod setup;
 mod sim;
 mod trial;
@@ -51,6 +52,8 @@ enum Command {
     Gui(gui::GuiArgs),
     /// Emulate a MELFA controller (R3 protocol over TCP) with the simulated arm.
     RobotEmu(robot::RobotEmuArgs),
+    /// Serve detections and picks to a robot program over a TCP line protocol.
+    Serve(serve::ServeArgs),
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
     Defaults(calib::DefaultsArgs),
 }
@@ -111,6 +114,7 @@ fn main() -> ExitCode {
         #[cfg(feature = "gui")]
         Some(Command::Gui(args)) => workbench(args),
         Some(Command::RobotEmu(args)) => robot::run(args),
+        Some(Command::Serve(args)) => serve::run(args),
         Some(Command::Defaults(args)) => calib::write_defaults(args),
         #[cfg(feature = "gui")]
         None => workbench(&gui::GuiArgs::default()),

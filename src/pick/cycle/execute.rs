@@ -8,8 +8,7 @@ use crate::pick::push::StirPlan;
 use crate::pick::report::{Attempt, Cause, CycleTimes, Outcome, StirRecord};
 use crate::pick::targets::Target;
 use crate::pick::world::{Contact, PickWorld};
-use crate::robot::{Gripper, Pose};
-use nalgebra::Vector3;
+use crate::robot::Gripper;
 
 impl<W: PickWorld> Run<'_, W> {
     /// Executes a pick an operator chose and confirmed ([`super::Picker::plan_detection`] on
@@ -28,6 +27,26 @@ impl<W: PickWorld> Run<'_, W> {
         let attempt = self.pick(seen, &ranking, 0, plan, model, CycleTimes::default())?;
         self.attempts.push(attempt.clone());
         Ok(attempt)
+    }
+
+    /// Pushes the pile along a plan chosen elsewhere ([`super::Picker::choose`]), as a cycle
+    /// pushes it: the record, also kept in [`Run::stirs`]; `None` when a pose is outside the
+    /// limits (nothing moved). What the run remembers of it is the caller's
+    /// ([`super::Picker::pushed`]).
+    ///
+    /// # Errors
+    /// [`CycleError`] when the arm or the cell fail.
+    pub fn push_planned(
+        &mut self,
+        plan: StirPlan,
+        why: String,
+        detected: usize,
+    ) -> Result<Option<StirRecord>, CycleError> {
+        let record = self.push(plan, why, detected)?;
+        if let Some(r) = &record {
+            self.stirs.push(r.clone());
+        }
+        Ok(record)
     }
 
     /// Executes the pick of `plan`: open, approach, descend (guarded), close where the
@@ -253,24 +272,8 @@ impl<W: PickWorld> Run<'_, W> {
         why: String,
         detected: usize,
     ) -> Result<Option<StirRecord>, CycleError> {
-        let g = &self.picker.setup.params.gripper;
         let o = self.picker.setup.options;
-        // The arm follows the fingertips' path the physics pushes the pile along.
-        let path = plan.path(
-            g,
-            self.picker.setup.part_box,
-            o.stir_speed_mm_s,
-            o.stir_max_force_n,
-        );
-        let closing = Vector3::from(plan.closing);
-        let robot_from_cell = self.world.robot_from_cell();
-        let Some(poses) = path
-            .path_mm
-            .iter()
-            .map(|tip| {
-                ToolFrame::closed_at(tip, &closing, g).map(|f| robot_from_cell.pose(&f, &f.grasp))
-            })
-            .collect::<Option<Vec<Pose>>>()
+        let Some((path, poses)) = self.picker.push_poses(&plan, self.world.robot_from_cell())
         else {
             return Ok(None);
         };

@@ -25,7 +25,7 @@ use std::time::Instant;
 mod execute;
 mod picker;
 
-pub use picker::Picker;
+pub use picker::{Choice, Picker};
 
 /// Errors of a cycle.
 #[derive(Debug, thiserror::Error)]

@@ -5,12 +5,14 @@
 //! server drive it with the pairs and outcomes they are given.
 
 use super::{Observation, Planned, Ranking, Setup};
-use crate::pick::geometry::ObstacleKind;
+use crate::pick::geometry::{ObstacleKind, RobotFromCell, ToolFrame};
+use crate::robot::Pose;
 
 use crate::pick::order::{RunMemory, pick_order, plausible_first};
 use crate::pick::planner::{GraspPlan, NoGrasp, ObstacleModel, Planner};
 use crate::pick::push::{
-    EntryProbe, StirPlan, nudge_direction, plan_nudge_of, plan_slide_of, plan_sweep, slide_sense,
+    EntryProbe, StirPath, StirPlan, nudge_direction, plan_nudge_of, plan_slide_of, plan_sweep,
+    slide_sense,
 };
 use crate::pick::surface::{DenseSurface, SurfaceEvidence};
 use crate::pick::targets::{highlight_points, resting, targets_in_cell};
@@ -425,5 +427,140 @@ fn blocker_name(e: &NoGrasp) -> String {
         NoGrasp::Blocked { .. } => e.closest(),
         NoGrasp::OutsideBox { .. } => "outside the box".to_owned(),
         other => other.to_string(),
+    }
+}
+
+/// What a cycle decides from what it saw, before anything moves.
+#[derive(Debug, Clone)]
+pub enum Choice {
+    /// Pick: the plan, the obstacle model that let it through, the detection's confidence.
+    Pick {
+        /// The grasp.
+        plan: GraspPlan,
+        /// The obstacle model it was planned with.
+        model: ObstacleModel,
+        /// The detection's confidence.
+        confidence: f64,
+    },
+    /// Nothing can be grasped: push the pile (a nudge of one spring, or a stir).
+    Push {
+        /// The push.
+        plan: StirPlan,
+        /// Why, in words.
+        why: String,
+        /// For a nudge, the centre of the spring nudged (cell frame).
+        nudged: Option<Point3<f64>>,
+    },
+    /// Nothing to grasp and nothing to push.
+    Nothing {
+        /// Why, in words.
+        why: String,
+    },
+}
+
+impl Picker<'_> {
+    /// What a cycle does with `seen`, as [`super::Run::step`] decides it: the first plannable
+    /// detection in pick order; when there is none, a nudge of a blocked spring, then a stir
+    /// through the pile's top (`stirs`: pushes so far, `entry`: how deep a push's tip enters
+    /// where the cell knows it); else nothing. For a caller that executes the choice itself
+    /// (a vision server's robot) and reports back with [`Self::picked`] or [`Self::pushed`].
+    #[must_use]
+    pub fn choose(&self, seen: &Observation, stirs: usize, entry: EntryProbe<'_>) -> Choice {
+        let o = self.setup.options;
+        let ranking = self.rank(seen);
+        let too_many_failures = self.memory.consecutive_failures >= o.max_consecutive_failures;
+        let planned = if too_many_failures {
+            Planned {
+                chosen: None,
+                blocked: 0,
+                blockers: BTreeMap::new(),
+                blocked_by: Vec::new(),
+            }
+        } else {
+            self.plan(seen, &ranking)
+        };
+        if let Some((plan, model)) = planned.chosen.clone() {
+            let confidence = ranking.confidences.get(plan.target).copied().unwrap_or(1.0);
+            return Choice::Pick {
+                plan,
+                model,
+                confidence,
+            };
+        }
+        let why = self.why_nothing(seen, &ranking, &planned, too_many_failures);
+        if o.collision_check
+            && o.nudge
+            && !too_many_failures
+            && let Some((plan, how, center)) = self.nudge(seen, &planned, entry)
+        {
+            return Choice::Push {
+                plan,
+                why: format!("{why}: {how}"),
+                nudged: Some(center),
+            };
+        }
+        if o.collision_check
+            && self.memory.stirs_in_a_row < o.max_stirs
+            && let Some(plan) = self.sweep(seen, stirs, entry)
+        {
+            return Choice::Push {
+                plan,
+                why,
+                nudged: None,
+            };
+        }
+        Choice::Nothing { why }
+    }
+
+    /// The path the closed gripper pushes the pile along for `plan` (the physics' tool path)
+    /// and the arm's poses along it in the robot frame `robot`; `None` when a way point has
+    /// no tool frame.
+    #[must_use]
+    pub fn push_poses(
+        &self,
+        plan: &StirPlan,
+        robot: &RobotFromCell,
+    ) -> Option<(StirPath, Vec<Pose>)> {
+        let g = &self.setup.params.gripper;
+        let o = self.setup.options;
+        // The arm follows the fingertips' path the physics pushes the pile along.
+        let path = plan.path(
+            g,
+            self.setup.part_box,
+            o.stir_speed_mm_s,
+            o.stir_max_force_n,
+        );
+        let closing = Vector3::from(plan.closing);
+        let poses = path
+            .path_mm
+            .iter()
+            .map(|tip| ToolFrame::closed_at(tip, &closing, g).map(|f| robot.pose(&f, &f.grasp)))
+            .collect::<Option<Vec<Pose>>>()?;
+        Some((path, poses))
+    }
+
+    /// Remembers how a pick at `grasp` (cell frame) ended: held, or failed (`closed_empty`:
+    /// the fingers closed on nothing), as a run remembers its own.
+    pub fn picked(&mut self, grasp: Point3<f64>, held: bool, closed_empty: bool) {
+        if held {
+            self.memory.pick_held();
+        } else {
+            self.memory
+                .pick_failed(grasp, closed_empty, self.setup.options.max_tries_per_place);
+        }
+    }
+
+    /// Remembers a push of the pile along `plan` (`nudged`: the nudged spring's centre, for a
+    /// nudge), as a run remembers its own.
+    pub fn pushed(&mut self, plan: &StirPlan, nudged: Option<Point3<f64>>) {
+        match nudged {
+            Some(center) => self.memory.nudged.push(center),
+            None => self.memory.stirred(plan),
+        }
+        let spec = &self.setup.params.vision.spring;
+        let reach_mm = 0.5 * spec.free_length_mm
+            + 0.5 * spec.outer_diameter_mm
+            + 0.5 * self.setup.params.gripper.finger_width_mm;
+        self.memory.pushed(plan, reach_mm);
     }
 }

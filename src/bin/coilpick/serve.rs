@@ -1,0 +1,108 @@
+//! `coilpick serve`: the vision server a robot program calls (`coilpick::serve`).
+
+use crate::setup::load_cell;
+use anyhow::{Context, Result};
+use clap::Args;
+use coilpick::calib::{self, StereoRig};
+use coilpick::camera::source::FolderSource;
+use coilpick::params::Params;
+use coilpick::pick::arm::CellArm;
+use coilpick::pick::trial::TrialOptions;
+use coilpick::serve::{Server, Session, Source};
+use std::path::PathBuf;
+
+/// Arguments of `coilpick serve`.
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Address to listen on; anything but loopback exposes the server to the network.
+    #[arg(long, default_value = "127.0.0.1:5020")]
+    bind: String,
+    /// Calibration file (JSON) with `robot_from_camera`; default: the paper's Environment A.
+    #[arg(long)]
+    calib: Option<PathBuf>,
+    /// Preset file (JSON); default: the preset of the simulated cell.
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// Take the pairs from this folder (leftNN/rightNN or scene folders), in order: a dry run.
+    #[arg(long, conflicts_with = "sim")]
+    folder: Option<PathBuf>,
+    /// Serve the simulated cell: a poured pile, and its simulated arm for `EXECUTE`.
+    #[arg(long)]
+    sim: bool,
+    /// With --sim: springs poured.
+    #[arg(long, default_value_t = TrialOptions::DEFAULT.springs)]
+    springs: usize,
+    /// With --sim: the pile's seed.
+    #[arg(long, default_value_t = TrialOptions::DEFAULT.seed)]
+    seed: u64,
+    /// With --sim: cell file; default: the paper's cell.
+    #[arg(long)]
+    cell: Option<PathBuf>,
+    /// A file whose first line is the token `CONTROL` must carry.
+    #[arg(long, value_name = "FILE")]
+    token_file: Option<PathBuf>,
+}
+
+/// Runs `coilpick serve` until the process is ended.
+pub fn run(args: &ServeArgs) -> Result<()> {
+    let rig = match &args.calib {
+        Some(path) => calib::load_rig(path)?,
+        None => StereoRig::paper_env_a(),
+    };
+    let params = match &args.preset {
+        Some(path) => Params::load(path)?,
+        None => {
+            Params::simulated_cell().context("the built-in preset presets/paper-spring-sim.json")?
+        }
+    };
+    let cell = load_cell(args.cell.as_ref())?;
+    let token = match &args.token_file {
+        Some(path) => Some(read_token(path)?),
+        None => None,
+    };
+    let options = TrialOptions {
+        springs: args.springs,
+        seed: args.seed,
+        ..TrialOptions::DEFAULT
+    };
+    let source = if args.sim {
+        let (world, _) =
+            coilpick::sim::pick_cell::pour(&rig, &cell, &params, args.springs, args.seed);
+        let offset = coilpick::pick::geometry::RobotFromCell::simulated().translation_mm;
+        let arm =
+            CellArm::simulated(&cell.part_box, &offset, 100.0).context("the simulated arm")?;
+        Source::Simulated {
+            world: Some(Box::new(world)),
+            arm: Box::new(arm),
+            seed: args.seed,
+        }
+    } else if let Some(dir) = &args.folder {
+        Source::Pairs(Box::new(
+            FolderSource::open(dir).map_err(anyhow::Error::msg)?,
+        ))
+    } else {
+        anyhow::bail!("give a source: --folder DIR (recorded pairs) or --sim (the simulated cell)");
+    };
+    let session = Session::new(&rig, params, cell.part_box.clone(), options, source)?;
+    let server = Server::start(&args.bind, session, token, |line| {
+        eprintln!("coilpick serve: {line}");
+    })
+    .with_context(|| format!("cannot listen on {}", args.bind))?;
+    // The one line a script waits for before it connects.
+    eprintln!("coilpick serve: listening on {}", server.addr());
+    server.wait();
+    Ok(())
+}
+
+/// The token: the first line of `path`, which must not be empty.
+fn read_token(path: &PathBuf) -> Result<String> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the token file", path.display()))?;
+    let token = text.lines().next().unwrap_or("").trim().to_owned();
+    anyhow::ensure!(
+        !token.is_empty() && token.len() <= 64 && !token.contains(char::is_whitespace),
+        "{}: the token must be one word of 1 to 64 characters on the first line",
+        path.display()
+    );
+    Ok(token)
+}

@@ -1,0 +1,470 @@
+//! The server's picking state: where pairs come from, the cycle's picker and what it
+//! remembers, the last trigger's observation and choice; one request at a time.
+
+use super::protocol::{
+    FAILED, OUT_OF_ORDER, PROTOCOL_VERSION, PickReport, Refusal, Request, UNAVAILABLE, pose_field,
+};
+use crate::calib::StereoRig;
+use crate::camera::source::PairSource;
+use crate::params::Params;
+use crate::pick::arm::CellArm;
+use crate::pick::cycle::{Choice, Observation, Picker, Run, Setup};
+use crate::pick::geometry::RobotFromCell;
+use crate::pick::options::TrialOptions;
+use crate::pick::order::RunMemory;
+use crate::pick::path::PickPath;
+use crate::pick::push::StirPlan;
+use crate::pick::report::Outcome;
+use crate::pick::world::PickWorld;
+use crate::robot::Safety;
+use crate::sim::pick_cell::SimPickCell;
+use crate::vision::{Pipeline, VisionError};
+use crate::workcell::{CellFrame, PartBox};
+use std::time::Instant;
+
+/// Where the server takes its pairs from.
+pub enum Source {
+    /// A real cell's cameras or a folder of recorded pairs; the robot is the client's.
+    Pairs(Box<dyn PairSource>),
+    /// The simulated cell: its pile and its simulated arm, which `EXECUTE` moves.
+    Simulated {
+        /// The pile (taken while the arm runs a move).
+        world: Option<Box<SimPickCell>>,
+        /// The simulated arm.
+        arm: Box<CellArm>,
+        /// The pile's seed (numbers the captures, as a trial's run does).
+        seed: u64,
+    },
+}
+
+/// The last trigger: its id, what it saw and what it chose.
+struct Last {
+    id: u64,
+    seen: Observation,
+    choice: Choice,
+    /// Whether the simulated arm ran its move (`EXECUTE`).
+    executed: bool,
+    /// Whether its result was reported.
+    reported: bool,
+}
+
+/// Errors of setting up a session.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// The pipeline refused the rig or the preset.
+    #[error("{0}")]
+    Vision(#[from] VisionError),
+}
+
+/// The server's state between requests.
+pub struct Session {
+    pipeline: Pipeline,
+    params: Params,
+    part_box: PartBox,
+    frame: CellFrame,
+    options: TrialOptions,
+    robot: Option<RobotFromCell>,
+    safety: Safety,
+    memory: RunMemory,
+    source: Source,
+    last: Option<Last>,
+    next_id: u64,
+    stirs: usize,
+    captures: u64,
+}
+
+impl Session {
+    /// A session detecting with `rig` and `params` in a box `part_box`, picking with the
+    /// trial's `options`. The robot frame is the rig's camera-to-robot calibration (the
+    /// simulated cell's own frame with [`Source::Simulated`]); without one `NEXT` says it is
+    /// not calibrated.
+    ///
+    /// # Errors
+    /// [`SessionError`] when the pipeline refuses the rig or the preset.
+    pub fn new(
+        rig: &StereoRig,
+        params: Params,
+        part_box: PartBox,
+        options: TrialOptions,
+        source: Source,
+    ) -> Result<Self, SessionError> {
+        let pipeline = Pipeline::new(rig, params.vision.clone())?;
+        let frame = CellFrame::new(rig, &part_box);
+        let robot = match &source {
+            Source::Simulated { world, .. } => world.as_ref().map(|w| w.robot_from_cell().clone()),
+            Source::Pairs(_) => rig
+                .robot_from_camera
+                .as_ref()
+                .map(|_| RobotFromCell::of_rig(rig, pipeline.rig(), &part_box)),
+        };
+        let offset = robot.as_ref().map_or_else(
+            || RobotFromCell::simulated().translation_mm,
+            |r| r.translation_mm,
+        );
+        let safety = CellArm::safety_around(&part_box, &offset);
+        Ok(Self {
+            pipeline,
+            params,
+            part_box,
+            frame,
+            options,
+            robot,
+            safety,
+            memory: RunMemory::default(),
+            source,
+            last: None,
+            next_id: 1,
+            stirs: 0,
+            captures: 0,
+        })
+    }
+
+    /// Runs `f` with the cycle's picker over this session's settings and memory.
+    fn with_picker<R>(&mut self, f: impl FnOnce(&mut Picker<'_>) -> R) -> R {
+        let setup = Setup {
+            pipeline: &self.pipeline,
+            params: &self.params,
+            part_box: &self.part_box,
+            frame: self.frame,
+            options: &self.options,
+        };
+        let mut picker = Picker {
+            setup,
+            memory: std::mem::take(&mut self.memory),
+        };
+        let out = f(&mut picker);
+        self.memory = picker.memory;
+        out
+    }
+
+    /// The reply to `request` (control and quitting are the connection's, not answered here).
+    ///
+    /// # Errors
+    /// A [`Refusal`] with its code.
+    pub fn answer(&mut self, request: &Request) -> Result<String, Refusal> {
+        match request {
+            Request::Version => Ok(format!(
+                "OK coilpick-serve {PROTOCOL_VERSION} {}",
+                env!("CARGO_PKG_VERSION")
+            )),
+            Request::Status => Ok(self.status()),
+            Request::Trigger => self.trigger(),
+            Request::Next => self.next(),
+            Request::Result { id, report } => self.result(*id, *report),
+            Request::Execute { id } => self.execute(*id),
+            Request::Control { .. } | Request::Release | Request::Quit => Ok("OK".to_owned()),
+        }
+    }
+
+    fn status(&self) -> String {
+        let left = self
+            .springs_left()
+            .map_or_else(String::new, |n| format!(" springs_left={n}"));
+        let source = match &self.source {
+            Source::Pairs(p) => p.describe().replace(' ', "_"),
+            Source::Simulated { .. } => "simulated".to_owned(),
+        };
+        let last = self.last.as_ref().map_or(0, |l| l.id);
+        format!(
+            "OK source={source} preset={} calibrated={} last={last} failures_in_a_row={}{left}",
+            self.params.name.replace(' ', "_"),
+            u8::from(self.robot.is_some()),
+            self.memory.consecutive_failures
+        )
+    }
+
+    /// Captures a pair, detects, and decides the next move.
+    fn trigger(&mut self) -> Result<String, Refusal> {
+        let t = Instant::now();
+        let shot = self.captures;
+        self.captures += 1;
+        let (left, right) = match &mut self.source {
+            Source::Pairs(p) => p
+                .next_pair()
+                .map_err(|e| Refusal::new(FAILED, format!("capture: {e}")))?,
+            Source::Simulated { world, seed, .. } => {
+                let w = world
+                    .as_mut()
+                    .ok_or_else(|| Refusal::new(FAILED, "the simulated cell is busy"))?;
+                w.capture(*seed * 1000 + shot)
+                    .map_err(|e| Refusal::new(FAILED, format!("capture: {e}")))?
+            }
+        };
+        let capture_s = t.elapsed().as_secs_f64();
+        let seen = self
+            .with_picker(|p| p.see(left, right, capture_s))
+            .map_err(|e| Refusal::new(FAILED, format!("detection: {e}")))?;
+        let stirs = self.stirs;
+        let choice = match &self.source {
+            Source::Simulated { world: Some(w), .. } => {
+                let entry = |p: &StirPlan| w.entry_tip_mm(p);
+                let memory = std::mem::take(&mut self.memory);
+                let setup = Setup {
+                    pipeline: &self.pipeline,
+                    params: &self.params,
+                    part_box: &self.part_box,
+                    frame: self.frame,
+                    options: &self.options,
+                };
+                let picker = Picker { setup, memory };
+                let choice = picker.choose(&seen, stirs, &entry);
+                self.memory = picker.memory;
+                choice
+            }
+            _ => self.with_picker(|p| p.choose(&seen, stirs, &|_| None)),
+        };
+        let id = self.next_id;
+        self.next_id += 1;
+        let next = match &choice {
+            Choice::Pick { .. } => "pick",
+            Choice::Push { .. } => "push",
+            Choice::Nothing { .. } => "none",
+        };
+        let reply = format!(
+            "OK id={id} detected={} next={next} capture_ms={:.0} detect_ms={:.0}",
+            seen.targets.len(),
+            1000.0 * seen.capture_s,
+            1000.0 * seen.detect_s
+        );
+        self.last = Some(Last {
+            id,
+            seen,
+            choice,
+            executed: false,
+            reported: false,
+        });
+        Ok(reply)
+    }
+
+    /// The move of the last trigger, in the robot frame.
+    fn next(&mut self) -> Result<String, Refusal> {
+        let last = self
+            .last
+            .as_ref()
+            .ok_or_else(|| Refusal::new(OUT_OF_ORDER, "no TRIGGER yet"))?;
+        let robot = self.robot.as_ref().ok_or_else(|| {
+            Refusal::new(
+                UNAVAILABLE,
+                "not calibrated: the rig has no robot_from_camera (coilpick calib robot)",
+            )
+        })?;
+        let id = last.id;
+        match &last.choice {
+            Choice::Pick {
+                plan, confidence, ..
+            } => {
+                let path = PickPath::of(plan, &self.params.gripper, robot);
+                let [approach, grasp, lift] = &path.poses;
+                if let Some(e) = path
+                    .poses
+                    .iter()
+                    .find_map(|p| self.safety.check_target(p).err())
+                {
+                    // As a run does: a failed attempt at that place, so the next trigger
+                    // chooses another.
+                    let grasp = plan.frame.grasp;
+                    self.with_picker(|p| p.picked(grasp, false, false));
+                    if let Some(l) = self.last.as_mut() {
+                        l.executed = true;
+                        l.reported = true;
+                    }
+                    return Ok(format!(
+                        "OK NONE id={id} why=\"the grasp is outside the robot's limits: {}\"",
+                        quoted(&e.to_string())
+                    ));
+                }
+                let spring = last
+                    .seen
+                    .targets
+                    .get(plan.target)
+                    .and_then(|t| last.seen.output.detections.springs.get(t.detection));
+                let (height, theta) =
+                    spring.map_or((f64::NAN, f64::NAN), |s| (s.height_mm, s.theta_deg));
+                Ok(format!(
+                    "OK PICK id={id} grasp={} approach={} lift={} opening_mm={:.1} height_mm={:.1} \
+                     theta_deg={:.1} confidence={:.2}",
+                    pose_field(grasp),
+                    pose_field(approach),
+                    pose_field(lift),
+                    plan.opening_mm,
+                    height,
+                    theta,
+                    confidence
+                ))
+            }
+            Choice::Push { plan, why, .. } => {
+                let Some((_, poses)) = self.with_picker_ref(|p| p.push_poses(plan, robot)) else {
+                    return Ok(format!(
+                        "OK NONE id={id} why=\"{}; the push has no path\"",
+                        quoted(why)
+                    ));
+                };
+                if let Some(e) = poses.iter().find_map(|p| self.safety.check_target(p).err()) {
+                    return Ok(format!(
+                        "OK NONE id={id} why=\"{}; the push leaves the robot's limits: {e}\"",
+                        quoted(why)
+                    ));
+                }
+                let path: Vec<String> = poses.iter().map(pose_field).collect();
+                Ok(format!(
+                    "OK PUSH id={id} kind={} path={} why=\"{}\"",
+                    format!("{:?}", plan.kind).to_lowercase(),
+                    path.join(";"),
+                    quoted(why)
+                ))
+            }
+            Choice::Nothing { why } => Ok(format!("OK NONE id={id} why=\"{}\"", quoted(why))),
+        }
+    }
+
+    /// The picker over this session's settings, for a look that changes nothing.
+    fn with_picker_ref<R>(&self, f: impl FnOnce(&Picker<'_>) -> R) -> R {
+        let setup = Setup {
+            pipeline: &self.pipeline,
+            params: &self.params,
+            part_box: &self.part_box,
+            frame: self.frame,
+            options: &self.options,
+        };
+        let picker = Picker {
+            setup,
+            memory: self.memory.clone(),
+        };
+        f(&picker)
+    }
+
+    /// The last trigger, if it is `id` and its result is still to be reported.
+    fn open_move(&mut self, id: u64) -> Result<&mut Last, Refusal> {
+        match self.last.as_mut() {
+            Some(l) if l.id == id && !l.reported => Ok(l),
+            Some(l) if l.id == id => Err(Refusal::new(
+                OUT_OF_ORDER,
+                format!("result {id} was already reported"),
+            )),
+            _ => Err(Refusal::new(
+                OUT_OF_ORDER,
+                format!("{id} is not the last trigger's id"),
+            )),
+        }
+    }
+
+    /// Remembers how the robot's move went, as a run remembers its own. In the simulated
+    /// cell the simulated arm ran it (`EXECUTE`) and the run remembered what the cell saw.
+    fn result(&mut self, id: u64, report: PickReport) -> Result<String, Refusal> {
+        let simulated = matches!(self.source, Source::Simulated { .. });
+        let last = self.open_move(id)?;
+        if simulated && !last.executed && report != PickReport::NotRun {
+            return Err(Refusal::new(
+                OUT_OF_ORDER,
+                format!(
+                    "in the simulated cell the simulated arm runs the move: EXECUTE {id} first"
+                ),
+            ));
+        }
+        last.reported = true;
+        if simulated {
+            return Ok(format!("OK id={id}"));
+        }
+        let choice = last.choice.clone();
+        match choice {
+            Choice::Pick { plan, .. } => self.with_picker(|p| match report {
+                PickReport::NotRun => {}
+                PickReport::Held => p.picked(plan.frame.grasp, true, false),
+                PickReport::Missed => p.picked(plan.frame.grasp, false, true),
+                _ => p.picked(plan.frame.grasp, false, false),
+            }),
+            Choice::Push { plan, nudged, .. } => {
+                if report != PickReport::NotRun {
+                    self.with_picker(|p| p.pushed(&plan, nudged));
+                    self.stirs += 1;
+                }
+            }
+            Choice::Nothing { .. } => {}
+        }
+        Ok(format!("OK id={id}"))
+    }
+
+    /// In the simulated cell: the simulated arm runs the move of `id`, as a cycle runs it.
+    fn execute(&mut self, id: u64) -> Result<String, Refusal> {
+        if !matches!(self.source, Source::Simulated { .. }) {
+            return Err(Refusal::new(
+                UNAVAILABLE,
+                "EXECUTE is for the simulated cell (serve --sim); a real robot moves itself",
+            ));
+        }
+        let last = self.open_move(id)?;
+        if last.executed {
+            return Err(Refusal::new(
+                OUT_OF_ORDER,
+                format!("the move of {id} was already run"),
+            ));
+        }
+        last.executed = true;
+        let Some(last) = self.last.take() else {
+            return Err(Refusal::new(OUT_OF_ORDER, "no TRIGGER yet"));
+        };
+        let reply = self.run_simulated(&last);
+        self.last = Some(last);
+        reply
+    }
+
+    /// Runs `last`'s move with the simulated arm in the simulated cell.
+    fn run_simulated(&mut self, last: &Last) -> Result<String, Refusal> {
+        let Source::Simulated { world, arm, seed } = &mut self.source else {
+            return Err(Refusal::new(UNAVAILABLE, "not the simulated cell"));
+        };
+        let cell = world
+            .take()
+            .ok_or_else(|| Refusal::new(FAILED, "the simulated cell is busy"))?;
+        let setup = Setup {
+            pipeline: &self.pipeline,
+            params: &self.params,
+            part_box: &self.part_box,
+            frame: self.frame,
+            options: &self.options,
+        };
+        let mut run = Run::new(*cell, arm, setup, *seed);
+        run.picker.memory = std::mem::take(&mut self.memory);
+        let reply = match &last.choice {
+            Choice::Pick { plan, model, .. } => {
+                run.pick_planned(&last.seen, plan, *model)
+                    .map(|a| match a.outcome {
+                        Outcome::Picked { .. } => format!("OK id={} outcome=held", last.id),
+                        Outcome::Failed { cause, .. } => {
+                            format!("OK id={} outcome=failed cause={}", last.id, cause.key())
+                        }
+                    })
+            }
+            Choice::Push { plan, why, nudged } => {
+                let detected = last.seen.targets.len();
+                run.push_planned(plan.clone(), why.clone(), detected)
+                    .map(|record| match record {
+                        Some(_) => {
+                            run.picker.pushed(plan, *nudged);
+                            self.stirs += 1;
+                            format!("OK id={} outcome=pushed", last.id)
+                        }
+                        None => format!("OK id={} outcome=refused", last.id),
+                    })
+            }
+            Choice::Nothing { .. } => Ok(format!("OK id={} outcome=nothing", last.id)),
+        };
+        self.memory = std::mem::take(&mut run.picker.memory);
+        *world = Some(Box::new(run.world));
+        reply.map_err(|e| Refusal::new(FAILED, format!("simulated arm: {e}")))
+    }
+
+    /// Springs left in the simulated cell (`None` for a real cell).
+    #[must_use]
+    pub fn springs_left(&self) -> Option<usize> {
+        match &self.source {
+            Source::Simulated { world, .. } => world.as_ref().and_then(|w| w.springs_in_box()),
+            Source::Pairs(_) => None,
+        }
+    }
+}
+
+/// `text` as it goes between the quotes of a `why="..."` field: no quotes, no line breaks.
+fn quoted(text: &str) -> String {
+    text.replace('"', "'").replace(['\r', '\n'], " ")
+}

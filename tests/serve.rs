@@ -1,0 +1,248 @@
+//! The vision server (`coilpick serve`) over loopback sockets: a client the project's Rust
+//! code did not write (`docs/robots/coilpick_client.py`, Python's standard library) drives
+//! whole picking cycles in the simulated cell and gets the trial's result; and abuse (garbage,
+//! over-long lines, a second client after control, a client gone mid-session, a request
+//! storm, too many clients, a wrong token) leaves the server up and answering.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use coilpick::StereoRig;
+use coilpick::camera::source::FolderSource;
+use coilpick::params::Params;
+use coilpick::pick::trial::TrialOptions;
+use coilpick::serve::{Server, Session, Source};
+use coilpick::sim::Cell;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A connection to the server: a line out, a line back.
+struct Client {
+    writer: TcpStream,
+    reader: BufReader<TcpStream>,
+}
+
+impl Client {
+    fn connect(addr: std::net::SocketAddr) -> Self {
+        let s = TcpStream::connect(addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+        Self {
+            writer: s.try_clone().unwrap(),
+            reader: BufReader::new(s),
+        }
+    }
+
+    fn send_raw(&mut self, bytes: &[u8]) {
+        let _ = self.writer.write_all(bytes);
+    }
+
+    fn line(&mut self) -> String {
+        let mut l = String::new();
+        self.reader.read_line(&mut l).unwrap();
+        l.trim().to_owned()
+    }
+
+    fn ask(&mut self, request: &str) -> String {
+        self.send_raw(format!("{request}\r\n").as_bytes());
+        self.line()
+    }
+}
+
+/// A folder with one recorded pair (the bundled sample) as a scene folder.
+fn sample_folder(name: &str) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("coilpick-serve-{name}-{}", std::process::id()));
+    let scene = dir.join("scene-1");
+    std::fs::create_dir_all(&scene).unwrap();
+    for f in ["left.png", "right.png"] {
+        std::fs::copy(root.join("assets/sample").join(f), scene.join(f)).unwrap();
+    }
+    dir
+}
+
+/// A server on an ephemeral loopback port over the sample pair, with the paper's rig (which
+/// has no camera-to-robot calibration).
+fn folder_server(name: &str, token: Option<&str>) -> Server {
+    let source = FolderSource::open(&sample_folder(name)).unwrap();
+    let session = Session::new(
+        &StereoRig::paper_env_a(),
+        Params::paper(),
+        Cell::paper().part_box,
+        TrialOptions::DEFAULT,
+        Source::Pairs(Box::new(source)),
+    )
+    .unwrap();
+    Server::start("127.0.0.1:0", session, token.map(str::to_owned), |_| {}).unwrap()
+}
+
+#[test]
+fn one_client_controls_and_the_others_may_only_look() {
+    let server = folder_server("control", None);
+    let mut a = Client::connect(server.addr());
+    let mut b = Client::connect(server.addr());
+    assert!(a.ask("VERSION").starts_with("OK coilpick-serve 1 "));
+    assert!(a.ask("TRIGGER").starts_with("ERR 403"), "no control yet");
+    assert_eq!(a.ask("CONTROL"), "OK control");
+    assert!(
+        b.ask("CONTROL")
+            .starts_with("ERR 403 another client has control")
+    );
+    assert!(b.ask("TRIGGER").starts_with("ERR 403"));
+    assert!(b.ask("STATUS").starts_with("OK source="), "others may read");
+    assert!(a.ask("NEXT").starts_with("ERR 409"), "NEXT before TRIGGER");
+    let t = a.ask("TRIGGER");
+    assert!(t.starts_with("OK id=1 detected="), "{t}");
+    // The paper's rig has no robot_from_camera: no pose is given in an unknown frame.
+    assert!(a.ask("NEXT").starts_with("ERR 503 not calibrated"));
+    assert!(a.ask("RESULT 7 held").starts_with("ERR 409"), "a stale id");
+    assert!(
+        a.ask("EXECUTE 1").starts_with("ERR 503"),
+        "no simulated arm here"
+    );
+    // The folder held one pair: the next capture says so, and the server goes on.
+    assert!(a.ask("TRIGGER").starts_with("ERR 500 capture"));
+    // The controller goes away without a word: control is free again.
+    drop(a);
+    let start = Instant::now();
+    loop {
+        if b.ask("CONTROL") == "OK control" {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "control not released"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(b.ask("QUIT"), "OK bye");
+}
+
+#[test]
+fn garbage_long_lines_storms_and_crowds_leave_the_server_answering() {
+    let server = folder_server("abuse", Some("s3cret"));
+    let mut a = Client::connect(server.addr());
+    assert!(a.ask("CONTROL").starts_with("ERR 401"));
+    assert!(a.ask("CONTROL wrong").starts_with("ERR 401"));
+    assert_eq!(a.ask("CONTROL s3cret"), "OK control");
+    for junk in ["FLY", "\u{1b}[2J\u{7}", "RESULT x y", "TRIGGER now please"] {
+        assert!(a.ask(junk).starts_with("ERR 400"), "{junk:?}");
+    }
+    a.send_raw(&[0xff, 0xfe, 0x00, b'\r', b'\n']);
+    assert!(a.line().starts_with("ERR 400"));
+    // A storm: 200 requests at once; past 50 a second each is refused, none is lost.
+    let storm: String = "STATUS\r\n".repeat(200);
+    a.send_raw(storm.as_bytes());
+    let replies: Vec<String> = (0..200).map(|_| a.line()).collect();
+    assert!(
+        replies
+            .iter()
+            .all(|r| r.starts_with("OK") || r.starts_with("ERR 429"))
+    );
+    assert!(replies.iter().any(|r| r.starts_with("ERR 429")));
+    std::thread::sleep(Duration::from_millis(1100));
+    assert!(a.ask("STATUS").starts_with("OK"));
+    // Too many clients: the fifth is told so and closed.
+    let others: Vec<Client> = (0..3).map(|_| Client::connect(server.addr())).collect();
+    let mut fifth = Client::connect(server.addr());
+    assert!(fifth.line().starts_with("ERR 429 too many clients"));
+    drop(others);
+    // An over-long line: refused and the connection closed; a line without an end is bounded.
+    let mut long = Client::connect_when_free(server.addr());
+    long.send_raw(&vec![b'A'; 1 << 20]);
+    assert!(long.line().starts_with("ERR 413"));
+    let mut rest = Vec::new();
+    let _ = long.reader.read_to_end(&mut rest);
+    // The controlling client is still served.
+    assert!(a.ask("VERSION").starts_with("OK coilpick-serve"));
+}
+
+impl Client {
+    /// Connects once a client slot is free (threads of closed clients end within 200 ms).
+    fn connect_when_free(addr: std::net::SocketAddr) -> Self {
+        let start = Instant::now();
+        loop {
+            let mut c = Self::connect(addr);
+            c.writer
+                .set_read_timeout(Some(Duration::from_millis(300)))
+                .unwrap();
+            let mut probe = String::new();
+            match c.reader.read_line(&mut probe) {
+                Ok(_) if probe.starts_with("ERR 429") => {}
+                _ => {
+                    c.writer
+                        .set_read_timeout(Some(Duration::from_secs(60)))
+                        .unwrap();
+                    return c;
+                }
+            }
+            assert!(start.elapsed() < Duration::from_secs(5), "no free slot");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+/// The per-run figures of `coilpick trial --json`: attempts, stirs, picked.
+fn trial_figures(springs: usize, seed: u64) -> (usize, usize, usize) {
+    let o = Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args(["trial", "--springs", &springs.to_string(), "--runs", "1"])
+        .args(["--seed", &seed.to_string(), "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let run = &v["runs"][0];
+    let count = |k: &str| run[k].as_array().map_or(0, Vec::len);
+    (
+        count("attempts"),
+        count("stirs"),
+        run["picked"].as_u64().unwrap() as usize,
+    )
+}
+
+#[test]
+fn a_python_client_picks_the_simulated_box_empty_as_the_trial_does() {
+    let (springs, seed) = (8, 3);
+    let mut server = Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args(["serve", "--sim", "--bind", "127.0.0.1:0"])
+        .args([
+            "--springs",
+            &springs.to_string(),
+            "--seed",
+            &seed.to_string(),
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut log = BufReader::new(server.stderr.take().unwrap());
+    let mut line = String::new();
+    let port = loop {
+        line.clear();
+        assert!(log.read_line(&mut line).unwrap() > 0, "the server ended");
+        if let Some(addr) = line.trim().strip_prefix("coilpick serve: listening on ") {
+            break addr.rsplit(':').next().unwrap().to_owned();
+        }
+    };
+    let client = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/robots/coilpick_client.py"))
+        .args(["--port", &port])
+        .output()
+        .expect("python3 (scripts/setup.sh installs it)");
+    let _ = server.kill();
+    let _ = server.wait();
+    assert!(
+        client.status.success(),
+        "{}",
+        String::from_utf8_lossy(&client.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&client.stdout).unwrap();
+    assert_eq!(summary["end"], "box empty", "{summary}");
+    let (attempts, stirs, picked) = trial_figures(springs, seed);
+    assert_eq!(
+        summary["picks"].as_u64(),
+        Some(attempts as u64),
+        "{summary}"
+    );
+    assert_eq!(summary["pushes"].as_u64(), Some(stirs as u64), "{summary}");
+    assert_eq!(summary["held"].as_u64(), Some(picked as u64), "{summary}");
+}
