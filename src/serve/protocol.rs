@@ -221,13 +221,80 @@ pub fn printable(text: &str) -> String {
         .collect()
 }
 
-/// A robot pose as the protocol writes it: `x,y,z,a,b,c` (mm and degrees, two decimals).
-#[must_use]
-pub fn pose_field(p: &crate::robot::Pose) -> String {
-    format!(
-        "{:.2},{:.2},{:.2},{:.2},{:.2},{:.2}",
-        p.x_mm, p.y_mm, p.z_mm, p.a_deg, p.b_deg, p.c_deg
-    )
+/// How a pose's orientation is written for the robot brand the client is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PoseConvention {
+    /// Mitsubishi MELFA (and FANUC W,P,R, Yaskawa Rx,Ry,Rz): `x,y,z,a,b,c`, mm and degrees,
+    /// A, B, C about the fixed X, Y, Z axes (`R = Rz(c) Ry(b) Rx(a)`).
+    #[default]
+    Melfa,
+    /// KUKA: `x,y,z,a,b,c`, mm and degrees, A about Z, B about Y, C about X
+    /// (`R = Rz(a) Ry(b) Rx(c)`).
+    Kuka,
+    /// ABB RAPID: `x,y,z,q1,q2,q3,q4`, mm and a unit quaternion, q1 the scalar part.
+    Abb,
+    /// Universal Robots URScript: `x,y,z,rx,ry,rz`, metres and a rotation vector in radians.
+    Ur,
+}
+
+impl PoseConvention {
+    /// The convention named `name` (`melfa`, `fanuc`, `yaskawa`, `kuka`, `abb`, `ur`).
+    ///
+    /// # Errors
+    /// The names known, when `name` is none of them.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        match name.to_ascii_lowercase().as_str() {
+            "melfa" | "fanuc" | "yaskawa" => Ok(Self::Melfa),
+            "kuka" => Ok(Self::Kuka),
+            "abb" => Ok(Self::Abb),
+            "ur" => Ok(Self::Ur),
+            _ => Err(format!(
+                "`{name}` is not a pose convention (melfa, fanuc, yaskawa, kuka, abb, ur)"
+            )),
+        }
+    }
+
+    /// A robot pose (mm, and MELFA's A, B, C in degrees) as this convention writes it.
+    #[must_use]
+    pub fn field(self, p: &crate::robot::Pose) -> String {
+        let r = crate::pick::geometry::rotation_from_abc(p.a_deg, p.b_deg, p.c_deg);
+        match self {
+            Self::Melfa => format!(
+                "{:.2},{:.2},{:.2},{:.2},{:.2},{:.2}",
+                p.x_mm, p.y_mm, p.z_mm, p.a_deg, p.b_deg, p.c_deg
+            ),
+            // The same rotation; KUKA names the angle about Z first.
+            Self::Kuka => format!(
+                "{:.2},{:.2},{:.2},{:.2},{:.2},{:.2}",
+                p.x_mm, p.y_mm, p.z_mm, p.c_deg, p.b_deg, p.a_deg
+            ),
+            Self::Abb => {
+                let q = nalgebra::UnitQuaternion::from_rotation_matrix(&r);
+                // The sign that keeps the scalar part positive (both name one rotation).
+                let q = if q.w < 0.0 {
+                    -q.into_inner()
+                } else {
+                    q.into_inner()
+                };
+                format!(
+                    "{:.2},{:.2},{:.2},{:.6},{:.6},{:.6},{:.6}",
+                    p.x_mm, p.y_mm, p.z_mm, q.w, q.i, q.j, q.k
+                )
+            }
+            Self::Ur => {
+                let v = r.scaled_axis();
+                format!(
+                    "{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+                    p.x_mm / 1000.0,
+                    p.y_mm / 1000.0,
+                    p.z_mm / 1000.0,
+                    v.x,
+                    v.y,
+                    v.z
+                )
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -264,5 +331,40 @@ mod tests {
             assert!(e.text.contains(says), "{line:?}: {}", e.text);
         }
         assert!(Request::Status.read_only() && !Request::Trigger.read_only());
+    }
+
+    #[test]
+    fn every_convention_writes_the_same_rotation() {
+        use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+        let p = crate::robot::Pose::new(400.0, -20.0, 150.0, 170.0, -12.0, 35.0);
+        let melfa = Rotation3::from_euler_angles(
+            170f64.to_radians(),
+            -12f64.to_radians(),
+            35f64.to_radians(),
+        );
+        let nums = |c: PoseConvention| -> Vec<f64> {
+            c.field(&p).split(',').map(|v| v.parse().unwrap()).collect()
+        };
+        // KUKA: A about Z, B about Y, C about X: Rz(A) Ry(B) Rx(C).
+        let k = nums(PoseConvention::Kuka);
+        let kuka = Rotation3::from_axis_angle(&Vector3::z_axis(), k[3].to_radians())
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), k[4].to_radians())
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), k[5].to_radians());
+        assert!(kuka.angle_to(&melfa) < 1e-3);
+        // ABB: a unit quaternion, scalar first.
+        let a = nums(PoseConvention::Abb);
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(a[3], a[4], a[5], a[6]));
+        assert!(q.to_rotation_matrix().angle_to(&melfa) < 1e-5 && a[3] >= 0.0);
+        // UR: metres and a rotation vector.
+        let u = nums(PoseConvention::Ur);
+        assert!((u[0] - 0.4).abs() < 1e-9 && (u[2] - 0.15).abs() < 1e-9);
+        let ur = Rotation3::from_scaled_axis(Vector3::new(u[3], u[4], u[5]));
+        assert!(ur.angle_to(&melfa) < 1e-4);
+        assert_eq!(PoseConvention::parse("FANUC"), Ok(PoseConvention::Melfa));
+        assert!(
+            PoseConvention::parse("staubli")
+                .unwrap_err()
+                .contains("kuka")
+        );
     }
 }

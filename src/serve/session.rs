@@ -2,7 +2,8 @@
 //! remembers, the last trigger's observation and choice; one request at a time.
 
 use super::protocol::{
-    FAILED, OUT_OF_ORDER, PROTOCOL_VERSION, PickReport, Refusal, Request, UNAVAILABLE, pose_field,
+    FAILED, OUT_OF_ORDER, PROTOCOL_VERSION, PickReport, PoseConvention, Refusal, Request,
+    UNAVAILABLE,
 };
 use crate::calib::StereoRig;
 use crate::camera::source::PairSource;
@@ -67,6 +68,7 @@ pub struct Session {
     safety: Safety,
     memory: RunMemory,
     source: Source,
+    convention: PoseConvention,
     last: Option<Last>,
     next_id: u64,
     stirs: usize,
@@ -112,11 +114,19 @@ impl Session {
             safety,
             memory: RunMemory::default(),
             source,
+            convention: PoseConvention::default(),
             last: None,
             next_id: 1,
             stirs: 0,
             captures: 0,
         })
+    }
+
+    /// The same session writing poses in `convention` (the robot brand's).
+    #[must_use]
+    pub fn with_convention(mut self, convention: PoseConvention) -> Self {
+        self.convention = convention;
+        self
     }
 
     /// Runs `f` with the cycle's picker over this session's settings and memory.
@@ -283,9 +293,9 @@ impl Session {
                 Ok(format!(
                     "OK PICK id={id} grasp={} approach={} lift={} opening_mm={:.1} height_mm={:.1} \
                      theta_deg={:.1} confidence={:.2}",
-                    pose_field(grasp),
-                    pose_field(approach),
-                    pose_field(lift),
+                    self.convention.field(grasp),
+                    self.convention.field(approach),
+                    self.convention.field(lift),
                     plan.opening_mm,
                     height,
                     theta,
@@ -305,7 +315,7 @@ impl Session {
                         quoted(why)
                     ));
                 }
-                let path: Vec<String> = poses.iter().map(pose_field).collect();
+                let path: Vec<String> = poses.iter().map(|p| self.convention.field(p)).collect();
                 Ok(format!(
                     "OK PUSH id={id} kind={} path={} why=\"{}\"",
                     format!("{:?}", plan.kind).to_lowercase(),

@@ -38,6 +38,10 @@ pub struct ServeArgs {
     /// With --sim: cell file; default: the paper's cell.
     #[arg(long)]
     cell: Option<PathBuf>,
+    /// How poses are written: melfa (also fanuc, yaskawa: X,Y,Z fixed angles), kuka (A about
+    /// Z first), abb (quaternion), ur (metres and a rotation vector).
+    #[arg(long, default_value = "melfa", value_parser = coilpick::serve::protocol::PoseConvention::parse)]
+    convention: coilpick::serve::protocol::PoseConvention,
     /// A file whose first line is the token `CONTROL` must carry.
     #[arg(long, value_name = "FILE")]
     token_file: Option<PathBuf>,
@@ -83,7 +87,8 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     } else {
         anyhow::bail!("give a source: --folder DIR (recorded pairs) or --sim (the simulated cell)");
     };
-    let session = Session::new(&rig, params, cell.part_box.clone(), options, source)?;
+    let session = Session::new(&rig, params, cell.part_box.clone(), options, source)?
+        .with_convention(args.convention);
     let server = Server::start(&args.bind, session, token, |line| {
         eprintln!("coilpick serve: {line}");
     })
