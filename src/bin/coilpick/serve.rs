@@ -93,6 +93,13 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         eprintln!("coilpick serve: {line}");
     })
     .with_context(|| format!("cannot listen on {}", args.bind))?;
+    if !server.addr().ip().is_loopback() {
+        eprintln!(
+            "coilpick serve: warning: {} is reachable from the network; give the controlling \
+             client a token (--token-file) and keep the cell's network closed",
+            server.addr()
+        );
+    }
     // The one line a script waits for before it connects.
     eprintln!("coilpick serve: listening on {}", server.addr());
     server.wait();
