@@ -131,20 +131,27 @@ impl Session {
 
     /// Runs `f` with the cycle's picker over this session's settings and memory.
     fn with_picker<R>(&mut self, f: impl FnOnce(&mut Picker<'_>) -> R) -> R {
-        let setup = Setup {
+        let memory = std::mem::take(&mut self.memory);
+        let mut picker = Picker {
+            setup: self.setup(),
+            memory,
+        };
+        let out = f(&mut picker);
+        let memory = picker.memory;
+        self.memory = memory;
+        out
+    }
+
+    /// What the cycle's picker works with: the pipeline, the preset, the box, its frame and
+    /// the policy.
+    fn setup(&self) -> Setup<'_> {
+        Setup {
             pipeline: &self.pipeline,
             params: &self.params,
             part_box: &self.part_box,
             frame: self.frame,
             options: &self.options,
-        };
-        let mut picker = Picker {
-            setup,
-            memory: std::mem::take(&mut self.memory),
-        };
-        let out = f(&mut picker);
-        self.memory = picker.memory;
-        out
+        }
     }
 
     /// The reply to `request` (control and quitting are the connection's, not answered here).
@@ -209,16 +216,13 @@ impl Session {
             Source::Simulated { world: Some(w), .. } => {
                 let entry = |p: &StirPlan| w.entry_tip_mm(p);
                 let memory = std::mem::take(&mut self.memory);
-                let setup = Setup {
-                    pipeline: &self.pipeline,
-                    params: &self.params,
-                    part_box: &self.part_box,
-                    frame: self.frame,
-                    options: &self.options,
+                let picker = Picker {
+                    setup: self.setup(),
+                    memory,
                 };
-                let picker = Picker { setup, memory };
                 let choice = picker.choose(&seen, stirs, &entry);
-                self.memory = picker.memory;
+                let memory = picker.memory;
+                self.memory = memory;
                 choice
             }
             _ => self.with_picker(|p| p.choose(&seen, stirs, &|_| None)),
@@ -329,15 +333,8 @@ impl Session {
 
     /// The picker over this session's settings, for a look that changes nothing.
     fn with_picker_ref<R>(&self, f: impl FnOnce(&Picker<'_>) -> R) -> R {
-        let setup = Setup {
-            pipeline: &self.pipeline,
-            params: &self.params,
-            part_box: &self.part_box,
-            frame: self.frame,
-            options: &self.options,
-        };
         let picker = Picker {
-            setup,
+            setup: self.setup(),
             memory: self.memory.clone(),
         };
         f(&picker)
