@@ -72,7 +72,8 @@ fn folder_server(name: &str, token: Option<&str>) -> Server {
         TrialOptions::DEFAULT,
         Source::Pairs(Box::new(source)),
     )
-    .unwrap();
+    .unwrap()
+    .with_presets(Path::new(env!("CARGO_MANIFEST_DIR")).join("presets"));
     Server::start("127.0.0.1:0", session, token.map(str::to_owned), |_| {}).unwrap()
 }
 
@@ -91,6 +92,19 @@ fn one_client_controls_and_the_others_may_only_look() {
     assert!(b.ask("TRIGGER").starts_with("ERR 403"));
     assert!(b.ask("STATUS").starts_with("OK source="), "others may read");
     assert!(a.ask("NEXT").starts_with("ERR 409"), "NEXT before TRIGGER");
+    // Recipes by name, from the presets folder only.
+    assert!(b.ask("PRESET paper-spring").starts_with("ERR 403"));
+    assert_eq!(
+        a.ask("PRESET paper-spring-sim-weighted"),
+        "OK preset=paper-spring-sim-weighted"
+    );
+    assert!(a.ask("STATUS").contains("preset=paper-spring-sim-weighted"));
+    let missing = a.ask("PRESET no-such-spring");
+    assert!(
+        missing.starts_with("ERR 500") && missing.contains("no-such-spring.json"),
+        "{missing}"
+    );
+    assert!(a.ask("PRESET ../../etc/passwd").starts_with("ERR 400"));
     let t = a.ask("TRIGGER");
     assert!(t.starts_with("OK id=1 detected="), "{t}");
     // The paper's rig has no robot_from_camera: no pose is given in an unknown frame.

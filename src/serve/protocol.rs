@@ -83,6 +83,11 @@ pub enum Request {
         /// The result the move was given for.
         id: u64,
     },
+    /// Switch to the preset (recipe) `name` of the server's presets folder.
+    Preset {
+        /// The preset's file stem.
+        name: String,
+    },
     /// Close the connection.
     Quit,
 }
@@ -192,6 +197,27 @@ impl Request {
             "EXECUTE" => {
                 want(1)?;
                 Ok(Self::Execute { id: id(args[0])? })
+            }
+            "PRESET" => {
+                want(1)?;
+                let name = args[0];
+                let fine = !name.is_empty()
+                    && name.len() <= 64
+                    && name
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+                if !fine {
+                    return Err(Refusal::new(
+                        BAD_REQUEST,
+                        format!(
+                            "`{}` is not a preset name (letters, digits, - and _)",
+                            printable(name)
+                        ),
+                    ));
+                }
+                Ok(Self::Preset {
+                    name: name.to_owned(),
+                })
             }
             "QUIT" => want(0).map(|()| Self::Quit),
             _ => Err(Refusal::new(
@@ -324,6 +350,7 @@ mod tests {
             ("RESULT x held", "not a result id"),
             ("RESULT 1 maybe", "not a result"),
             ("NEXT now", "takes 0"),
+            ("PRESET ../../etc/passwd", "not a preset name"),
             ("\u{7}\u{1b}[2J", "unknown command `??[2J`"),
         ] {
             let e = Request::parse(line).unwrap_err();

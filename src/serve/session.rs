@@ -59,6 +59,8 @@ pub enum SessionError {
 
 /// The server's state between requests.
 pub struct Session {
+    rig: StereoRig,
+    presets_dir: Option<std::path::PathBuf>,
     pipeline: Pipeline,
     params: Params,
     part_box: PartBox,
@@ -105,6 +107,8 @@ impl Session {
         );
         let safety = CellArm::safety_around(&part_box, &offset);
         Ok(Self {
+            rig: rig.clone(),
+            presets_dir: None,
             pipeline,
             params,
             part_box,
@@ -127,6 +131,39 @@ impl Session {
     pub fn with_convention(mut self, convention: PoseConvention) -> Self {
         self.convention = convention;
         self
+    }
+
+    /// The same session taking `PRESET name` from `dir/name.json`.
+    #[must_use]
+    pub fn with_presets(mut self, dir: std::path::PathBuf) -> Self {
+        self.presets_dir = Some(dir);
+        self
+    }
+
+    /// `PRESET name`: detects and picks with `dir/name.json` from now on; what the run
+    /// remembered (another spring type's places) is forgotten.
+    fn preset(&mut self, name: &str) -> Result<String, Refusal> {
+        if self.last.as_ref().is_some_and(|l| !l.reported) {
+            return Err(Refusal::new(
+                OUT_OF_ORDER,
+                "report the last move's RESULT before changing the preset",
+            ));
+        }
+        let dir = self
+            .presets_dir
+            .as_ref()
+            .ok_or_else(|| Refusal::new(UNAVAILABLE, "no presets folder (serve --presets DIR)"))?;
+        let path = dir.join(format!("{name}.json"));
+        let params =
+            Params::load(&path).map_err(|e| Refusal::new(FAILED, quoted(&e.to_string())))?;
+        let pipeline = Pipeline::new(&self.rig, params.vision.clone())
+            .map_err(|e| Refusal::new(FAILED, format!("{}: {}", path.display(), e)))?;
+        self.params = params;
+        self.pipeline = pipeline;
+        self.memory = RunMemory::default();
+        self.last = None;
+        self.stirs = 0;
+        Ok(format!("OK preset={}", self.params.name.replace(' ', "_")))
     }
 
     /// Runs `f` with the cycle's picker over this session's settings and memory.
@@ -169,6 +206,7 @@ impl Session {
             Request::Next => self.next(),
             Request::Result { id, report } => self.result(*id, *report),
             Request::Execute { id } => self.execute(*id),
+            Request::Preset { name } => self.preset(name),
             Request::Control { .. } | Request::Release | Request::Quit => Ok("OK".to_owned()),
         }
     }

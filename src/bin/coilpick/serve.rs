@@ -42,6 +42,9 @@ pub struct ServeArgs {
     /// Z first), abb (quaternion), ur (metres and a rotation vector).
     #[arg(long, default_value = "melfa", value_parser = coilpick::serve::protocol::PoseConvention::parse)]
     convention: coilpick::serve::protocol::PoseConvention,
+    /// The folder `PRESET name` takes `name.json` from.
+    #[arg(long, value_name = "DIR", default_value = "presets")]
+    presets: PathBuf,
     /// A file whose first line is the token `CONTROL` must carry.
     #[arg(long, value_name = "FILE")]
     token_file: Option<PathBuf>,
@@ -88,7 +91,8 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         anyhow::bail!("give a source: --folder DIR (recorded pairs) or --sim (the simulated cell)");
     };
     let session = Session::new(&rig, params, cell.part_box.clone(), options, source)?
-        .with_convention(args.convention);
+        .with_convention(args.convention)
+        .with_presets(args.presets.clone());
     let server = Server::start(&args.bind, session, token, |line| {
         eprintln!("coilpick serve: {line}");
     })
