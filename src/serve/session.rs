@@ -166,7 +166,7 @@ impl Session {
         Ok(format!("OK preset={}", self.params.name.replace(' ', "_")))
     }
 
-    /// Runs `f` with the cycle's picker over this session's settings and memory.
+    /// Runs `f` with the cycle's picker over the server's settings and memory.
     fn with_picker<R>(&mut self, f: impl FnOnce(&mut Picker<'_>) -> R) -> R {
         let memory = std::mem::take(&mut self.memory);
         let mut picker = Picker {
@@ -369,7 +369,7 @@ impl Session {
         }
     }
 
-    /// The picker over this session's settings, for a look that changes nothing.
+    /// The picker over the server's settings, for a look that changes nothing.
     fn with_picker_ref<R>(&self, f: impl FnOnce(&Picker<'_>) -> R) -> R {
         let picker = Picker {
             setup: self.setup(),

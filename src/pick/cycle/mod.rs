@@ -233,19 +233,7 @@ impl<'a, W: PickWorld> Run<'a, W> {
         let seen = self.observe(shot)?;
         self.last_targets = seen.targets.clone();
         let t = Instant::now();
-        let ranking = self.picker.rank(&seen);
-        let too_many_failures = self.picker.memory.consecutive_failures
-            >= self.picker.setup.options.max_consecutive_failures;
-        let planned = if too_many_failures {
-            Planned {
-                chosen: None,
-                blocked: 0,
-                blockers: BTreeMap::new(),
-                blocked_by: Vec::new(),
-            }
-        } else {
-            self.picker.plan(&seen, &ranking)
-        };
+        let (ranking, planned, too_many_failures) = self.picker.rank_and_plan(&seen);
         let plan_s = t.elapsed().as_secs_f64();
         let times = CycleTimes {
             render_s: seen.capture_s,
@@ -297,10 +285,7 @@ impl<'a, W: PickWorld> Run<'a, W> {
 
     /// Keeps the record of a push, and forgets the failed places and felt steel it reached.
     fn pushed(&mut self, record: StirRecord) -> CycleStep {
-        let spec = &self.picker.setup.params.vision.spring;
-        let reach_mm = 0.5 * spec.free_length_mm
-            + 0.5 * spec.outer_diameter_mm
-            + 0.5 * self.picker.setup.params.gripper.finger_width_mm;
+        let reach_mm = self.picker.push_reach_mm();
         self.picker.memory.pushed(&record.plan, reach_mm);
         self.stirs.push(record);
         CycleStep::Pushed(self.stirs.len() - 1)

@@ -467,18 +467,7 @@ impl Picker<'_> {
     #[must_use]
     pub fn choose(&self, seen: &Observation, stirs: usize, entry: EntryProbe<'_>) -> Choice {
         let o = self.setup.options;
-        let ranking = self.rank(seen);
-        let too_many_failures = self.memory.consecutive_failures >= o.max_consecutive_failures;
-        let planned = if too_many_failures {
-            Planned {
-                chosen: None,
-                blocked: 0,
-                blockers: BTreeMap::new(),
-                blocked_by: Vec::new(),
-            }
-        } else {
-            self.plan(seen, &ranking)
-        };
+        let (ranking, planned, too_many_failures) = self.rank_and_plan(seen);
         if let Some((plan, model)) = planned.chosen.clone() {
             let confidence = ranking.confidences.get(plan.target).copied().unwrap_or(1.0);
             return Choice::Pick {
@@ -557,10 +546,35 @@ impl Picker<'_> {
             Some(center) => self.memory.nudged.push(center),
             None => self.memory.stirred(plan),
         }
+        self.memory.pushed(plan, self.push_reach_mm());
+    }
+
+    /// How far from a push's path the places it reached lie, mm: half a spring's length and
+    /// diameter and half a finger's width (what it remembered there is forgotten).
+    pub(super) fn push_reach_mm(&self) -> f64 {
         let spec = &self.setup.params.vision.spring;
-        let reach_mm = 0.5 * spec.free_length_mm
+        0.5 * spec.free_length_mm
             + 0.5 * spec.outer_diameter_mm
-            + 0.5 * self.setup.params.gripper.finger_width_mm;
-        self.memory.pushed(plan, reach_mm);
+            + 0.5 * self.setup.params.gripper.finger_width_mm
+    }
+
+    /// The pick order of `seen` and the first plannable detection in it, planning nothing
+    /// after [`crate::pick::options::TrialOptions::max_consecutive_failures`] failed picks in
+    /// a row (the third value says so).
+    pub(super) fn rank_and_plan(&self, seen: &Observation) -> (Ranking, Planned, bool) {
+        let ranking = self.rank(seen);
+        let too_many_failures =
+            self.memory.consecutive_failures >= self.setup.options.max_consecutive_failures;
+        let planned = if too_many_failures {
+            Planned {
+                chosen: None,
+                blocked: 0,
+                blockers: BTreeMap::new(),
+                blocked_by: Vec::new(),
+            }
+        } else {
+            self.plan(seen, &ranking)
+        };
+        (ranking, planned, too_many_failures)
     }
 }
