@@ -7,10 +7,14 @@ set -euo pipefail
 # that GUI tests render on the CPU and the GUI runs under Xvfb, and Python 3 with venv for the
 # example clients the vision server is tested with (the line-protocol client uses the standard
 # library; the Modbus client pymodbus, installed into .venv from docs/robots/requirements.txt).
+# Aravis 0.8 for the GenICam cameras (its .pc file needs libusb's, which the package does not
+# pull in; its GStreamer element `aravissrc` needs the base plugins for OpenCV's appsink), and
+# iproute2 and util-linux (`ip`, `unshare`) for the camera tests' private network namespace.
 packages=(
   pkg-config libopencv-dev clang libclang-dev
   libegl-mesa0 libgl1-mesa-dri mesa-vulkan-drivers libegl1 libxkbcommon-x11-0 xvfb
   python3 python3-venv
+  libaravis-dev libusb-1.0-0-dev gstreamer1.0-plugins-base iproute2 util-linux
 )
 
 if ! command -v cargo >/dev/null 2>&1; then

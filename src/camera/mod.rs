@@ -1,7 +1,10 @@
 //! Image sources: stereo pairs from files and folders, loaded as 8-bit grayscale with every
-//! conversion reported and every failure naming the file; live cameras in [`live`].
+//! conversion reported and every failure naming the file; live cameras through OpenCV in
+//! [`live`] and GenICam cameras through Aravis in `genicam` (the `genicam` feature).
 
 pub mod folder;
+#[cfg(feature = "genicam")]
+pub mod genicam;
 pub mod live;
 pub mod source;
 

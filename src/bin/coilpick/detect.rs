@@ -6,17 +6,25 @@ use crate::setup::{RigArgs, load_rig_and_params};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use coilpick::vision::{Detections, Pipeline, PipelineOutput};
+use image::GrayImage;
 use std::path::{Path, PathBuf};
 
 /// `coilpick detect`.
 #[derive(Args)]
 pub struct DetectArgs {
-    /// Left image.
+    /// Left image (with --live: the left camera's serial, GenICam id or IP address).
     #[arg(long)]
-    left: PathBuf,
-    /// Right image.
+    left: Option<String>,
+    /// Right image (with --live: the right camera's serial, GenICam id or IP address).
     #[arg(long)]
-    right: PathBuf,
+    right: Option<String>,
+    /// Capture the pair from two GenICam cameras instead of reading files.
+    #[cfg(feature = "genicam")]
+    #[arg(long)]
+    live: bool,
+    #[cfg(feature = "genicam")]
+    #[command(flatten, next_help_heading = "Live cameras (with --live)")]
+    camera: crate::cameras::CameraArgs,
     #[command(flatten)]
     rig: RigArgs,
     /// Also write both images side by side with the results drawn.
@@ -28,16 +36,32 @@ pub struct DetectArgs {
 }
 
 fn run_detection(left: &Path, right: &Path, rig_args: &RigArgs) -> Result<PipelineOutput> {
-    let (rig, params) = load_rig_and_params(rig_args)?;
     let (l, r) = coilpick::camera::load_pair(left, right)?;
     for note in l.conversions.iter().chain(&r.conversions) {
         eprintln!("coilpick: note: {note}");
     }
+    detect_pair(&l.image, &r.image, rig_args)
+        .with_context(|| format!("{} / {}", left.display(), right.display()))
+}
+
+fn detect_pair(left: &GrayImage, right: &GrayImage, rig_args: &RigArgs) -> Result<PipelineOutput> {
+    let (rig, params) = load_rig_and_params(rig_args)?;
     let pipeline = Pipeline::new(&rig, params.vision)?;
-    let output = pipeline
-        .run_full(&l.image, &r.image)
-        .with_context(|| format!("{} / {}", left.display(), right.display()))?;
-    Ok(output)
+    Ok(pipeline.run_full(left, right)?)
+}
+
+/// The pair `detect` works on: captured live, or the two files.
+fn detect_args_output(args: &DetectArgs) -> Result<PipelineOutput> {
+    #[cfg(feature = "genicam")]
+    if args.live {
+        let (l, r) =
+            crate::cameras::capture_one(args.left.as_deref(), args.right.as_deref(), &args.camera)?;
+        return detect_pair(&l, &r, &args.rig).context("the live pair");
+    }
+    let (Some(left), Some(right)) = (&args.left, &args.right) else {
+        bail!("give the pair: --left L.png --right R.png (or --live with two cameras)");
+    };
+    run_detection(Path::new(left), Path::new(right), &args.rig)
 }
 
 fn write_overlay(output: &PipelineOutput, path: &Path) -> Result<()> {
@@ -49,7 +73,7 @@ fn write_overlay(output: &PipelineOutput, path: &Path) -> Result<()> {
 
 /// Runs `coilpick detect`.
 pub fn run(args: &DetectArgs) -> Result<()> {
-    let output = run_detection(&args.left, &args.right, &args.rig)?;
+    let output = detect_args_output(args)?;
     if let Some(path) = &args.overlay {
         write_overlay(&output, path)?;
     }

@@ -6,6 +6,8 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod calib;
+#[cfg(feature = "genicam")]
+mod cameras;
 mod detect;
 mod eval;
 mod fit;
@@ -54,6 +56,12 @@ enum Command {
     RobotEmu(robot::RobotEmuArgs),
     /// Serve detections and picks to a robot program over a TCP line protocol.
     Serve(serve::ServeArgs),
+    /// List the GenICam cameras (GigE Vision, USB3 Vision) reachable now.
+    #[cfg(feature = "genicam")]
+    Cameras(cameras::CamerasArgs),
+    /// Capture triggered pairs from two GenICam cameras into a folder of leftNN/rightNN images.
+    #[cfg(feature = "genicam")]
+    Capture(cameras::CaptureArgs),
     /// Write the built-in calibration and preset (the paper's) to files, to start editing from.
     Defaults(calib::DefaultsArgs),
 }
@@ -116,6 +124,10 @@ fn main() -> ExitCode {
         Some(Command::RobotEmu(args)) => robot::run(args),
         Some(Command::Serve(args)) => serve::run(args),
         Some(Command::Defaults(args)) => calib::write_defaults(args),
+        #[cfg(feature = "genicam")]
+        Some(Command::Cameras(args)) => cameras::list(args),
+        #[cfg(feature = "genicam")]
+        Some(Command::Capture(args)) => cameras::capture(args),
         #[cfg(feature = "gui")]
         None => workbench(&gui::GuiArgs::default()),
         #[cfg(not(feature = "gui"))]

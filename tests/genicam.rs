@@ -1,0 +1,342 @@
+//! GenICam cameras end to end: two GigE Vision cameras (`coilpick-fake-camera`, libaravis'
+//! fake camera serving the bundled rendered pile pair, left to one and right to the other) in a
+//! network namespace of their own, so no discovery broadcast leaves the machine. The test runs
+//! itself again inside `unshare -n` (or `unshare -rn` without root); only where neither can make
+//! a namespace does it say so and skip.
+#![cfg(feature = "genicam")]
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use coilpick::camera::genicam::{
+    self, GenicamError, GenicamStereo, PixelFormatChoice, Roi, Side, StereoCameraSettings,
+};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Set in the environment of the run inside the namespace.
+const INSIDE: &str = "COILPICK_GENICAM_NETNS";
+const TEST: &str = "genicam_cameras_in_a_network_namespace";
+
+fn sample(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/sample")
+        .join(name)
+}
+
+/// A running `coilpick-fake-camera`; killed when dropped.
+struct FakeCamera {
+    child: Child,
+}
+
+impl FakeCamera {
+    fn start(address: &str, serial: &str, image: &Path) -> Self {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_coilpick-fake-camera"))
+            .args(["--address", address, "--serial", serial, "--image"])
+            .arg(image)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        assert!(line.contains("serving"), "fake camera {serial}: {line}");
+        Self { child }
+    }
+
+    fn kill(mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for FakeCamera {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn gray(path: &Path) -> image::GrayImage {
+    coilpick::camera::load_gray(path).unwrap().image
+}
+
+fn coilpick(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_coilpick"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ip(args: &[&str]) {
+    let st = Command::new("ip").args(args).status().unwrap();
+    assert!(st.success(), "ip {args:?}");
+}
+
+#[test]
+fn genicam_cameras_in_a_network_namespace() {
+    if std::env::var_os(INSIDE).is_some() {
+        inside_the_namespace();
+        return;
+    }
+    let works = |flag: &str| {
+        Command::new("unshare")
+            .args([flag, "true"])
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    let Some(flag) = ["-n", "-rn"].into_iter().find(|f| works(f)) else {
+        eprintln!(
+            "SKIPPED {TEST}: `unshare -n` and `unshare -rn` cannot make a network namespace here \
+             (no root, no user namespaces); the GenICam cameras are not tested on this machine"
+        );
+        return;
+    };
+    let out = Command::new("unshare")
+        .arg(flag)
+        .arg(std::env::current_exe().unwrap())
+        .args(["--exact", TEST, "--nocapture", "--test-threads=1"])
+        .env(INSIDE, "1")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{text}");
+    assert!(out.status.success() && text.contains("1 passed"), "{text}");
+}
+
+fn inside_the_namespace() {
+    ip(&["link", "set", "lo", "up"]);
+    ip(&["addr", "add", "127.0.0.2/8", "dev", "lo"]);
+    let (left_png, right_png) = (sample("left.png"), sample("right.png"));
+    let (want_l, want_r) = (gray(&left_png), gray(&right_png));
+    let left_cam = FakeCamera::start("127.0.0.1", "LEFT1", &left_png);
+    let right_cam = FakeCamera::start("127.0.0.2", "RIGHT1", &right_png);
+
+    // Discovery finds both, with their addresses.
+    let found = genicam::discover();
+    for (serial, address) in [("LEFT1", "127.0.0.1"), ("RIGHT1", "127.0.0.2")] {
+        assert!(
+            found
+                .iter()
+                .any(|d| d.serial == serial && d.address == address),
+            "{serial} at {address} not in {found:?}"
+        );
+    }
+
+    // Triggered pairs arrive whole and intact, by serial and by address.
+    let mut settings = StereoCameraSettings::new("LEFT1", "127.0.0.2");
+    settings.max_skew_ms = 1000.0;
+    let mut cams = GenicamStereo::open(settings.clone()).unwrap();
+    for _ in 0..3 {
+        let f = cams.capture().unwrap();
+        assert!(
+            f.left == want_l && f.right == want_r,
+            "pixels changed on the way"
+        );
+        assert!(f.skew_ms < 1000.0);
+    }
+    let st = cams.stats().clone();
+    assert_eq!(
+        (st.pairs, st.incomplete_frames, st.reconnects),
+        (3, 0, 0),
+        "{st:?}"
+    );
+
+    // Exposure outside the camera's limits is refused, naming the feature.
+    let (_, max_us) = cams
+        .camera(Side::Left)
+        .unwrap()
+        .exposure_bounds_us()
+        .unwrap();
+    let msg = cams
+        .set_exposure_us(Side::Left, max_us * 2.0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("left camera") && msg.contains("ExposureTime"),
+        "{msg}"
+    );
+    cams.set_exposure_us(Side::Left, max_us.min(5000.0))
+        .unwrap();
+
+    // A camera that disappears is named, not waited on for ever; it is opened again once back.
+    right_cam.kill();
+    let t = Instant::now();
+    let e = cams.capture().unwrap_err();
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+    let msg = e.to_string();
+    assert!(
+        msg.contains("right camera") && msg.contains("127.0.0.2"),
+        "{msg}"
+    );
+    let log = cams.take_log().join("\n");
+    assert!(log.contains("right camera"), "{log}");
+    let right_cam = FakeCamera::start("127.0.0.2", "RIGHT1", &right_png);
+    let f = cams.capture().unwrap();
+    assert!(f.left == want_l && f.right == want_r);
+    assert_eq!(cams.stats().reconnects, 1);
+    assert!(cams.take_log().join("\n").contains("reconnected"));
+    drop(cams);
+
+    // A 16-bit format arrives as the same 8-bit values, the conversion named; a format the
+    // camera does not have is refused with the ones it has.
+    let mut s = settings.clone();
+    s.left.pixel_format = Some(PixelFormatChoice::Mono16);
+    let mut cams = GenicamStereo::open(s.clone()).unwrap();
+    let described = cams.camera(Side::Left).unwrap().describe();
+    assert!(described.contains("Mono16 scaled to 8 bits"), "{described}");
+    assert!(
+        cams.capture().unwrap().left == want_l,
+        "Mono16 pixels differ"
+    );
+    drop(cams);
+    s.left.pixel_format = Some(PixelFormatChoice::Mono12);
+    let msg = GenicamStereo::open(s).unwrap_err().to_string();
+    assert!(
+        msg.contains("Mono12 is not offered") && msg.contains("Mono8"),
+        "{msg}"
+    );
+
+    // A pair further apart than the limit is refused, taken again, and counted.
+    let mut tight = settings.clone();
+    tight.max_skew_ms = 1e-6;
+    let mut cams = GenicamStereo::open(tight).unwrap();
+    let e = cams.capture().unwrap_err();
+    assert!(matches!(e, GenicamError::Skew { .. }), "{e}");
+    assert_eq!(
+        cams.stats().refused_skew,
+        u64::from(genicam::stereo::SKEW_TRIES)
+    );
+    drop(cams);
+
+    // A region the sensor does not have is refused, naming it.
+    let mut big = settings.clone();
+    big.right.roi = Some(Roi {
+        x_px: 0,
+        y_px: 0,
+        width_px: 4000,
+        height_px: 964,
+    });
+    let msg = GenicamStereo::open(big).unwrap_err().to_string();
+    assert!(
+        msg.contains("right camera") && msg.contains("Region"),
+        "{msg}"
+    );
+
+    // A bad serial is named, with what was found.
+    let msg = GenicamStereo::open(StereoCameraSettings::new("LEFT1", "NOPE"))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("NOPE") && msg.contains("RIGHT1"), "{msg}");
+
+    cli(&want_l, &want_r);
+    drop((left_cam, right_cam));
+    gstreamer(&left_png, &right_png, &want_l, &want_r);
+}
+
+/// The other route to a GenICam camera: libaravis' `aravissrc` GStreamer element as the
+/// pipeline of an OpenCV camera (free-running only: its 0.8 element has no software trigger).
+fn gstreamer(left_png: &Path, right_png: &Path, want_l: &image::GrayImage, want_r: &image::GrayImage) {
+    ip(&["addr", "add", "127.0.0.3/8", "dev", "lo"]);
+    ip(&["addr", "add", "127.0.0.4/8", "dev", "lo"]);
+    let _l = FakeCamera::start("127.0.0.3", "GSTL", left_png);
+    let _r = FakeCamera::start("127.0.0.4", "GSTR", right_png);
+    let pipeline = |address: &str| {
+        coilpick::camera::live::CameraSpec(format!(
+            "aravissrc camera-name={address} ! video/x-raw,format=GRAY8 ! appsink"
+        ))
+    };
+    let mut cap =
+        coilpick::camera::live::StereoCapture::open(pipeline("127.0.0.3"), pipeline("127.0.0.4"))
+            .unwrap();
+    let (l, r) = cap.grab().unwrap();
+    assert!(l == *want_l && r == *want_r, "aravissrc pixels differ");
+}
+
+/// The command line: `cameras` lists both, `capture` writes the pairs intact, and `detect
+/// --live` finds what `detect` finds in the files.
+fn cli(want_l: &image::GrayImage, want_r: &image::GrayImage) {
+    let out = coilpick(&["cameras"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{out:?}");
+    assert!(
+        text.contains("LEFT1") && text.contains("127.0.0.2"),
+        "{text}"
+    );
+
+    let dir = std::env::temp_dir().join(format!("coilpick-genicam-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let skew = ["--max-skew-ms", "1000"];
+    let out = coilpick(
+        &[
+            &[
+                "capture", "--left", "LEFT1", "--right", "RIGHT1", "--out", d, "--count", "2",
+            ][..],
+            &skew,
+        ]
+        .concat(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let pairs = coilpick::camera::pairs_in_folder(&dir).unwrap();
+    assert_eq!(pairs.len(), 2);
+    for p in &pairs {
+        assert!(gray(&p.left) == *want_l && gray(&p.right) == *want_r);
+    }
+
+    let live = coilpick(
+        &[
+            &[
+                "detect",
+                "--live",
+                "--left",
+                "LEFT1",
+                "--right",
+                "RIGHT1",
+                "--compact",
+            ][..],
+            &skew,
+        ]
+        .concat(),
+    );
+    assert!(
+        live.status.success(),
+        "{}",
+        String::from_utf8_lossy(&live.stderr)
+    );
+    let files = coilpick(&[
+        "detect",
+        "--left",
+        sample("left.png").to_str().unwrap(),
+        "--right",
+        sample("right.png").to_str().unwrap(),
+        "--compact",
+    ]);
+    let springs = |o: &std::process::Output| {
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["springs"].clone()
+    };
+    let live_springs = springs(&live);
+    assert!(
+        live_springs.as_array().is_some_and(|a| a.len() > 10),
+        "{live_springs}"
+    );
+    assert_eq!(live_springs, springs(&files));
+
+    let bad = coilpick(&["capture", "--left", "LEFT1", "--right", "NOPE", "--out", d]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("right camera `NOPE`: no such device"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
