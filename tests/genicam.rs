@@ -6,6 +6,8 @@
 #![cfg(feature = "genicam")]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod workbench_support;
+
 use coilpick::camera::genicam::{
     self, GenicamError, GenicamStereo, PixelFormatChoice, Roi, Side, StereoCameraSettings,
 };
@@ -237,13 +239,19 @@ fn inside_the_namespace() {
     assert!(msg.contains("NOPE") && msg.contains("RIGHT1"), "{msg}");
 
     cli(&want_l, &want_r);
+    workbench(&want_l);
     drop((left_cam, right_cam));
     gstreamer(&left_png, &right_png, &want_l, &want_r);
 }
 
 /// The other route to a GenICam camera: libaravis' `aravissrc` GStreamer element as the
 /// pipeline of an OpenCV camera (free-running only: its 0.8 element has no software trigger).
-fn gstreamer(left_png: &Path, right_png: &Path, want_l: &image::GrayImage, want_r: &image::GrayImage) {
+fn gstreamer(
+    left_png: &Path,
+    right_png: &Path,
+    want_l: &image::GrayImage,
+    want_r: &image::GrayImage,
+) {
     ip(&["addr", "add", "127.0.0.3/8", "dev", "lo"]);
     ip(&["addr", "add", "127.0.0.4/8", "dev", "lo"]);
     let _l = FakeCamera::start("127.0.0.3", "GSTL", left_png);
@@ -338,5 +346,79 @@ fn cli(want_l: &image::GrayImage, want_r: &image::GrayImage) {
     assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("right camera `NOPE`: no such device"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The workbench's cameras window: discover, open, capture a pair into the workbench (detected
+/// there), record pairs into a folder, with the figures shown.
+fn workbench(want_l: &image::GrayImage) {
+    use egui_kittest::kittest::Queryable;
+    use workbench_support::{harness, sample_startup, settle};
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    h.state_mut().open_cameras_window();
+    let wait =
+        |h: &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>,
+         what: &str,
+         done: &dyn Fn(&coilpick::gui::cameras_window::CamerasPanel) -> bool| {
+            let start = Instant::now();
+            loop {
+                h.step();
+                if done(h.state_mut().cameras_mut()) {
+                    break;
+                }
+                assert!(
+                    start.elapsed() < Duration::from_secs(30),
+                    "never {what}: {:?}",
+                    h.state_mut().cameras_mut().log()
+                );
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        };
+    wait(&mut h, "discovered", &|p| {
+        p.log()
+            .iter()
+            .any(|l| l.contains("discovery: found") && l.contains("RIGHT1"))
+    });
+    let panel = h.state_mut().cameras_mut();
+    panel.settings.left.device = "LEFT1".to_owned();
+    panel.settings.right.device = "RIGHT1".to_owned();
+    panel.settings.max_skew_ms = 1000.0;
+    h.step();
+    h.get_by_label("Open cameras").click();
+    wait(&mut h, "opened", &|p| p.limits().is_some());
+    h.state_mut().cameras_mut().capture();
+    wait(&mut h, "captured", &|p| p.last_pair().is_some());
+    settle(&mut h);
+    let label = h.state().frame_label().unwrap().to_owned();
+    assert!(label.contains("GenICam LEFT1 / RIGHT1"), "{label}");
+    let pair = h.state_mut().cameras_mut().last_pair().unwrap().clone();
+    let (n, _) = coilpick::camera::genicam::saturation(want_l);
+    let total = f64::from(want_l.width() * want_l.height());
+    assert!((pair.saturated[0] - n as f64 / total).abs() < 1e-12);
+    assert_eq!(
+        pair.histogram[0].iter().sum::<u64>(),
+        u64::from(want_l.width() * want_l.height())
+    );
+    assert!(
+        h.state()
+            .result()
+            .is_some_and(|r| r.detections.springs.len() > 10)
+    );
+
+    let dir = std::env::temp_dir().join(format!("coilpick-genicam-rec-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let panel = h.state_mut().cameras_mut();
+    panel.record_dir = dir.display().to_string();
+    panel.record();
+    wait(&mut h, "recorded", &|p| {
+        p.log().iter().any(|l| l.contains("recorded 10 pairs"))
+    });
+    assert_eq!(coilpick::camera::pairs_in_folder(&dir).unwrap().len(), 10);
+    if std::env::var_os("COILPICK_GENICAM_SCREENSHOT").is_some() {
+        h.run_steps(3);
+        let image = h.render().unwrap();
+        image.save("/tmp/genicam-window.png").unwrap();
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

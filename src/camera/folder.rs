@@ -241,3 +241,46 @@ pub fn pairs_in_folder(dir: &Path) -> std::io::Result<Vec<PairPaths>> {
     }
     Ok(out)
 }
+
+/// The number the next pair written into `dir` gets: one more than the highest `NN` of a
+/// `leftNN.png` there, 1 in an empty or missing folder.
+#[must_use]
+pub fn next_pair_number(dir: &Path) -> u32 {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_prefix("left")?
+                .strip_suffix(".png")?
+                .parse::<u32>()
+                .ok()
+        })
+        .max()
+        .map_or(1, |n| n.saturating_add(1))
+}
+
+/// Writes a pair into `dir` as `leftNN.png` / `rightNN.png` (`number` with at least `digits`
+/// digits), each file whole; returns the two paths.
+///
+/// # Errors
+/// The operating system's error, with the file named.
+pub fn save_pair(
+    dir: &Path,
+    number: u32,
+    digits: usize,
+    left: &image::GrayImage,
+    right: &image::GrayImage,
+) -> Result<(PathBuf, PathBuf), String> {
+    let mut paths = Vec::with_capacity(2);
+    for (side, image) in [("left", left), ("right", right)] {
+        let path = dir.join(format!("{side}{number:0digits$}.png"));
+        crate::fsutil::write_image_atomically(&path, image)
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        paths.push(path);
+    }
+    let right = paths.pop().unwrap_or_default();
+    let left = paths.pop().unwrap_or_default();
+    Ok((left, right))
+}

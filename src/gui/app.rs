@@ -177,6 +177,9 @@ pub struct WorkbenchApp {
     picking: super::picking_panel::PickingPanel,
     /// The vision-server window.
     server: super::server_window::ServerPanel,
+    /// The GenICam cameras window.
+    #[cfg(feature = "genicam")]
+    cameras: super::cameras_window::CamerasPanel,
 }
 
 impl std::fmt::Debug for WorkbenchApp {
@@ -262,6 +265,8 @@ impl WorkbenchApp {
             plan_awaited: None,
             picking: super::picking_panel::PickingPanel::default(),
             server: super::server_window::ServerPanel::default(),
+            #[cfg(feature = "genicam")]
+            cameras: super::cameras_window::CamerasPanel::default(),
         };
         app.open_start_source(ctx, startup.source);
         if let Some(addr) = &startup.attach {
@@ -343,6 +348,18 @@ impl WorkbenchApp {
         &self.rig
     }
 
+    /// The GenICam cameras window's state.
+    #[cfg(feature = "genicam")]
+    pub fn cameras_mut(&mut self) -> &mut super::cameras_window::CamerasPanel {
+        &mut self.cameras
+    }
+
+    /// The label of the pair shown (where it came from).
+    #[must_use]
+    pub fn frame_label(&self) -> Option<&str> {
+        self.frame.as_deref().map(|f| f.label.as_str())
+    }
+
     /// The stereo-calibration window's state.
     pub fn calib_panel_mut(&mut self) -> &mut CalibPanel {
         &mut self.calib_panel
@@ -405,7 +422,16 @@ impl WorkbenchApp {
         self.poll_detection(ctx);
         self.poll_render();
         self.poll_live();
+        self.poll_genicam();
         self.poll_planning();
+    }
+
+    /// Whether GenICam pairs arrive on their own (live or recording).
+    fn cameras_streaming(&self) -> bool {
+        #[cfg(feature = "genicam")]
+        return self.cameras.streaming();
+        #[cfg(not(feature = "genicam"))]
+        false
     }
 
     /// Keeps the intervals between the last 60 frames (pauses of a second or more left out).
@@ -479,7 +505,7 @@ impl eframe::App for WorkbenchApp {
         self.handle_dropped_files(&ctx);
         self.history_input(&ctx);
         self.panels_ui(ui);
-        if self.busy() || self.live.worker.is_some() {
+        if self.busy() || self.live.worker.is_some() || self.cameras_streaming() {
             ctx.request_repaint_after(std::time::Duration::from_millis(50));
         }
         self.tool_windows(&ctx);

@@ -30,6 +30,12 @@ pub enum Ask {
     OpenRobotPoints,
     /// A new folder to record a picking session into.
     RecordFolder,
+    /// A camera file to load (JSON).
+    OpenCameraFile,
+    /// Where to save the camera settings (JSON).
+    SaveCameraFile,
+    /// The folder captured pairs are recorded into.
+    CaptureFolder,
 }
 
 /// Answers the workbench's questions for files.
@@ -94,6 +100,15 @@ impl FileDialogs for NativeDialogs {
                 .set_title("Save parallax samples")
                 .add_filter("samples", &["csv"])
                 .save_file(),
+            Ask::OpenCameraFile => d
+                .set_title("Load camera file")
+                .add_filter("camera file", &json)
+                .pick_file(),
+            Ask::SaveCameraFile => d
+                .set_title("Save camera file")
+                .add_filter("camera file", &json)
+                .save_file(),
+            Ask::CaptureFolder => d.set_title("Folder to record pairs into").pick_folder(),
         }?;
         self.last_dir = path.parent().map(PathBuf::from);
         Some(path)

@@ -3,8 +3,12 @@
 //! background thread. Only this module imports egui.
 
 pub mod app;
+#[cfg(feature = "genicam")]
+pub mod cameras_window;
 pub mod detail;
 pub mod dialogs;
+#[cfg(feature = "genicam")]
+pub mod genicam_worker;
 pub mod hit;
 pub mod panels;
 pub mod params_ui;

@@ -7,7 +7,7 @@ use clap::Args;
 use coilpick::camera::genicam::{
     self, GenicamStereo, PixelFormatChoice, StereoCameraSettings, TriggerChoice,
 };
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// `coilpick cameras`.
 #[derive(Args)]
@@ -137,23 +137,6 @@ pub struct CaptureArgs {
     save_camera_file: Option<PathBuf>,
 }
 
-/// The highest `NN` of a `leftNN.png` in `dir`, 0 when there is none.
-fn last_index(dir: &Path) -> u32 {
-    std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            name.strip_prefix("left")?
-                .strip_suffix(".png")?
-                .parse::<u32>()
-                .ok()
-        })
-        .max()
-        .unwrap_or(0)
-}
-
 /// Runs `coilpick capture`.
 pub fn capture(args: &CaptureArgs) -> Result<()> {
     if !(1..=100_000).contains(&args.count) {
@@ -168,7 +151,7 @@ pub fn capture(args: &CaptureArgs) -> Result<()> {
     for line in cams.take_log() {
         eprintln!("coilpick capture: {line}");
     }
-    let first = last_index(&args.out) + 1;
+    let first = coilpick::camera::folder::next_pair_number(&args.out);
     let digits = (first + args.count - 1).to_string().len().max(2);
     for k in 0..args.count {
         if k > 0 && args.interval_ms > 0 {
@@ -178,11 +161,8 @@ pub fn capture(args: &CaptureArgs) -> Result<()> {
             .capture()
             .with_context(|| format!("pair {} of {}", k + 1, args.count))?;
         let n = first + k;
-        for (side, image) in [("left", &frame.left), ("right", &frame.right)] {
-            let path = args.out.join(format!("{side}{n:0digits$}.png"));
-            coilpick::fsutil::write_image_atomically(&path, image)
-                .with_context(|| format!("{}: cannot write", path.display()))?;
-        }
+        coilpick::camera::folder::save_pair(&args.out, n, digits, &frame.left, &frame.right)
+            .map_err(anyhow::Error::msg)?;
         eprintln!(
             "coilpick capture: pair {n:0digits$}: {}x{}, skew {:.2} ms, frames {} / {}",
             frame.left.width(),

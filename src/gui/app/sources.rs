@@ -206,6 +206,17 @@ impl WorkbenchApp {
         }
     }
 
+    /// Takes the GenICam cameras' newest pair, when the last one has been detected.
+    pub(super) fn poll_genicam(&mut self) {
+        #[cfg(feature = "genicam")]
+        if let Some(frame) = self.cameras.poll() {
+            // A pair asked for (Capture pair) is always shown; live pairs keep up with detection.
+            if self.received >= self.requested || !self.cameras.streaming() {
+                self.set_frame(frame);
+            }
+        }
+    }
+
     /// Takes the cameras' newest pair, when the last one has been detected.
     pub(super) fn poll_live(&mut self) {
         let events = self

@@ -118,6 +118,21 @@ impl WorkbenchApp {
     /// The live cameras: their sources, start and stop, and the frame rate while they run.
     fn cameras_ui(&mut self, ui: &mut egui::Ui) {
         ui.menu_button("Cameras", |ui| {
+            #[cfg(feature = "genicam")]
+            {
+                if ui
+                    .button("GenICam cameras…")
+                    .on_hover_text(
+                        "GigE Vision and USB3 Vision: discover, exposure, trigger, record",
+                    )
+                    .clicked()
+                {
+                    self.open_cameras_window();
+                    ui.close();
+                }
+                ui.separator();
+                ui.label("or through OpenCV:");
+            }
             ui.label("device index, GStreamer pipeline or video file");
             ui.horizontal(|ui| {
                 ui.label("left");

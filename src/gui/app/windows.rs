@@ -45,6 +45,55 @@ impl WorkbenchApp {
         if self.server.open {
             self.server_window(ctx);
         }
+        #[cfg(feature = "genicam")]
+        if self.cameras.open {
+            self.cameras_window(ctx);
+        }
+    }
+
+    /// Opens the GenICam cameras window.
+    pub fn open_cameras_window(&mut self) {
+        #[cfg(feature = "genicam")]
+        {
+            self.cameras.open = true;
+            if !self.cameras.is_open() {
+                let ctx = self.ctx.clone();
+                self.cameras.start_discovery(move || ctx.request_repaint());
+            }
+        }
+    }
+
+    /// The GenICam cameras window and the files it asks for.
+    #[cfg(feature = "genicam")]
+    fn cameras_window(&mut self, ctx: &egui::Context) {
+        use crate::gui::cameras_window::{CamerasAction, cameras_window_ui};
+        match cameras_window_ui(ctx, &mut self.cameras) {
+            Some(CamerasAction::SaveCameraFile) => {
+                if let Some(path) = self.dialogs.ask(Ask::SaveCameraFile) {
+                    match self.cameras.settings.save(&path) {
+                        Ok(()) => self.info(format!("camera file saved: {}", path.display())),
+                        Err(e) => self.error(e.to_string()),
+                    }
+                }
+            }
+            Some(CamerasAction::LoadCameraFile) => {
+                if let Some(path) = self.dialogs.ask(Ask::OpenCameraFile) {
+                    match crate::camera::genicam::StereoCameraSettings::load(&path) {
+                        Ok(s) => {
+                            self.cameras.settings = s;
+                            self.info(format!("camera file loaded: {}", path.display()));
+                        }
+                        Err(e) => self.error(e.to_string()),
+                    }
+                }
+            }
+            Some(CamerasAction::PickRecordFolder) => {
+                if let Some(dir) = self.dialogs.ask(Ask::CaptureFolder) {
+                    self.cameras.record_dir = dir.display().to_string();
+                }
+            }
+            None => {}
+        }
     }
 
     /// Opens the vision-server window attached to the server at `addr` (its line protocol).

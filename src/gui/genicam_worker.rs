@@ -1,0 +1,299 @@
+//! The GenICam cameras' thread: it owns the [`GenicamStereo`], takes the Cameras window's
+//! commands (capture, live, exposure, gain, record) and sends back pairs with their skew,
+//! statistics and gray-level histograms. The UI thread never waits on a camera.
+
+use crate::camera::genicam::{
+    CaptureStats, GenicamStereo, Side, StereoCameraSettings, StereoFrame, saturation,
+};
+use crate::gui::worker::Frame;
+use image::GrayImage;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Bins of a gray-level histogram (8 levels each; the last holds 248-255).
+pub const HISTOGRAM_BINS: usize = 32;
+
+/// What the window asks the thread to do.
+#[derive(Debug, Clone)]
+pub enum CamCommand {
+    /// Take one pair.
+    Capture,
+    /// Take pairs continuously (true) or stop (false).
+    Live(bool),
+    /// Set one camera's exposure, µs.
+    Exposure(Side, f64),
+    /// Set one camera's gain.
+    Gain(Side, f64),
+    /// Take `count` pairs into `dir` (numbered after the pairs already there).
+    Record {
+        /// The folder.
+        dir: PathBuf,
+        /// How many pairs.
+        count: u32,
+    },
+}
+
+/// One camera's limits and values, as opened.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CamLimits {
+    /// Exposure limits, µs, when the camera has exposure control.
+    pub exposure_bounds_us: Option<(f64, f64)>,
+    /// Gain limits, when the camera has gain control.
+    pub gain_bounds: Option<(f64, f64)>,
+    /// What the camera is (side, serial, model, format).
+    pub description: String,
+}
+
+/// A pair with what the window shows of it.
+#[derive(Debug, Clone)]
+pub struct CamPair {
+    /// The pair, for the workbench.
+    pub frame: Frame,
+    /// The capture's figures so far.
+    pub stats: CaptureStats,
+    /// Time between the two frames, ms.
+    pub skew_ms: f64,
+    /// Fraction of saturated pixels (255), left and right.
+    pub saturated: [f64; 2],
+    /// Gray-level histograms, left and right.
+    pub histogram: [[u64; HISTOGRAM_BINS]; 2],
+}
+
+/// What the thread sends back.
+#[derive(Debug, Clone)]
+pub enum CamEvent {
+    /// Both cameras are open.
+    Opened([CamLimits; 2]),
+    /// Opening failed; the thread has stopped.
+    OpenFailed(String),
+    /// A pair arrived.
+    Pair(Box<CamPair>),
+    /// A recorded pair was written (its number, how many of how many).
+    Recorded {
+        /// Pairs written so far.
+        done: u32,
+        /// Pairs asked for.
+        of: u32,
+        /// The left file.
+        left: PathBuf,
+    },
+    /// A line for the window's log (opened, lost, reconnected, refused).
+    Log(String),
+    /// A capture or a setting failed; the cameras stay open.
+    Failed(String),
+}
+
+/// The cameras' thread.
+pub struct GenicamWorker {
+    tx: Sender<CamCommand>,
+    rx: Receiver<CamEvent>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for GenicamWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GenicamWorker").finish_non_exhaustive()
+    }
+}
+
+impl GenicamWorker {
+    /// Opens the cameras of `settings` on a new thread; `wake` repaints the window on news.
+    #[must_use]
+    pub fn start(settings: StereoCameraSettings, wake: impl Fn() + Send + 'static) -> Self {
+        let (tx, commands) = channel();
+        let (events, rx) = channel();
+        let handle = std::thread::Builder::new()
+            .name("coilpick-genicam".to_owned())
+            .spawn(move || run(settings, &commands, &events, &wake))
+            .ok();
+        Self { tx, rx, handle }
+    }
+
+    /// Sends a command; false when the thread has stopped.
+    pub fn send(&self, command: CamCommand) -> bool {
+        self.tx.send(command).is_ok()
+    }
+
+    /// Everything that arrived since the last call, only the newest pair kept.
+    pub fn poll(&self) -> Vec<CamEvent> {
+        let mut pair = None;
+        let mut out = Vec::new();
+        while let Ok(ev) = self.rx.try_recv() {
+            match ev {
+                CamEvent::Pair(_) => pair = Some(ev),
+                other => out.push(other),
+            }
+        }
+        out.extend(pair);
+        out
+    }
+}
+
+impl Drop for GenicamWorker {
+    fn drop(&mut self) {
+        // Closing the command channel ends the thread after the capture under way (each is
+        // bounded by the frame timeout); the UI does not wait for it.
+        let (dead, _) = channel();
+        self.tx = dead;
+        drop(self.handle.take());
+    }
+}
+
+/// The thread's loop: commands when there are any, pairs while live.
+fn run(
+    settings: StereoCameraSettings,
+    commands: &Receiver<CamCommand>,
+    events: &Sender<CamEvent>,
+    wake: &dyn Fn(),
+) {
+    let send = |ev: CamEvent| {
+        let ok = events.send(ev).is_ok();
+        wake();
+        ok
+    };
+    let mut cams = match GenicamStereo::open(settings) {
+        Ok(c) => c,
+        Err(e) => {
+            send(CamEvent::OpenFailed(e.to_string()));
+            return;
+        }
+    };
+    let limits = [Side::Left, Side::Right].map(|side| {
+        cams.camera(side)
+            .map_or_else(CamLimits::default, |c| CamLimits {
+                exposure_bounds_us: c.exposure_bounds_us().ok(),
+                gain_bounds: c.gain_bounds().ok(),
+                description: c.describe(),
+            })
+    });
+    send(CamEvent::Opened(limits));
+    let mut live = false;
+    loop {
+        let command = if live {
+            match commands.try_recv() {
+                Ok(c) => Some(c),
+                Err(std::sync::mpsc::TryRecvError::Empty) => None,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => return,
+            }
+        } else {
+            match commands.recv_timeout(Duration::from_millis(200)) {
+                Ok(c) => Some(c),
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        };
+        let keep_going = match command {
+            Some(CamCommand::Live(on)) => {
+                live = on;
+                true
+            }
+            Some(CamCommand::Capture) | None => capture(&mut cams, &send),
+            Some(CamCommand::Exposure(side, us)) => settle(
+                cams.set_exposure_us(side, us).map_err(|e| e.to_string()),
+                &send,
+            ),
+            Some(CamCommand::Gain(side, g)) => {
+                settle(cams.set_gain(side, g).map_err(|e| e.to_string()), &send)
+            }
+            Some(CamCommand::Record { dir, count }) => record(&mut cams, &dir, count, &send),
+        };
+        for line in cams.take_log() {
+            send(CamEvent::Log(line));
+        }
+        if !keep_going {
+            return;
+        }
+    }
+}
+
+/// Passes a failure on as [`CamEvent::Failed`]; false when the window is gone.
+fn settle(result: Result<(), String>, send: &dyn Fn(CamEvent) -> bool) -> bool {
+    match result {
+        Ok(()) => true,
+        Err(e) => send(CamEvent::Failed(e)),
+    }
+}
+
+/// One pair, sent with its figures; false when the window is gone.
+fn capture(cams: &mut GenicamStereo, send: &dyn Fn(CamEvent) -> bool) -> bool {
+    match cams.capture() {
+        Ok(f) => send(pair_event(cams, f)),
+        Err(e) => send(CamEvent::Failed(e.to_string())),
+    }
+}
+
+/// A captured pair with its figures, as the window shows it.
+fn pair_event(cams: &GenicamStereo, f: StereoFrame) -> CamEvent {
+    CamEvent::Pair(Box::new(CamPair {
+        saturated: [saturation(&f.left).1, saturation(&f.right).1],
+        histogram: [histogram(&f.left), histogram(&f.right)],
+        skew_ms: f.skew_ms,
+        stats: cams.stats().clone(),
+        frame: Frame {
+            label: format!(
+                "{} · frames {} / {}",
+                cams.describe(),
+                f.left_frame_id,
+                f.right_frame_id
+            ),
+            left: f.left,
+            right: f.right,
+            truth: None,
+        },
+    }))
+}
+
+/// `count` pairs into `dir`, each sent on as it is written; stops at the first failure.
+fn record(
+    cams: &mut GenicamStereo,
+    dir: &std::path::Path,
+    count: u32,
+    send: &dyn Fn(CamEvent) -> bool,
+) -> bool {
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        return send(CamEvent::Failed(format!(
+            "{}: cannot create the folder: {e}",
+            dir.display()
+        )));
+    }
+    let first = crate::camera::folder::next_pair_number(dir);
+    let digits = (first + count.saturating_sub(1)).to_string().len().max(2);
+    for k in 0..count {
+        let frame = match cams.capture() {
+            Ok(f) => f,
+            Err(e) => {
+                return send(CamEvent::Failed(format!(
+                    "recording, pair {} of {count}: {e}",
+                    k + 1
+                )));
+            }
+        };
+        match crate::camera::folder::save_pair(dir, first + k, digits, &frame.left, &frame.right) {
+            Ok((left, _)) => {
+                // The pair is shown as it is recorded.
+                let recorded = CamEvent::Recorded {
+                    done: k + 1,
+                    of: count,
+                    left,
+                };
+                if !send(pair_event(cams, frame)) || !send(recorded) {
+                    return false;
+                }
+            }
+            Err(e) => return send(CamEvent::Failed(e)),
+        }
+    }
+    true
+}
+
+/// The gray-level histogram in [`HISTOGRAM_BINS`] bins.
+#[must_use]
+pub fn histogram(image: &GrayImage) -> [u64; HISTOGRAM_BINS] {
+    let mut h = [0u64; HISTOGRAM_BINS];
+    for &v in image.as_raw() {
+        h[usize::from(v) * HISTOGRAM_BINS / 256] += 1;
+    }
+    h
+}
