@@ -415,10 +415,68 @@ fn workbench(want_l: &image::GrayImage) {
         p.log().iter().any(|l| l.contains("recorded 10 pairs"))
     });
     assert_eq!(coilpick::camera::pairs_in_folder(&dir).unwrap().len(), 10);
+    boards(&mut h, &wait);
     if std::env::var_os("COILPICK_GENICAM_SCREENSHOT").is_some() {
         h.run_steps(3);
         let image = h.render().unwrap();
         image.save("/tmp/genicam-window.png").unwrap();
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+type Wait = dyn Fn(
+    &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>,
+    &str,
+    &dyn Fn(&coilpick::gui::cameras_window::CamerasPanel) -> bool,
+);
+
+/// Chessboard pairs from the live cameras: two more cameras serving a chessboard pair, the
+/// board found in both images, pairs kept into a folder and the last one dropped.
+fn boards(h: &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>, wait: &Wait) {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/opencv-stereo-chessboard");
+    ip(&["addr", "add", "127.0.0.5/8", "dev", "lo"]);
+    ip(&["addr", "add", "127.0.0.6/8", "dev", "lo"]);
+    let _l = FakeCamera::start("127.0.0.5", "BOARDL", &data.join("left01.jpg"));
+    let _r = FakeCamera::start("127.0.0.6", "BOARDR", &data.join("right01.jpg"));
+    let dir = std::env::temp_dir().join(format!("coilpick-genicam-boards-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let ctx = h.ctx.clone();
+    let panel = h.state_mut().cameras_mut();
+    panel.close_cameras();
+    panel.settings.left.device = "127.0.0.5".to_owned();
+    panel.settings.right.device = "127.0.0.6".to_owned();
+    panel.open_cameras(move || ctx.request_repaint());
+    wait(h, "opened the board cameras", &|p| p.limits().is_some());
+    let panel = h.state_mut().cameras_mut();
+    panel.boards.dir = dir.display().to_string();
+    panel.look_for_board(true);
+    for kept in 1..=2 {
+        h.state_mut().cameras_mut().capture();
+        wait(h, "captured a board pair", &|p| {
+            p.last_pair()
+                .is_some_and(|l| l.frame_size == [640, 480] && l.corners.is_some())
+        });
+        let corners = h
+            .state_mut()
+            .cameras_mut()
+            .last_pair()
+            .unwrap()
+            .corners
+            .clone()
+            .unwrap();
+        assert!(
+            corners
+                .iter()
+                .all(|c| c.as_ref().is_some_and(|v| v.len() == 54)),
+            "{corners:?}"
+        );
+        h.state_mut().cameras_mut().keep_pair();
+        wait(h, "kept the pair", &|p| p.boards.kept.len() == kept);
+    }
+    let pairs = coilpick::camera::pairs_in_folder(&dir).unwrap();
+    assert_eq!(pairs.len(), 2);
+    assert!(gray(&pairs[1].left) == gray(&data.join("left01.jpg")));
+    h.state_mut().cameras_mut().drop_last_kept();
+    assert_eq!(coilpick::camera::pairs_in_folder(&dir).unwrap().len(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -2,6 +2,7 @@
 //! commands (capture, live, exposure, gain, record) and sends back pairs with their skew,
 //! statistics and gray-level histograms. The UI thread never waits on a camera.
 
+use crate::calib::chessboard::{Board, find_corners};
 use crate::camera::genicam::{
     CaptureStats, GenicamStereo, Side, StereoCameraSettings, StereoFrame, saturation,
 };
@@ -26,6 +27,10 @@ pub enum CamCommand {
     Exposure(Side, f64),
     /// Set one camera's gain.
     Gain(Side, f64),
+    /// Look for this chessboard in every pair (or stop looking, `None`).
+    Chessboard(Option<Board>),
+    /// Write the last pair into `dir` as a chessboard pair for calibration.
+    Keep(PathBuf),
     /// Take `count` pairs into `dir` (numbered after the pairs already there).
     Record {
         /// The folder.
@@ -59,6 +64,11 @@ pub struct CamPair {
     pub saturated: [f64; 2],
     /// Gray-level histograms, left and right.
     pub histogram: [[u64; HISTOGRAM_BINS]; 2],
+    /// The chessboard's inner corners in the left and right image, px, when one is looked for
+    /// (`None` inside: not found).
+    pub corners: Option<[Option<Vec<[f64; 2]>>; 2]>,
+    /// The images' size, px.
+    pub frame_size: [u32; 2],
 }
 
 /// What the thread sends back.
@@ -79,6 +89,8 @@ pub enum CamEvent {
         /// The left file.
         left: PathBuf,
     },
+    /// The last pair was kept as a chessboard pair (its left file).
+    Kept(PathBuf),
     /// A line for the window's log (opened, lost, reconnected, refused).
     Log(String),
     /// A capture or a setting failed; the cameras stay open.
@@ -169,6 +181,7 @@ fn run(
             })
     });
     send(CamEvent::Opened(limits));
+    let mut state = Looking::default();
     let mut live = false;
     loop {
         let command = if live {
@@ -189,7 +202,12 @@ fn run(
                 live = on;
                 true
             }
-            Some(CamCommand::Capture) | None => capture(&mut cams, &send),
+            Some(CamCommand::Capture) | None => capture(&mut cams, &mut state, &send),
+            Some(CamCommand::Chessboard(board)) => {
+                state.board = board;
+                true
+            }
+            Some(CamCommand::Keep(dir)) => keep(&state, &dir, &send),
             Some(CamCommand::Exposure(side, us)) => settle(
                 cams.set_exposure_us(side, us).map_err(|e| e.to_string()),
                 &send,
@@ -197,7 +215,9 @@ fn run(
             Some(CamCommand::Gain(side, g)) => {
                 settle(cams.set_gain(side, g).map_err(|e| e.to_string()), &send)
             }
-            Some(CamCommand::Record { dir, count }) => record(&mut cams, &dir, count, &send),
+            Some(CamCommand::Record { dir, count }) => {
+                record(&mut cams, &mut state, &dir, count, &send)
+            }
         };
         for line in cams.take_log() {
             send(CamEvent::Log(line));
@@ -216,17 +236,56 @@ fn settle(result: Result<(), String>, send: &dyn Fn(CamEvent) -> bool) -> bool {
     }
 }
 
+/// What the thread remembers between commands: the chessboard looked for and the last pair.
+#[derive(Default)]
+struct Looking {
+    board: Option<Board>,
+    last: Option<(GrayImage, GrayImage)>,
+}
+
 /// One pair, sent with its figures; false when the window is gone.
-fn capture(cams: &mut GenicamStereo, send: &dyn Fn(CamEvent) -> bool) -> bool {
+fn capture(cams: &mut GenicamStereo, state: &mut Looking, send: &dyn Fn(CamEvent) -> bool) -> bool {
     match cams.capture() {
-        Ok(f) => send(pair_event(cams, f)),
+        Ok(f) => send(pair_event(cams, state, f)),
         Err(e) => send(CamEvent::Failed(e.to_string())),
     }
 }
 
-/// A captured pair with its figures, as the window shows it.
-fn pair_event(cams: &GenicamStereo, f: StereoFrame) -> CamEvent {
+/// Writes the last pair into `dir` as the next chessboard pair.
+fn keep(state: &Looking, dir: &std::path::Path, send: &dyn Fn(CamEvent) -> bool) -> bool {
+    let Some((left, right)) = &state.last else {
+        return send(CamEvent::Failed("no pair to keep yet".to_owned()));
+    };
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        return send(CamEvent::Failed(format!(
+            "{}: cannot create the folder: {e}",
+            dir.display()
+        )));
+    }
+    let n = crate::camera::folder::next_pair_number(dir);
+    match crate::camera::folder::save_pair(dir, n, 2, left, right) {
+        Ok((l, _)) => send(CamEvent::Kept(l)),
+        Err(e) => send(CamEvent::Failed(e)),
+    }
+}
+
+/// The chessboard's corners in one image; `None` when it is not found (or OpenCV fails).
+fn corners_of(image: &GrayImage, board: &Board) -> Option<Vec<[f64; 2]>> {
+    let found = find_corners(image, board).ok().flatten()?;
+    Some(found.iter().map(|p| [p.x, p.y]).collect())
+}
+
+/// A captured pair with its figures, as the window shows it; the pair is remembered for
+/// [`CamCommand::Keep`].
+fn pair_event(cams: &GenicamStereo, state: &mut Looking, f: StereoFrame) -> CamEvent {
+    let corners = state
+        .board
+        .as_ref()
+        .map(|b| [corners_of(&f.left, b), corners_of(&f.right, b)]);
+    state.last = Some((f.left.clone(), f.right.clone()));
     CamEvent::Pair(Box::new(CamPair {
+        corners,
+        frame_size: [f.left.width(), f.left.height()],
         saturated: [saturation(&f.left).1, saturation(&f.right).1],
         histogram: [histogram(&f.left), histogram(&f.right)],
         skew_ms: f.skew_ms,
@@ -248,6 +307,7 @@ fn pair_event(cams: &GenicamStereo, f: StereoFrame) -> CamEvent {
 /// `count` pairs into `dir`, each sent on as it is written; stops at the first failure.
 fn record(
     cams: &mut GenicamStereo,
+    state: &mut Looking,
     dir: &std::path::Path,
     count: u32,
     send: &dyn Fn(CamEvent) -> bool,
@@ -278,7 +338,7 @@ fn record(
                     of: count,
                     left,
                 };
-                if !send(pair_event(cams, frame)) || !send(recorded) {
+                if !send(pair_event(cams, state, frame)) || !send(recorded) {
                     return false;
                 }
             }

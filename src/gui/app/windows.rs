@@ -87,6 +87,16 @@ impl WorkbenchApp {
                     }
                 }
             }
+            Some(CamerasAction::CalibrateKept(dir, board)) => {
+                let panel = &mut self.calib_panel;
+                panel.dir = Some(dir);
+                panel.columns = board.columns;
+                panel.rows = board.rows;
+                panel.square_mm = board.square_mm;
+                panel.open = true;
+                let wake = self.ctx.clone();
+                panel.start(move || wake.request_repaint());
+            }
             Some(CamerasAction::PickRecordFolder) => {
                 if let Some(dir) = self.dialogs.ask(Ask::CaptureFolder) {
                     self.cameras.record_dir = dir.display().to_string();
