@@ -17,6 +17,10 @@ use egui_plot::{Bar, BarChart, Plot};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, channel};
 
+mod boards;
+
+pub use boards::BoardCapture;
+
 /// Lines of the window's log kept.
 const LOG_LINES: usize = 200;
 
@@ -50,44 +54,6 @@ pub struct CamerasPanel {
     log: Vec<String>,
     /// Chessboard pairs for the stereo calibration.
     pub boards: BoardCapture,
-}
-
-/// Capturing chessboard pairs for the stereo calibration: the board looked for in every pair,
-/// the pairs kept, and how much of each image their boards cover.
-pub struct BoardCapture {
-    /// Whether every pair is searched for the board.
-    pub on: bool,
-    /// The board.
-    pub board: Board,
-    /// The folder kept pairs go to.
-    pub dir: String,
-    /// The kept pairs' left files.
-    pub kept: Vec<PathBuf>,
-    /// The kept boards' outline (outer corners) in the left and right image, px.
-    coverage: [Vec<[[f64; 2]; 4]>; 2],
-}
-
-impl Default for BoardCapture {
-    fn default() -> Self {
-        Self {
-            on: false,
-            board: Board {
-                columns: 9,
-                rows: 6,
-                square_mm: 30.0,
-            },
-            dir: String::new(),
-            kept: Vec::new(),
-            coverage: [Vec::new(), Vec::new()],
-        }
-    }
-}
-
-/// The outline of a board from its corners in OpenCV's order (row by row).
-fn outline(corners: &[[f64; 2]], board: &Board) -> Option<[[f64; 2]; 4]> {
-    let c = board.columns as usize;
-    let n = corners.len();
-    (n >= c && c > 0).then(|| [corners[0], corners[c - 1], corners[n - 1], corners[n - c]])
 }
 
 impl Default for CamerasPanel {
@@ -207,43 +173,6 @@ impl CamerasPanel {
         self.limits.as_ref()
     }
 
-    /// Searches every pair for the board (or stops).
-    pub fn look_for_board(&mut self, on: bool) {
-        let board = on.then_some(self.boards.board);
-        if self.send(CamCommand::Chessboard(board)) {
-            self.boards.on = on;
-        }
-    }
-
-    /// Keeps the last pair as a chessboard pair.
-    pub fn keep_pair(&mut self) {
-        let dir = PathBuf::from(self.boards.dir.trim());
-        if dir.as_os_str().is_empty() {
-            self.note("choose a folder for the chessboard pairs".to_owned());
-            return;
-        }
-        self.send(CamCommand::Keep(dir));
-    }
-
-    /// Removes the last kept pair's files.
-    pub fn drop_last_kept(&mut self) {
-        let Some(left) = self.boards.kept.pop() else {
-            return;
-        };
-        let right = left.with_file_name(
-            left.file_name()
-                .map(|n| n.to_string_lossy().replacen("left", "right", 1))
-                .unwrap_or_default(),
-        );
-        for c in &mut self.boards.coverage {
-            c.pop();
-        }
-        match std::fs::remove_file(&left).and_then(|()| std::fs::remove_file(&right)) {
-            Ok(()) => self.note(format!("dropped {}", left.display())),
-            Err(e) => self.note(format!("{}: cannot remove: {e}", left.display())),
-        }
-    }
-
     /// Starts recording into [`Self::record_dir`].
     pub fn record(&mut self) {
         let dir = PathBuf::from(self.record_dir.trim());
@@ -254,6 +183,26 @@ impl CamerasPanel {
         let count = self.record_count;
         if self.send(CamCommand::Record { dir, count }) {
             self.recording = Some((0, count));
+        }
+    }
+
+    /// Sends the sliders' commands, to both cameras when they are linked.
+    fn apply(&mut self, commands: Vec<CamCommand>) {
+        for c in commands {
+            self.send(c.clone());
+            if self.linked {
+                match c {
+                    CamCommand::Exposure(_, us) => {
+                        self.settings.right.exposure_us = Some(us);
+                        self.send(CamCommand::Exposure(Side::Right, us));
+                    }
+                    CamCommand::Gain(_, g) => {
+                        self.settings.right.gain = Some(g);
+                        self.send(CamCommand::Gain(Side::Right, g));
+                    }
+                    _ => {}
+                }
+            }
         }
     }
 
@@ -310,18 +259,7 @@ impl CamerasPanel {
                         self.note(format!("recorded {of} pairs, the last {}", left.display()));
                     }
                 }
-                CamEvent::Kept(left) => {
-                    let corners = self.last.as_ref().and_then(|p| p.corners.clone());
-                    if let Some([Some(l), Some(r)]) = corners {
-                        for (k, c) in [l, r].iter().enumerate() {
-                            if let Some(q) = outline(c, &self.boards.board) {
-                                self.boards.coverage[k].push(q);
-                            }
-                        }
-                    }
-                    self.note(format!("kept {}", left.display()));
-                    self.boards.kept.push(left);
-                }
+                CamEvent::Kept(left) => self.kept(left),
                 CamEvent::Log(line) => self.note(line),
                 CamEvent::Failed(e) => {
                     self.recording = None;
@@ -348,7 +286,7 @@ pub fn cameras_window_ui(ctx: &egui::Context, panel: &mut CamerasPanel) -> Optio
                 ui.separator();
                 record_ui(ui, panel, &mut action);
                 ui.separator();
-                boards_ui(ui, panel, &mut action);
+                boards::boards_ui(ui, panel, &mut action);
             }
             ui.separator();
             ui.label(egui::RichText::new("log").strong());
@@ -385,60 +323,7 @@ fn devices_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel, action: &mut Option<C
     });
     let devices = panel.devices.clone().unwrap_or_default();
     ui.add_enabled_ui(!open, |ui| {
-        egui::Grid::new("genicam-devices")
-            .num_columns(2)
-            .show(ui, |ui| {
-                for (side, device) in [
-                    ("left", &mut panel.settings.left.device),
-                    ("right", &mut panel.settings.right.device),
-                ] {
-                    ui.label(side);
-                    ui.horizontal(|ui| {
-                        ui.add(egui::TextEdit::singleline(device).desired_width(170.0));
-                        egui::ComboBox::from_id_salt(("genicam-pick", side))
-                            .selected_text("choose")
-                            .show_ui(ui, |ui| {
-                                for d in &devices {
-                                    let text = format!(
-                                        "{} · {} {} · {}",
-                                        d.serial, d.vendor, d.model, d.address
-                                    );
-                                    if ui.selectable_label(*device == d.serial, text).clicked() {
-                                        device.clone_from(&d.serial);
-                                    }
-                                }
-                            });
-                    });
-                    ui.end_row();
-                }
-                ui.label("trigger");
-                egui::ComboBox::from_id_salt("genicam-trigger")
-                    .selected_text(panel.settings.trigger.label())
-                    .show_ui(ui, |ui| {
-                        let choices = [
-                            TriggerChoice::Software,
-                            TriggerChoice::Line("Line0".to_owned()),
-                            TriggerChoice::Line("Line1".to_owned()),
-                            TriggerChoice::FreeRun,
-                        ];
-                        for c in choices {
-                            let label = c.label();
-                            ui.selectable_value(&mut panel.settings.trigger, c, label);
-                        }
-                    });
-                ui.end_row();
-                ui.label("skew limit");
-                ui.add(
-                    egui::DragValue::new(&mut panel.settings.max_skew_ms)
-                        .range(0.1..=1000.0)
-                        .suffix(" ms")
-                        .speed(0.5),
-                )
-                .on_hover_text(
-                    "a pair whose frames are further apart is refused (and taken again)",
-                );
-                ui.end_row();
-            });
+        device_grid_ui(ui, &mut panel.settings, &devices);
     });
     ui.horizontal(|ui| {
         if open {
@@ -461,6 +346,62 @@ fn devices_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel, action: &mut Option<C
     });
 }
 
+/// The two devices (typed, or chosen from the discovered ones), the trigger and the skew limit.
+fn device_grid_ui(ui: &mut egui::Ui, settings: &mut StereoCameraSettings, devices: &[DeviceInfo]) {
+    egui::Grid::new("genicam-devices")
+        .num_columns(2)
+        .show(ui, |ui| {
+            for (side, device) in [
+                ("left", &mut settings.left.device),
+                ("right", &mut settings.right.device),
+            ] {
+                ui.label(side);
+                ui.horizontal(|ui| {
+                    ui.add(egui::TextEdit::singleline(device).desired_width(170.0));
+                    egui::ComboBox::from_id_salt(("genicam-pick", side))
+                        .selected_text("choose")
+                        .show_ui(ui, |ui| {
+                            for d in devices {
+                                let text = format!(
+                                    "{} · {} {} · {}",
+                                    d.serial, d.vendor, d.model, d.address
+                                );
+                                if ui.selectable_label(*device == d.serial, text).clicked() {
+                                    device.clone_from(&d.serial);
+                                }
+                            }
+                        });
+                });
+                ui.end_row();
+            }
+            ui.label("trigger");
+            egui::ComboBox::from_id_salt("genicam-trigger")
+                .selected_text(settings.trigger.label())
+                .show_ui(ui, |ui| {
+                    let choices = [
+                        TriggerChoice::Software,
+                        TriggerChoice::Line("Line0".to_owned()),
+                        TriggerChoice::Line("Line1".to_owned()),
+                        TriggerChoice::FreeRun,
+                    ];
+                    for c in choices {
+                        let label = c.label();
+                        ui.selectable_value(&mut settings.trigger, c, label);
+                    }
+                });
+            ui.end_row();
+            ui.label("skew limit");
+            ui.add(
+                egui::DragValue::new(&mut settings.max_skew_ms)
+                    .range(0.1..=1000.0)
+                    .suffix(" ms")
+                    .speed(0.5),
+            )
+            .on_hover_text("a pair whose frames are further apart is refused (and taken again)");
+            ui.end_row();
+        });
+}
+
 /// Exposure and gain of each camera, capture and live.
 fn controls_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel) {
     let Some(limits) = panel.limits.clone() else {
@@ -481,59 +422,8 @@ fn controls_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel) {
             &mut panel.settings.right
         };
         let name = if panel.linked { "both" } else { side.name() };
-        let mut commands = Vec::new();
-        ui.horizontal(|ui| {
-            ui.label(format!("{name}: exposure"));
-            if let Some((lo, hi)) = limits[k].exposure_bounds_us {
-                let mut us = settings
-                    .exposure_us
-                    .unwrap_or(lo.max(1.0).max(hi.min(10_000.0)));
-                let r = ui.add(
-                    egui::Slider::new(&mut us, lo.max(1.0)..=hi.min(1_000_000.0))
-                        .logarithmic(true)
-                        .suffix(" µs"),
-                );
-                if r.changed() {
-                    settings.exposure_us = Some(us);
-                }
-                // One command when the drag ends (or a typed value is committed).
-                if r.drag_stopped() || (r.changed() && !r.dragged()) {
-                    commands.push(CamCommand::Exposure(side, us));
-                }
-            } else {
-                ui.label("not adjustable");
-            }
-            ui.label("gain");
-            if let Some((lo, hi)) = limits[k].gain_bounds {
-                let mut g = settings.gain.unwrap_or(lo);
-                let r = ui.add(egui::Slider::new(&mut g, lo..=hi));
-                if r.changed() {
-                    settings.gain = Some(g);
-                }
-                if r.drag_stopped() || (r.changed() && !r.dragged()) {
-                    commands.push(CamCommand::Gain(side, g));
-                }
-            } else {
-                ui.label("not adjustable");
-            }
-        });
-        for c in commands {
-            let both = panel.linked;
-            panel.send(c.clone());
-            if both {
-                match c {
-                    CamCommand::Exposure(_, us) => {
-                        panel.settings.right.exposure_us = Some(us);
-                        panel.send(CamCommand::Exposure(Side::Right, us));
-                    }
-                    CamCommand::Gain(_, g) => {
-                        panel.settings.right.gain = Some(g);
-                        panel.send(CamCommand::Gain(Side::Right, g));
-                    }
-                    _ => {}
-                }
-            }
-        }
+        let commands = side_controls_ui(ui, settings, &limits[k], side, name);
+        panel.apply(commands);
     }
     ui.horizontal(|ui| {
         if ui
@@ -554,6 +444,53 @@ fn controls_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel) {
             }
         }
     });
+}
+
+/// One camera's exposure and gain sliders; the commands for the settings changed.
+fn side_controls_ui(
+    ui: &mut egui::Ui,
+    settings: &mut crate::camera::genicam::CameraSettings,
+    limits: &CamLimits,
+    side: Side,
+    name: &str,
+) -> Vec<CamCommand> {
+    let mut commands = Vec::new();
+    ui.horizontal(|ui| {
+        ui.label(format!("{name}: exposure"));
+        if let Some((lo, hi)) = limits.exposure_bounds_us {
+            let mut us = settings
+                .exposure_us
+                .unwrap_or(lo.max(1.0).max(hi.min(10_000.0)));
+            let r = ui.add(
+                egui::Slider::new(&mut us, lo.max(1.0)..=hi.min(1_000_000.0))
+                    .logarithmic(true)
+                    .suffix(" µs"),
+            );
+            if r.changed() {
+                settings.exposure_us = Some(us);
+            }
+            // One command when the drag ends (or a typed value is committed).
+            if r.drag_stopped() || (r.changed() && !r.dragged()) {
+                commands.push(CamCommand::Exposure(side, us));
+            }
+        } else {
+            ui.label("not adjustable");
+        }
+        ui.label("gain");
+        if let Some((lo, hi)) = limits.gain_bounds {
+            let mut g = settings.gain.unwrap_or(lo);
+            let r = ui.add(egui::Slider::new(&mut g, lo..=hi));
+            if r.changed() {
+                settings.gain = Some(g);
+            }
+            if r.drag_stopped() || (r.changed() && !r.dragged()) {
+                commands.push(CamCommand::Gain(side, g));
+            }
+        } else {
+            ui.label("not adjustable");
+        }
+    });
+    commands
 }
 
 /// The newest pair's skew, rate, counters, saturation and histograms.
@@ -656,129 +593,4 @@ fn record_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel, action: &mut Option<Ca
             }
         }
     });
-}
-
-/// Chessboard pairs for the calibration: the board, corners of the newest pair over the
-/// coverage of the kept ones, keep, drop, calibrate.
-fn boards_ui(ui: &mut egui::Ui, panel: &mut CamerasPanel, action: &mut Option<CamerasAction>) {
-    let mut on = panel.boards.on;
-    ui.horizontal(|ui| {
-        if ui
-            .checkbox(&mut on, "chessboard pairs for calibration")
-            .changed()
-        {
-            panel.look_for_board(on);
-        }
-        let b = &mut panel.boards.board;
-        ui.add_enabled_ui(!panel.boards.on, |ui| {
-            ui.add(
-                egui::DragValue::new(&mut b.columns)
-                    .range(2..=40)
-                    .suffix(" cols"),
-            );
-            ui.add(
-                egui::DragValue::new(&mut b.rows)
-                    .range(2..=40)
-                    .suffix(" rows"),
-            );
-            ui.add(
-                egui::DragValue::new(&mut b.square_mm)
-                    .range(1.0..=500.0)
-                    .suffix(" mm"),
-            );
-        });
-    });
-    if !panel.boards.on {
-        return;
-    }
-    ui.horizontal(|ui| {
-        ui.label("keep into");
-        ui.add(
-            egui::TextEdit::singleline(&mut panel.boards.dir)
-                .desired_width(260.0)
-                .hint_text("folder"),
-        );
-    });
-    let corners = panel.last.as_ref().and_then(|p| p.corners.clone());
-    let size = panel.last.as_ref().map(|p| p.frame_size);
-    ui.columns(2, |cols| {
-        for (k, col) in cols.iter_mut().enumerate() {
-            let found = corners.as_ref().and_then(|c| c[k].as_ref());
-            let side = if k == 0 { "left" } else { "right" };
-            col.label(match (found, &corners) {
-                (Some(c), _) => format!("{side}: board found ({} corners)", c.len()),
-                (None, Some(_)) => format!("{side}: no board"),
-                (None, None) => format!("{side}: no pair yet"),
-            });
-            if let Some(size) = size {
-                coverage_ui(
-                    col,
-                    size,
-                    &panel.boards.coverage[k],
-                    found.map(Vec::as_slice),
-                );
-            }
-        }
-    });
-    let both = matches!(&corners, Some([Some(_), Some(_)]));
-    ui.horizontal(|ui| {
-        if ui
-            .add_enabled(both, egui::Button::new("Keep pair"))
-            .on_hover_text("write this pair into the folder as the next leftNN/rightNN")
-            .clicked()
-        {
-            panel.keep_pair();
-        }
-        if ui
-            .add_enabled(
-                !panel.boards.kept.is_empty(),
-                egui::Button::new("Drop last kept"),
-            )
-            .clicked()
-        {
-            panel.drop_last_kept();
-        }
-        ui.label(format!("{} kept", panel.boards.kept.len()));
-        let enough = panel.boards.kept.len() >= 3;
-        if ui
-            .add_enabled(enough, egui::Button::new("Calibrate from the kept pairs"))
-            .on_hover_text("at least 3 pairs; 10-20 across the whole image are better")
-            .clicked()
-        {
-            *action = Some(CamerasAction::CalibrateKept(
-                PathBuf::from(panel.boards.dir.trim()),
-                panel.boards.board,
-            ));
-        }
-    });
-}
-
-/// The image as a small frame: the kept boards' outlines filled, the newest pair's corners as
-/// dots.
-fn coverage_ui(
-    ui: &mut egui::Ui,
-    size: [u32; 2],
-    kept: &[[[f64; 2]; 4]],
-    corners: Option<&[[f64; 2]]>,
-) {
-    let width = ui.available_width().min(220.0);
-    let scale = width / size[0].max(1) as f32;
-    let (rect, _) = ui.allocate_exact_size(
-        egui::vec2(width, size[1] as f32 * scale),
-        egui::Sense::hover(),
-    );
-    let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 2.0, Color32::from_gray(30));
-    let at = |p: [f64; 2]| rect.min + egui::vec2(p[0] as f32 * scale, p[1] as f32 * scale);
-    for q in kept {
-        let points = q.iter().map(|&p| at(p)).collect();
-        painter.add(egui::Shape::convex_polygon(
-            points,
-            Color32::from_rgba_unmultiplied(60, 180, 90, 70),
-            egui::Stroke::new(1.0, Color32::from_rgb(60, 180, 90)),
-        ));
-    }
-    for &p in corners.unwrap_or_default() {
-        painter.circle_filled(at(p), 1.5, Color32::YELLOW);
-    }
 }

@@ -98,7 +98,11 @@ pub fn server_window_ui(ctx: &egui::Context, panel: &mut ServerPanel) -> Option<
             return;
         };
         if snap.connected {
-            ui.label(format!("connected · {}", snap.status));
+            if snap.status.trim().is_empty() {
+                ui.label("connected · waiting for the server's state");
+            } else {
+                ui.label(format!("connected · {}", snap.status));
+            }
         } else {
             let why = snap.error.as_deref().unwrap_or("connecting…");
             ui.colored_label(ui.visuals().warn_fg_color, format!("not connected: {why}"));
