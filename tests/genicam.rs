@@ -33,9 +33,13 @@ struct FakeCamera {
 
 impl FakeCamera {
     fn start(address: &str, serial: &str, image: &Path) -> Self {
+        Self::start_many(address, serial, &[image.to_owned()])
+    }
+
+    fn start_many(address: &str, serial: &str, images: &[PathBuf]) -> Self {
         let mut child = Command::new(env!("CARGO_BIN_EXE_coilpick-fake-camera"))
             .args(["--address", address, "--serial", serial, "--image"])
-            .arg(image)
+            .args(images)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
@@ -430,14 +434,19 @@ type Wait = dyn Fn(
     &dyn Fn(&coilpick::gui::cameras_window::CamerasPanel) -> bool,
 );
 
-/// Chessboard pairs from the live cameras: two more cameras serving a chessboard pair, the
-/// board found in both images, pairs kept into a folder and the last one dropped.
+/// Chessboard pairs from the live cameras: two more cameras serving the 13 chessboard pairs
+/// in turn, the board found in both images of each live pair, the pairs kept into a folder,
+/// the last dropped, and the rig calibrated from the kept ones.
 fn boards(h: &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>, wait: &Wait) {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/opencv-stereo-chessboard");
+    let pairs = coilpick::camera::pairs_in_folder(&data).unwrap();
+    assert_eq!(pairs.len(), 13);
     ip(&["addr", "add", "127.0.0.5/8", "dev", "lo"]);
     ip(&["addr", "add", "127.0.0.6/8", "dev", "lo"]);
-    let _l = FakeCamera::start("127.0.0.5", "BOARDL", &data.join("left01.jpg"));
-    let _r = FakeCamera::start("127.0.0.6", "BOARDR", &data.join("right01.jpg"));
+    let lefts: Vec<PathBuf> = pairs.iter().map(|p| p.left.clone()).collect();
+    let rights: Vec<PathBuf> = pairs.iter().map(|p| p.right.clone()).collect();
+    let _l = FakeCamera::start_many("127.0.0.5", "BOARDL", &lefts);
+    let _r = FakeCamera::start_many("127.0.0.6", "BOARDR", &rights);
     let dir = std::env::temp_dir().join(format!("coilpick-genicam-boards-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let ctx = h.ctx.clone();
@@ -450,11 +459,16 @@ fn boards(h: &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>, w
     let panel = h.state_mut().cameras_mut();
     panel.boards.dir = dir.display().to_string();
     panel.look_for_board(true);
-    for kept in 1..=2 {
+    for (k, pair) in pairs.iter().enumerate() {
+        let before = h
+            .state_mut()
+            .cameras_mut()
+            .last_pair()
+            .map_or(0, |p| p.stats.pairs);
         h.state_mut().cameras_mut().capture();
         wait(h, "captured a board pair", &|p| {
             p.last_pair()
-                .is_some_and(|l| l.frame_size == [640, 480] && l.corners.is_some())
+                .is_some_and(|l| l.stats.pairs > before && l.corners.is_some())
         });
         let corners = h
             .state_mut()
@@ -468,15 +482,34 @@ fn boards(h: &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>, w
             corners
                 .iter()
                 .all(|c| c.as_ref().is_some_and(|v| v.len() == 54)),
-            "{corners:?}"
+            "pair {k}: {corners:?}"
         );
         h.state_mut().cameras_mut().keep_pair();
-        wait(h, "kept the pair", &|p| p.boards.kept.len() == kept);
+        wait(h, "kept the pair", &|p| p.boards.kept.len() == k + 1);
+        let kept = coilpick::camera::pairs_in_folder(&dir).unwrap();
+        assert!(
+            gray(&kept[k].left) == gray(&pair.left),
+            "pair {k} is not {}",
+            pair.left.display()
+        );
     }
-    let pairs = coilpick::camera::pairs_in_folder(&dir).unwrap();
-    assert_eq!(pairs.len(), 2);
-    assert!(gray(&pairs[1].left) == gray(&data.join("left01.jpg")));
     h.state_mut().cameras_mut().drop_last_kept();
-    assert_eq!(coilpick::camera::pairs_in_folder(&dir).unwrap().len(), 1);
+    assert_eq!(coilpick::camera::pairs_in_folder(&dir).unwrap().len(), 12);
+    let board = h.state_mut().cameras_mut().boards.board;
+    h.state_mut().calibrate_folder(dir.clone(), board);
+    workbench_support::settle(h);
+    let r = h
+        .state_mut()
+        .calib_panel_mut()
+        .result
+        .clone()
+        .expect("a calibration");
+    let r = &r.report;
+    assert_eq!(r.pairs_used, 12, "skipped: {:?}", r.skipped);
+    assert!(r.rms_px < 1.0, "RMS {} px", r.rms_px);
+    eprintln!(
+        "calibrated from {} pairs kept from the live cameras: RMS {:.3} px",
+        r.pairs_used, r.rms_px
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,8 +1,8 @@
-//! `coilpick-fake-camera`: a GigE Vision camera that serves an image file, for trying the
+//! `coilpick-fake-camera`: a GigE Vision camera that serves image files, for trying the
 //! cameras without hardware and for the GenICam tests. It is libaravis' fake camera (the one
-//! `arv-fake-gv-camera-0.8` runs) with the image as its fill pattern: every frame is the file's
-//! pixels (Mono8, or the same values in the top bits of Mono10/12/16), whatever the exposure
-//! and gain. It runs until stdin closes or it is killed.
+//! `arv-fake-gv-camera-0.8` runs) with the images as its fill pattern: each frame is the next
+//! file's pixels in turn (Mono8, or the same values in the top bits of Mono10/12/16), whatever
+//! the exposure and gain. It runs until stdin closes or it is killed.
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -18,9 +18,10 @@ struct Args {
     /// The camera's serial number.
     #[arg(long)]
     serial: String,
-    /// The image it sends (any format coilpick reads; converted to gray).
-    #[arg(long)]
-    image: std::path::PathBuf,
+    /// The images it sends, one per frame in turn (any format coilpick reads; converted to
+    /// gray; all of one size).
+    #[arg(long, num_args = 1.., required = true)]
+    image: Vec<std::path::PathBuf>,
 }
 
 mod fill {
@@ -37,14 +38,16 @@ mod fill {
         pub width: usize,
         /// Height, px.
         pub height: usize,
-        /// Row-major 8-bit gray pixels.
-        pub pixels: Vec<u8>,
+        /// Row-major 8-bit gray pixels of each frame, sent in turn.
+        pub frames: Vec<Vec<u8>>,
     }
 
     /// What the callback is given: the image and the camera it fills frames for.
     struct Fill {
         pattern: Pattern,
         camera: *mut aravis_sys::ArvFakeCamera,
+        /// How many frames have been filled.
+        filled: std::sync::atomic::AtomicUsize,
     }
 
     /// Makes `camera` send `pattern` in every frame.
@@ -53,6 +56,7 @@ mod fill {
         let data: &'static Fill = Box::leak(Box::new(Fill {
             pattern,
             camera: ptr,
+            filled: std::sync::atomic::AtomicUsize::new(0),
         }));
         // SAFETY: `ptr` is a live fake camera (the caller keeps it for the whole process), the
         // callback has the signature libaravis calls, and `data` is never freed.
@@ -82,7 +86,7 @@ mod fill {
         // the camera's payload (`arv_fake_camera_get_payload`: width x height x bytes per
         // pixel), so the slice is that long. (`arv_buffer_get_data` reports the received size,
         // still 0 at this point, not the allocated one.)
-        let (pattern, width, height, x0, y0, out) = unsafe {
+        let ((pattern, pixels), width, height, x0, y0, out) = unsafe {
             let fill = &*data.cast::<Fill>();
             let width = aravis_sys::arv_buffer_get_image_width(buffer);
             let height = aravis_sys::arv_buffer_get_image_height(buffer);
@@ -94,8 +98,15 @@ mod fill {
                 return;
             }
             let len = payload;
+            let k = fill
+                .filled
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let frames = &fill.pattern.frames;
+            let Some(pixels) = frames.get(k % frames.len().max(1)) else {
+                return;
+            };
             (
-                &fill.pattern,
+                (&fill.pattern, pixels),
                 width,
                 height,
                 x0,
@@ -122,7 +133,7 @@ mod fill {
             for x in 0..width {
                 let (sx, sy) = (x + x0, y + y0);
                 let v = if sx < pattern.width && sy < pattern.height {
-                    pattern.pixels[sy * pattern.width + sx]
+                    pixels[sy * pattern.width + sx]
                 } else {
                     0
                 };
@@ -143,16 +154,37 @@ mod fill {
     }
 }
 
+/// The images' pixels, all of one size within the fake camera's 2048 x 2048 sensor.
+fn load_frames(paths: &[std::path::PathBuf]) -> Result<(u32, u32, Vec<Vec<u8>>)> {
+    let mut size = None;
+    let mut frames = Vec::with_capacity(paths.len());
+    for path in paths {
+        let image = coilpick::camera::load_gray(path)?.image;
+        let (w, h) = image.dimensions();
+        if w > 2048 || h > 2048 {
+            bail!(
+                "{}: {w}x{h} px, the fake camera's sensor is at most 2048x2048",
+                path.display()
+            );
+        }
+        if let Some((w0, h0)) = size
+            && (w0, h0) != (w, h)
+        {
+            bail!(
+                "{}: {w}x{h} px, the first image is {w0}x{h0}: a camera has one size",
+                path.display()
+            );
+        }
+        size = Some((w, h));
+        frames.push(image.into_raw());
+    }
+    let (w, h) = size.context("no image given")?;
+    Ok((w, h, frames))
+}
+
 fn main() -> Result<()> {
     let args = Args::parse();
-    let loaded = coilpick::camera::load_gray(&args.image)?;
-    let (w, h) = loaded.image.dimensions();
-    if w > 2048 || h > 2048 {
-        bail!(
-            "{}: {w}x{h} px, the fake camera's sensor is at most 2048x2048",
-            args.image.display()
-        );
-    }
+    let (w, h, frames) = load_frames(&args.image)?;
     let gv = aravis::GvFakeCamera::new(Some(&args.address), Some(&args.serial));
     if !gv.is_running() {
         bail!(
@@ -177,15 +209,16 @@ fn main() -> Result<()> {
         fill::Pattern {
             width: w as usize,
             height: h as usize,
-            pixels: loaded.image.into_raw(),
+            frames,
         },
     );
     // The line a test or a script waits for before it opens the camera.
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
-        "coilpick-fake-camera: serving {} ({w}x{h}) as serial {} on {}",
-        args.image.display(),
+        "coilpick-fake-camera: serving {} ({w}x{h}, {} images in turn) as serial {} on {}",
+        args.image[0].display(),
+        args.image.len(),
         args.serial,
         args.address
     )?;

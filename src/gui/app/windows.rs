@@ -63,6 +63,22 @@ impl WorkbenchApp {
         }
     }
 
+    /// Opens the stereo-calibration window on a folder of chessboard pairs and runs it.
+    pub fn calibrate_folder(
+        &mut self,
+        dir: std::path::PathBuf,
+        board: crate::calib::chessboard::Board,
+    ) {
+        let panel = &mut self.calib_panel;
+        panel.dir = Some(dir);
+        panel.columns = board.columns;
+        panel.rows = board.rows;
+        panel.square_mm = board.square_mm;
+        panel.open = true;
+        let wake = self.ctx.clone();
+        panel.start(move || wake.request_repaint());
+    }
+
     /// The GenICam cameras window and the files it asks for.
     #[cfg(feature = "genicam")]
     fn cameras_window(&mut self, ctx: &egui::Context) {
@@ -87,16 +103,7 @@ impl WorkbenchApp {
                     }
                 }
             }
-            Some(CamerasAction::CalibrateKept(dir, board)) => {
-                let panel = &mut self.calib_panel;
-                panel.dir = Some(dir);
-                panel.columns = board.columns;
-                panel.rows = board.rows;
-                panel.square_mm = board.square_mm;
-                panel.open = true;
-                let wake = self.ctx.clone();
-                panel.start(move || wake.request_repaint());
-            }
+            Some(CamerasAction::CalibrateKept(dir, board)) => self.calibrate_folder(dir, board),
             Some(CamerasAction::PickRecordFolder) => {
                 if let Some(dir) = self.dialogs.ask(Ask::CaptureFolder) {
                     self.cameras.record_dir = dir.display().to_string();
