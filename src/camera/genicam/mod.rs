@@ -155,10 +155,24 @@ fn with_aravis<T>(f: impl FnOnce() -> T) -> T {
     f()
 }
 
+/// The last discovery and when it was made.
+static DISCOVERED: Mutex<Option<(std::time::Instant, Vec<DeviceInfo>)>> = Mutex::new(None);
+/// How long a discovery is used to resolve names.
+const DISCOVERY_REUSE: std::time::Duration = std::time::Duration::from_secs(10);
+
 /// The GenICam devices reachable now: GigE Vision on every network interface (a broadcast
 /// that takes about a second) and USB3 Vision.
 #[must_use]
 pub fn discover() -> Vec<DeviceInfo> {
+    let devices = discover_now();
+    *DISCOVERED
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner) =
+        Some((std::time::Instant::now(), devices.clone()));
+    devices
+}
+
+fn discover_now() -> Vec<DeviceInfo> {
     with_aravis(|| {
         let mut out = Vec::new();
         let interfaces = [
@@ -208,6 +222,20 @@ pub fn found_sentence(devices: &[DeviceInfo]) -> String {
 pub fn resolve(side: &'static str, name: &str) -> Result<String, GenicamError> {
     if name.parse::<std::net::Ipv4Addr>().is_ok() {
         return Ok(name.to_owned());
+    }
+    // The last discovery is used while it is recent, so the second camera of a pair costs no
+    // second broadcast; a name it does not know is looked for again.
+    let recent = {
+        let cache = DISCOVERED
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        cache
+            .as_ref()
+            .filter(|(when, _)| when.elapsed() < DISCOVERY_REUSE)
+            .and_then(|(_, devices)| devices.iter().find(|d| d.answers_to(name)).cloned())
+    };
+    if let Some(d) = recent {
+        return Ok(d.id);
     }
     let devices = discover();
     devices
