@@ -6,6 +6,7 @@
 #![cfg(feature = "genicam")]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod serve_support;
 mod workbench_support;
 
 use coilpick::camera::genicam::{
@@ -243,6 +244,8 @@ fn inside_the_namespace() {
     assert!(msg.contains("NOPE") && msg.contains("RIGHT1"), "{msg}");
 
     cli(&want_l, &want_r);
+    server();
+    // The server was killed with the cameras acquiring: the workbench must take them over.
     workbench(&want_l);
     drop((left_cam, right_cam));
     gstreamer(&left_png, &right_png, &want_l, &want_r);
@@ -510,6 +513,60 @@ fn boards(h: &mut egui_kittest::Harness<'static, coilpick::gui::WorkbenchApp>, w
     eprintln!(
         "calibrated from {} pairs kept from the live cameras: RMS {:.3} px",
         r.pairs_used, r.rms_px
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The vision server with the GenICam cameras as its source: a `TRIGGER` captures a live pair
+/// and detects in it what `detect` finds in the files.
+fn server() {
+    use std::io::Write;
+    let dir = std::env::temp_dir().join(format!("coilpick-genicam-serve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("cameras.json");
+    let mut settings = StereoCameraSettings::new("LEFT1", "RIGHT1");
+    settings.max_skew_ms = 1000.0;
+    settings.save(&file).unwrap();
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/paper-spring.json");
+    let served = serve_support::serve(&[
+        "--camera-file",
+        file.to_str().unwrap(),
+        "--preset",
+        preset.to_str().unwrap(),
+        "--bind",
+        "127.0.0.1:0",
+    ]);
+    let stream = std::net::TcpStream::connect(served.text).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .unwrap();
+    let mut writer = stream.try_clone().unwrap();
+    let mut reader = BufReader::new(stream);
+    let mut ask = |request: &str| {
+        writer
+            .write_all(format!("{request}\r\n").as_bytes())
+            .unwrap();
+        let mut l = String::new();
+        reader.read_line(&mut l).unwrap();
+        l.trim().to_owned()
+    };
+    assert!(ask("CONTROL").starts_with("OK"));
+    let t = ask("TRIGGER");
+    let files = coilpick(&[
+        "detect",
+        "--left",
+        sample("left.png").to_str().unwrap(),
+        "--right",
+        sample("right.png").to_str().unwrap(),
+        "--preset",
+        preset.to_str().unwrap(),
+        "--compact",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&files.stdout).unwrap();
+    let n = v["springs"].as_array().unwrap().len();
+    assert!(
+        t.starts_with(&format!("OK id=1 detected={n} ")),
+        "{t} (detect on the files: {n})"
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

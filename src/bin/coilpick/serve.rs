@@ -37,6 +37,11 @@ pub struct ServeArgs {
     /// pipeline or a video file each, as the workbench's cameras.
     #[arg(long, num_args = 2, value_names = ["LEFT", "RIGHT"], conflicts_with_all = ["sim", "folder"])]
     cameras: Option<Vec<String>>,
+    /// Capture each pair from two GenICam cameras (GigE Vision, USB3 Vision) set up by this
+    /// camera file (devices, exposure, trigger, skew limit; docs/cameras.md).
+    #[cfg(feature = "genicam")]
+    #[arg(long, value_name = "cameras.json", conflicts_with_all = ["sim", "folder", "cameras"])]
+    camera_file: Option<PathBuf>,
     /// Serve the simulated cell: a poured pile, and its simulated arm for `EXECUTE`.
     #[arg(long)]
     sim: bool,
@@ -146,9 +151,18 @@ fn open_source(
             .context("the cameras")?;
         Ok(Source::Pairs(Box::new(capture)))
     } else {
+        #[cfg(feature = "genicam")]
+        if let Some(path) = &args.camera_file {
+            let settings = coilpick::camera::genicam::StereoCameraSettings::load(path)?;
+            let mut cams = coilpick::camera::genicam::GenicamStereo::open(settings)?;
+            for line in cams.take_log() {
+                eprintln!("coilpick serve: {line}");
+            }
+            return Ok(Source::Pairs(Box::new(cams)));
+        }
         anyhow::bail!(
-            "give a source: --cameras LEFT RIGHT (live), --folder DIR (recorded pairs) or --sim \
-             (the simulated cell)"
+            "give a source: --camera-file F (GenICam cameras), --cameras LEFT RIGHT (OpenCV \
+             cameras), --folder DIR (recorded pairs) or --sim (the simulated cell)"
         );
     }
 }

@@ -66,6 +66,15 @@ impl GenicamCamera {
             device: settings.device.clone(),
             message: e.to_string(),
         })?;
+        take_control(&camera).map_err(|message| GenicamError::Open {
+            side,
+            device: settings.device.clone(),
+            message,
+        })?;
+        // A camera left acquiring by an application that ended without stopping it keeps
+        // sending to that application's address; stopping first makes the start below set
+        // this one's stream up. (A camera that is not acquiring may refuse the stop.)
+        let _ = camera.stop_acquisition();
         let feature = |feature: &str, e: &dyn std::fmt::Display| GenicamError::Feature {
             side,
             device: settings.device.clone(),
@@ -302,6 +311,36 @@ impl GenicamCamera {
 impl Drop for GenicamCamera {
     fn drop(&mut self) {
         let _ = self.camera.stop_acquisition();
+    }
+}
+
+/// How long to try for control of a GigE Vision camera another application holds: one that
+/// ended without letting go holds it until the camera's heartbeat timeout (a few seconds).
+const CONTROL_WAIT: Duration = Duration::from_secs(6);
+
+/// Makes sure this application controls a GigE Vision camera (Aravis opens one that another
+/// application controls read-only, and its settings and triggers would then do nothing).
+fn take_control(camera: &Camera) -> Result<(), String> {
+    use aravis::glib::prelude::Cast;
+    let Some(gv) = camera
+        .device()
+        .and_then(|d| d.downcast::<aravis::GvDevice>().ok())
+    else {
+        return Ok(());
+    };
+    let deadline = Instant::now() + CONTROL_WAIT;
+    loop {
+        if gv.is_controller() || gv.take_control().is_ok() {
+            return Ok(());
+        }
+        if Instant::now() >= deadline {
+            return Err(format!(
+                "another application controls it (an application that ended without letting \
+                 go holds it for the camera's heartbeat timeout); still held after {} s",
+                CONTROL_WAIT.as_secs()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(250));
     }
 }
 
