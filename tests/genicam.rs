@@ -425,8 +425,16 @@ fn workbench(want_l: &image::GrayImage) {
     boards(&mut h, &wait);
     if std::env::var_os("COILPICK_GENICAM_SCREENSHOT").is_some() {
         h.run_steps(3);
-        let image = h.render().unwrap();
-        image.save("/tmp/genicam-window.png").unwrap();
+        h.render()
+            .unwrap()
+            .save("/tmp/genicam-window-1600.png")
+            .unwrap();
+        h.set_size(egui::vec2(1280.0, 720.0));
+        h.run_steps(5);
+        h.render()
+            .unwrap()
+            .save("/tmp/genicam-window-1280.png")
+            .unwrap();
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -115,12 +115,27 @@ mod fill {
             )
         };
         let as_usize = |v: i32| usize::try_from(v).unwrap_or(0);
-        let (width, height, x0, y0) = (
-            as_usize(width),
-            as_usize(height),
+        let region = [
             as_usize(x0),
             as_usize(y0),
-        );
+            as_usize(width),
+            as_usize(height),
+        ];
+        copy_into(out, pattern, pixels, region, pixel_format);
+    }
+
+    /// Copies the region `[x, y, width, height]` of `pixels` (the pattern's size) into a
+    /// frame of `pixel_format`: Mono8 as it is, 16-bit formats with the value in the top bits
+    /// and the low bits a copy of its top bits (so 255 stays full scale). Outside the pattern
+    /// the frame is black; nothing is written past `out`.
+    fn copy_into(
+        out: &mut [u8],
+        pattern: &Pattern,
+        pixels: &[u8],
+        region: [usize; 4],
+        pixel_format: aravis_sys::ArvPixelFormat,
+    ) {
+        let [x0, y0, width, height] = region;
         let bits = (pixel_format >> 16) & 0xff;
         let shift = match pixel_format {
             aravis_sys::ARV_PIXEL_FORMAT_MONO_10 => 2,

@@ -275,26 +275,29 @@ impl CamerasPanel {
 pub fn cameras_window_ui(ctx: &egui::Context, panel: &mut CamerasPanel) -> Option<CamerasAction> {
     let mut action = None;
     let mut open = panel.open;
-    crate::gui::tool_window("GenICam cameras", ctx, 520.0, &mut open).show(ctx, |ui| {
-        egui::ScrollArea::vertical().show(ui, |ui| {
-            devices_ui(ui, panel, &mut action);
-            if panel.is_open() {
+    let height_pt = 0.8 * ctx.content_rect().height();
+    crate::gui::tool_window("GenICam cameras", ctx, 520.0, &mut open)
+        .default_height(height_pt)
+        .show(ctx, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                devices_ui(ui, panel, &mut action);
+                if panel.is_open() {
+                    ui.separator();
+                    controls_ui(ui, panel);
+                    ui.separator();
+                    figures_ui(ui, panel);
+                    ui.separator();
+                    record_ui(ui, panel, &mut action);
+                    ui.separator();
+                    boards::boards_ui(ui, panel, &mut action);
+                }
                 ui.separator();
-                controls_ui(ui, panel);
-                ui.separator();
-                figures_ui(ui, panel);
-                ui.separator();
-                record_ui(ui, panel, &mut action);
-                ui.separator();
-                boards::boards_ui(ui, panel, &mut action);
-            }
-            ui.separator();
-            ui.label(egui::RichText::new("log").strong());
-            for line in panel.log.iter().rev().take(8) {
-                ui.label(egui::RichText::new(line).small());
-            }
+                ui.label(egui::RichText::new("log").strong());
+                for line in panel.log.iter().rev().take(8) {
+                    ui.label(egui::RichText::new(line).small());
+                }
+            });
         });
-    });
     panel.open = open;
     action
 }
