@@ -77,6 +77,17 @@ fn coilpick(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `coilpick ARGS`, which must succeed.
+fn coilpick_ok(args: &[&str]) -> std::process::Output {
+    let out = coilpick(args);
+    assert!(
+        out.status.success(),
+        "coilpick {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn ip(args: &[&str]) {
     let st = Command::new("ip").args(args).status().unwrap();
     assert!(st.success(), "ip {args:?}");
@@ -289,47 +300,26 @@ fn cli(want_l: &image::GrayImage, want_r: &image::GrayImage) {
     let dir = std::env::temp_dir().join(format!("coilpick-genicam-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.to_str().unwrap();
-    let skew = ["--max-skew-ms", "1000"];
-    let out = coilpick(
-        &[
-            &[
-                "capture", "--left", "LEFT1", "--right", "RIGHT1", "--out", d, "--count", "2",
-            ][..],
-            &skew,
-        ]
-        .concat(),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let skew = "--max-skew-ms=1000";
+    coilpick_ok(&[
+        "capture", "--left", "LEFT1", "--right", "RIGHT1", "--out", d, "--count", "2", skew,
+    ]);
     let pairs = coilpick::camera::pairs_in_folder(&dir).unwrap();
     assert_eq!(pairs.len(), 2);
     for p in &pairs {
         assert!(gray(&p.left) == *want_l && gray(&p.right) == *want_r);
     }
 
-    let live = coilpick(
-        &[
-            &[
-                "detect",
-                "--live",
-                "--left",
-                "LEFT1",
-                "--right",
-                "RIGHT1",
-                "--compact",
-            ][..],
-            &skew,
-        ]
-        .concat(),
-    );
-    assert!(
-        live.status.success(),
-        "{}",
-        String::from_utf8_lossy(&live.stderr)
-    );
+    let live = coilpick_ok(&[
+        "detect",
+        "--live",
+        "--left",
+        "LEFT1",
+        "--right",
+        "RIGHT1",
+        "--compact",
+        skew,
+    ]);
     let files = coilpick(&[
         "detect",
         "--left",
