@@ -747,3 +747,29 @@ fn go_to_grasp_plans_the_selected_spring_shows_the_path_and_moves_after_confirma
         "{msgs:?}"
     );
 }
+
+#[test]
+fn a_pair_that_cannot_be_detected_in_is_shown_without_the_last_result() {
+    let mut h = harness(sample_startup());
+    settle(&mut h);
+    assert!(spring_count(&h) > 10);
+    // A 640x480 chessboard pair on the 1296x964 rig: detection fails.
+    let data = repo("tests/data/opencv-stereo-chessboard");
+    h.state_mut()
+        .load_pair(&data.join("left01.jpg"), &data.join("right01.jpg"));
+    settle(&mut h);
+    assert!(
+        h.state().result().is_none(),
+        "the last pair's result is still shown"
+    );
+    let log = h.state().log_lines();
+    assert!(
+        log.iter().any(|(err, l)| *err && l.contains("640x480")),
+        "{log:?}"
+    );
+    assert!(
+        h.state()
+            .frame_label()
+            .is_some_and(|l| l.contains("left01.jpg"))
+    );
+}

@@ -51,6 +51,40 @@ pub struct Prepared {
     pub plane_normal: [f64; 3],
 }
 
+/// A frame's images for display without a result: the source images as they are, the binary
+/// layer black and the class layer empty.
+#[derive(Debug)]
+pub struct Unprocessed {
+    /// The frame's images, left and right.
+    pub source: [egui::ColorImage; 2],
+    /// Black images of the frame's size.
+    pub binary: [egui::ColorImage; 2],
+    /// Transparent images of the frame's size.
+    pub classes: [egui::ColorImage; 2],
+}
+
+impl Unprocessed {
+    fn of(frame: &Frame) -> Self {
+        let blank = |img: &GrayImage, color: egui::Color32| {
+            egui::ColorImage::new(
+                [img.width() as usize, img.height() as usize],
+                vec![color; (img.width() * img.height()) as usize],
+            )
+        };
+        Self {
+            source: [gray_image(&frame.left), gray_image(&frame.right)],
+            binary: [
+                blank(&frame.left, egui::Color32::BLACK),
+                blank(&frame.right, egui::Color32::BLACK),
+            ],
+            classes: [
+                blank(&frame.left, egui::Color32::TRANSPARENT),
+                blank(&frame.right, egui::Color32::TRANSPARENT),
+            ],
+        }
+    }
+}
+
 /// What the pipeline thread sends back.
 #[derive(Debug)]
 pub struct DetectOutcome {
@@ -60,6 +94,9 @@ pub struct DetectOutcome {
     pub params: Params,
     /// The result, or the error text.
     pub result: Result<Prepared, String>,
+    /// With a failed run on a frame the UI does not show yet: that frame's images with empty
+    /// layers, so the new pair is seen (not the last result's) while the error is read.
+    pub unprocessed: Option<Box<Unprocessed>>,
     /// Wall time from the request to the result, ms (queueing included).
     pub latency_ms: f64,
 }
@@ -250,13 +287,16 @@ fn detector() -> impl FnMut(DetectRequest) -> DetectOutcome {
             .as_ref()
             .is_some_and(|(f, rig)| Arc::ptr_eq(f, &request.frame) && *rig == request.rig);
         let result = run_one(&mut pipeline, &request, !same_source);
-        if result.is_ok() {
+        let unprocessed =
+            (result.is_err() && !same_source).then(|| Box::new(Unprocessed::of(&request.frame)));
+        if result.is_ok() || unprocessed.is_some() {
             shown = Some((Arc::clone(&request.frame), request.rig.clone()));
         }
         DetectOutcome {
             generation: request.generation,
             params: request.params,
             result,
+            unprocessed,
             latency_ms: request.sent.elapsed().as_secs_f64() * 1e3,
         }
     }

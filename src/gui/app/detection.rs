@@ -3,6 +3,7 @@
 
 use super::WorkbenchApp;
 use crate::gui::view::{ResultTextures, Selection};
+use crate::gui::worker::Unprocessed;
 use egui::TextureOptions;
 use std::time::Instant;
 
@@ -105,6 +106,27 @@ impl WorkbenchApp {
                     self.refresh_sections();
                 }
                 Err(e) => {
+                    // A new pair that could not be detected in is shown as it is, without the
+                    // last pair's result.
+                    if let Some(raw) = outcome.unprocessed {
+                        let Unprocessed {
+                            source,
+                            binary,
+                            classes,
+                        } = *raw;
+                        self.upload_textures(
+                            ctx,
+                            Some(source),
+                            binary,
+                            classes,
+                            [Vec::new(), Vec::new()],
+                        );
+                        self.result = None;
+                        self.result_params = None;
+                        self.grasp_px.clear();
+                        self.selection = None;
+                        self.refresh_sections();
+                    }
                     self.run_error = Some(e.clone());
                     self.error(e);
                 }
