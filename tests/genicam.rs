@@ -77,6 +77,21 @@ fn coilpick(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `coilpick detect --compact` on the bundled pair's files, with `extra` options.
+fn detect_files(extra: &[&str]) -> std::process::Output {
+    let (l, r) = (sample("left.png"), sample("right.png"));
+    let mut args = vec![
+        "detect",
+        "--left",
+        l.to_str().unwrap(),
+        "--right",
+        r.to_str().unwrap(),
+        "--compact",
+    ];
+    args.extend_from_slice(extra);
+    coilpick_ok(&args)
+}
+
 /// `coilpick ARGS`, which must succeed.
 fn coilpick_ok(args: &[&str]) -> std::process::Output {
     let out = coilpick(args);
@@ -320,14 +335,7 @@ fn cli(want_l: &image::GrayImage, want_r: &image::GrayImage) {
         "--compact",
         skew,
     ]);
-    let files = coilpick(&[
-        "detect",
-        "--left",
-        sample("left.png").to_str().unwrap(),
-        "--right",
-        sample("right.png").to_str().unwrap(),
-        "--compact",
-    ]);
+    let files = detect_files(&[]);
     let springs = |o: &std::process::Output| {
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         v["springs"].clone()
@@ -390,7 +398,7 @@ fn workbench(want_l: &image::GrayImage) {
     let label = h.state().frame_label().unwrap().to_owned();
     assert!(label.contains("GenICam LEFT1 / RIGHT1"), "{label}");
     let pair = h.state_mut().cameras_mut().last_pair().unwrap().clone();
-    let (n, _) = coilpick::camera::genicam::saturation(want_l);
+    let n = want_l.as_raw().iter().filter(|&&v| v == 255).count();
     let total = f64::from(want_l.width() * want_l.height());
     assert!((pair.saturated[0] - n as f64 / total).abs() < 1e-12);
     assert_eq!(
@@ -550,16 +558,7 @@ fn server() {
     };
     assert!(ask("CONTROL").starts_with("OK"));
     let t = ask("TRIGGER");
-    let files = coilpick(&[
-        "detect",
-        "--left",
-        sample("left.png").to_str().unwrap(),
-        "--right",
-        sample("right.png").to_str().unwrap(),
-        "--preset",
-        preset.to_str().unwrap(),
-        "--compact",
-    ]);
+    let files = detect_files(&["--preset", preset.to_str().unwrap()]);
     let v: serde_json::Value = serde_json::from_slice(&files.stdout).unwrap();
     let n = v["springs"].as_array().unwrap().len();
     assert!(

@@ -241,17 +241,9 @@ impl CamerasPanel {
                     self.note(e);
                     self.worker = None;
                 }
-                CamEvent::Pair(mut pair) => {
-                    frame = Some(std::mem::replace(
-                        &mut pair.frame,
-                        Frame {
-                            left: image::GrayImage::new(1, 1),
-                            right: image::GrayImage::new(1, 1),
-                            label: String::new(),
-                            truth: None,
-                        },
-                    ));
-                    self.last = Some(pair);
+                CamEvent::Pair(pair, figures) => {
+                    frame = Some(pair);
+                    self.last = Some(figures);
                 }
                 CamEvent::Recorded { done, of, left } => {
                     self.recording = (done < of).then_some((done, of));
@@ -460,40 +452,51 @@ fn side_controls_ui(
     let mut commands = Vec::new();
     ui.horizontal(|ui| {
         ui.label(format!("{name}: exposure"));
-        if let Some((lo, hi)) = limits.exposure_bounds_us {
-            let mut us = settings
-                .exposure_us
-                .unwrap_or(lo.max(1.0).max(hi.min(10_000.0)));
-            let r = ui.add(
-                egui::Slider::new(&mut us, lo.max(1.0)..=hi.min(1_000_000.0))
-                    .logarithmic(true)
-                    .suffix(" µs"),
-            );
-            if r.changed() {
-                settings.exposure_us = Some(us);
-            }
-            // One command when the drag ends (or a typed value is committed).
-            if r.drag_stopped() || (r.changed() && !r.dragged()) {
-                commands.push(CamCommand::Exposure(side, us));
-            }
-        } else {
-            ui.label("not adjustable");
+        let exposure = limits
+            .exposure_bounds_us
+            .map(|(lo, hi)| (lo.max(1.0), hi.min(1_000_000.0)));
+        if let Some(us) = setting_slider(
+            ui,
+            &mut settings.exposure_us,
+            limits.exposure_us,
+            exposure,
+            " µs",
+        ) {
+            commands.push(CamCommand::Exposure(side, us));
         }
         ui.label("gain");
-        if let Some((lo, hi)) = limits.gain_bounds {
-            let mut g = settings.gain.unwrap_or(lo);
-            let r = ui.add(egui::Slider::new(&mut g, lo..=hi));
-            if r.changed() {
-                settings.gain = Some(g);
-            }
-            if r.drag_stopped() || (r.changed() && !r.dragged()) {
-                commands.push(CamCommand::Gain(side, g));
-            }
-        } else {
-            ui.label("not adjustable");
+        if let Some(g) = setting_slider(ui, &mut settings.gain, limits.gain, limits.gain_bounds, "")
+        {
+            commands.push(CamCommand::Gain(side, g));
         }
     });
     commands
+}
+
+/// A slider over `bounds` for a camera setting (the camera's own value until one is set;
+/// logarithmic for a range over two decades); the value to send when the drag ends or a typed
+/// value is committed, not on every step of a drag.
+fn setting_slider(
+    ui: &mut egui::Ui,
+    value: &mut Option<f64>,
+    camera_value: Option<f64>,
+    bounds: Option<(f64, f64)>,
+    suffix: &str,
+) -> Option<f64> {
+    let Some((lo, hi)) = bounds else {
+        ui.label("not adjustable");
+        return None;
+    };
+    let mut v = value.or(camera_value).unwrap_or(lo).clamp(lo, hi);
+    let r = ui.add(
+        egui::Slider::new(&mut v, lo..=hi)
+            .logarithmic(lo > 0.0 && hi / lo > 100.0)
+            .suffix(suffix),
+    );
+    if r.changed() {
+        *value = Some(v);
+    }
+    (r.drag_stopped() || (r.changed() && !r.dragged())).then_some(v)
 }
 
 /// The newest pair's skew, rate, counters, saturation and histograms.

@@ -4,13 +4,12 @@
 
 use crate::calib::chessboard::{Board, find_corners};
 use crate::camera::genicam::{
-    CaptureStats, GenicamStereo, Side, StereoCameraSettings, StereoFrame, saturation,
+    CaptureStats, GenicamStereo, Side, StereoCameraSettings, StereoFrame,
 };
 use crate::gui::worker::Frame;
 use image::GrayImage;
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// Bins of a gray-level histogram (8 levels each; the last holds 248-255).
@@ -47,15 +46,17 @@ pub struct CamLimits {
     pub exposure_bounds_us: Option<(f64, f64)>,
     /// Gain limits, when the camera has gain control.
     pub gain_bounds: Option<(f64, f64)>,
+    /// The exposure the camera has when opened, µs.
+    pub exposure_us: Option<f64>,
+    /// The gain the camera has when opened.
+    pub gain: Option<f64>,
     /// What the camera is (side, serial, model, format).
     pub description: String,
 }
 
-/// A pair with what the window shows of it.
+/// What the window shows of a pair (its images go to the workbench).
 #[derive(Debug, Clone)]
 pub struct CamPair {
-    /// The pair, for the workbench.
-    pub frame: Frame,
     /// The capture's figures so far.
     pub stats: CaptureStats,
     /// Time between the two frames, ms.
@@ -78,8 +79,8 @@ pub enum CamEvent {
     Opened([CamLimits; 2]),
     /// Opening failed; the thread has stopped.
     OpenFailed(String),
-    /// A pair arrived.
-    Pair(Box<CamPair>),
+    /// A pair arrived: its images and what the window shows of it.
+    Pair(Frame, Box<CamPair>),
     /// A recorded pair was written (its number, how many of how many).
     Recorded {
         /// Pairs written so far.
@@ -101,7 +102,6 @@ pub enum CamEvent {
 pub struct GenicamWorker {
     tx: Sender<CamCommand>,
     rx: Receiver<CamEvent>,
-    handle: Option<JoinHandle<()>>,
 }
 
 impl std::fmt::Debug for GenicamWorker {
@@ -116,11 +116,13 @@ impl GenicamWorker {
     pub fn start(settings: StereoCameraSettings, wake: impl Fn() + Send + 'static) -> Self {
         let (tx, commands) = channel();
         let (events, rx) = channel();
-        let handle = std::thread::Builder::new()
+        // Not joined: dropping the worker closes the command channel, which ends the thread
+        // after the capture under way (bounded by the frame timeout); the UI does not wait.
+        // A thread that cannot be spawned leaves the channels closed: sends then fail.
+        let _ = std::thread::Builder::new()
             .name("coilpick-genicam".to_owned())
-            .spawn(move || run(settings, &commands, &events, &wake))
-            .ok();
-        Self { tx, rx, handle }
+            .spawn(move || run(settings, &commands, &events, &wake));
+        Self { tx, rx }
     }
 
     /// Sends a command; false when the thread has stopped.
@@ -134,22 +136,12 @@ impl GenicamWorker {
         let mut out = Vec::new();
         while let Ok(ev) = self.rx.try_recv() {
             match ev {
-                CamEvent::Pair(_) => pair = Some(ev),
+                CamEvent::Pair(..) => pair = Some(ev),
                 other => out.push(other),
             }
         }
         out.extend(pair);
         out
-    }
-}
-
-impl Drop for GenicamWorker {
-    fn drop(&mut self) {
-        // Closing the command channel ends the thread after the capture under way (each is
-        // bounded by the frame timeout); the UI does not wait for it.
-        let (dead, _) = channel();
-        self.tx = dead;
-        drop(self.handle.take());
     }
 }
 
@@ -177,6 +169,8 @@ fn run(
             .map_or_else(CamLimits::default, |c| CamLimits {
                 exposure_bounds_us: c.exposure_bounds_us().ok(),
                 gain_bounds: c.gain_bounds().ok(),
+                exposure_us: c.exposure_us().ok(),
+                gain: c.gain().ok(),
                 description: c.describe(),
             })
     });
@@ -282,15 +276,19 @@ fn pair_event(cams: &GenicamStereo, state: &mut Looking, f: StereoFrame) -> CamE
         .board
         .as_ref()
         .map(|b| [corners_of(&f.left, b), corners_of(&f.right, b)]);
-    state.last = Some((f.left.clone(), f.right.clone()));
-    CamEvent::Pair(Box::new(CamPair {
+    // Only a chessboard pair may be kept: other pairs are not copied.
+    state.last = corners.is_some().then(|| (f.left.clone(), f.right.clone()));
+    let [(hl, sl), (hr, sr)] = [gray_levels(&f.left), gray_levels(&f.right)];
+    let figures = CamPair {
         corners,
         frame_size: [f.left.width(), f.left.height()],
-        saturated: [saturation(&f.left).1, saturation(&f.right).1],
-        histogram: [histogram(&f.left), histogram(&f.right)],
+        saturated: [sl, sr],
+        histogram: [hl, hr],
         skew_ms: f.skew_ms,
         stats: cams.stats().clone(),
-        frame: Frame {
+    };
+    CamEvent::Pair(
+        Frame {
             label: format!(
                 "{} · frames {} / {}",
                 cams.describe(),
@@ -301,7 +299,8 @@ fn pair_event(cams: &GenicamStereo, state: &mut Looking, f: StereoFrame) -> CamE
             right: f.right,
             truth: None,
         },
-    }))
+        Box::new(figures),
+    )
 }
 
 /// `count` pairs into `dir`, each sent on as it is written; stops at the first failure.
@@ -348,12 +347,18 @@ fn record(
     true
 }
 
-/// The gray-level histogram in [`HISTOGRAM_BINS`] bins.
+/// The gray-level histogram in [`HISTOGRAM_BINS`] bins and the fraction of saturated pixels
+/// (255), from one pass over the image.
 #[must_use]
-pub fn histogram(image: &GrayImage) -> [u64; HISTOGRAM_BINS] {
-    let mut h = [0u64; HISTOGRAM_BINS];
+pub fn gray_levels(image: &GrayImage) -> ([u64; HISTOGRAM_BINS], f64) {
+    let mut levels = [0u64; 256];
     for &v in image.as_raw() {
-        h[usize::from(v) * HISTOGRAM_BINS / 256] += 1;
+        levels[usize::from(v)] += 1;
     }
-    h
+    let mut bins = [0u64; HISTOGRAM_BINS];
+    for (v, n) in levels.iter().enumerate() {
+        bins[v * HISTOGRAM_BINS / 256] += n;
+    }
+    let total = levels.iter().sum::<u64>().max(1);
+    (bins, levels[255] as f64 / total as f64)
 }

@@ -31,7 +31,8 @@ pub struct GrabbedFrame {
 /// One open camera with its stream running.
 pub struct GenicamCamera {
     side: &'static str,
-    settings: CameraSettings,
+    /// The name it was opened by (serial, id or address), for messages.
+    device: String,
     camera: Camera,
     stream: Stream,
     format: PixelFormatChoice,
@@ -121,7 +122,7 @@ impl GenicamCamera {
             .unwrap_or_default();
         Ok(Self {
             side,
-            settings: settings.clone(),
+            device: settings.device.clone(),
             camera,
             stream,
             format,
@@ -146,16 +147,24 @@ impl GenicamCamera {
         )
     }
 
-    /// The pixel format the camera sends.
-    #[must_use]
-    pub fn pixel_format(&self) -> PixelFormatChoice {
-        self.format
+    /// The exposure now, µs.
+    ///
+    /// # Errors
+    /// When the camera has no exposure control.
+    pub fn exposure_us(&self) -> Result<f64, GenicamError> {
+        self.camera
+            .exposure_time()
+            .map_err(|e| self.feature_error("ExposureTime", &e))
     }
 
-    /// The settings it was opened with (exposure and gain as last set).
-    #[must_use]
-    pub fn settings(&self) -> &CameraSettings {
-        &self.settings
+    /// The gain now.
+    ///
+    /// # Errors
+    /// When the camera has no gain control.
+    pub fn gain(&self) -> Result<f64, GenicamError> {
+        self.camera
+            .gain()
+            .map_err(|e| self.feature_error("Gain", &e))
     }
 
     /// The camera's exposure limits, µs.
@@ -182,26 +191,22 @@ impl GenicamCamera {
     ///
     /// # Errors
     /// A value outside the limits, or a camera that refuses it.
-    pub fn set_exposure_us(&mut self, us: f64) -> Result<(), GenicamError> {
-        set_exposure(&self.camera, us).map_err(|m| self.feature_error("ExposureTime", &m))?;
-        self.settings.exposure_us = Some(us);
-        Ok(())
+    pub fn set_exposure_us(&self, us: f64) -> Result<(), GenicamError> {
+        set_exposure(&self.camera, us).map_err(|m| self.feature_error("ExposureTime", &m))
     }
 
     /// Sets the gain within the camera's limits.
     ///
     /// # Errors
     /// A value outside the limits, or a camera that refuses it.
-    pub fn set_gain(&mut self, gain: f64) -> Result<(), GenicamError> {
-        set_gain(&self.camera, gain).map_err(|m| self.feature_error("Gain", &m))?;
-        self.settings.gain = Some(gain);
-        Ok(())
+    pub fn set_gain(&self, gain: f64) -> Result<(), GenicamError> {
+        set_gain(&self.camera, gain).map_err(|m| self.feature_error("Gain", &m))
     }
 
     fn feature_error(&self, feature: &str, e: &dyn std::fmt::Display) -> GenicamError {
         GenicamError::Feature {
             side: self.side,
-            device: self.settings.device.clone(),
+            device: self.device.clone(),
             feature: feature.to_owned(),
             message: e.to_string(),
         }
@@ -216,7 +221,7 @@ impl GenicamCamera {
             .software_trigger()
             .map_err(|e| GenicamError::Lost {
                 side: self.side,
-                device: self.settings.device.clone(),
+                device: self.device.clone(),
                 message: format!("TriggerSoftware: {e}"),
             })
     }
@@ -242,7 +247,7 @@ impl GenicamCamera {
             .map(|_| ())
             .map_err(|e| GenicamError::Lost {
                 side: self.side,
-                device: self.settings.device.clone(),
+                device: self.device.clone(),
                 message: e.to_string(),
             })
     }
@@ -274,7 +279,7 @@ impl GenicamCamera {
                 self.check_alive()?;
                 return Err(GenicamError::Timeout {
                     side: self.side,
-                    device: self.settings.device.clone(),
+                    device: self.device.clone(),
                     timeout_ms: u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX),
                     why: waiting_for.to_owned(),
                 });
@@ -287,7 +292,7 @@ impl GenicamCamera {
                 if bad_in_a_row >= MAX_INCOMPLETE_IN_A_ROW {
                     return Err(GenicamError::Incomplete {
                         side: self.side,
-                        device: self.settings.device.clone(),
+                        device: self.device.clone(),
                         count: bad_in_a_row,
                         status: format!("{status:?}"),
                     });

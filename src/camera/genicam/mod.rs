@@ -11,7 +11,7 @@ pub use device::{GenicamCamera, GrabbedFrame};
 pub use settings::{
     CameraSettings, PixelFormatChoice, Roi, SkewClock, StereoCameraSettings, TriggerChoice,
 };
-pub use stereo::{CaptureStats, GenicamStereo, Side, StereoFrame, saturation};
+pub use stereo::{CaptureStats, GenicamStereo, Side, StereoFrame};
 
 use aravis::prelude::*;
 use std::sync::Mutex;
@@ -39,6 +39,9 @@ pub enum GenicamError {
         /// Aravis' message.
         message: String,
     },
+    /// The camera settings are invalid.
+    #[error("the camera settings: {0}")]
+    Settings(crate::config::FieldError),
     /// A setting could not be applied.
     #[error("{side} camera `{device}`: {feature}: {message}")]
     Feature {

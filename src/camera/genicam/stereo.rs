@@ -71,15 +71,10 @@ impl GenicamStereo {
     /// Opens and arms both cameras.
     ///
     /// # Errors
-    /// An invalid camera file ([`GenicamError::Feature`] on `settings`), or the first camera
+    /// Invalid settings ([`GenicamError::Settings`]), or the first camera
     /// that cannot be opened or set up.
     pub fn open(settings: StereoCameraSettings) -> Result<Self, GenicamError> {
-        settings.validate().map_err(|e| GenicamError::Feature {
-            side: "left",
-            device: settings.left.device.clone(),
-            feature: "camera file".to_owned(),
-            message: e.to_string(),
-        })?;
+        settings.validate().map_err(GenicamError::Settings)?;
         let left = GenicamCamera::open("left", &settings.left, &settings.trigger)?;
         let right = GenicamCamera::open("right", &settings.right, &settings.trigger)?;
         let log = vec![format!(
@@ -374,13 +369,4 @@ impl Side {
             Self::Right => "right",
         }
     }
-}
-
-/// Pixels at 255 in an image, and their fraction of all pixels: the method lives on the
-/// highlights' saturation, so exposure is set by how much of the image saturates.
-#[must_use]
-pub fn saturation(image: &GrayImage) -> (u64, f64) {
-    let n = image.as_raw().iter().filter(|&&v| v == u8::MAX).count() as u64;
-    let total = (u64::from(image.width()) * u64::from(image.height())).max(1);
-    (n, n as f64 / total as f64)
 }

@@ -51,15 +51,13 @@ impl WorkbenchApp {
         }
     }
 
-    /// Opens the GenICam cameras window.
+    /// Opens the GenICam cameras window (and discovers the devices, unless they are open).
+    #[cfg(feature = "genicam")]
     pub fn open_cameras_window(&mut self) {
-        #[cfg(feature = "genicam")]
-        {
-            self.cameras.open = true;
-            if !self.cameras.is_open() {
-                let ctx = self.ctx.clone();
-                self.cameras.start_discovery(move || ctx.request_repaint());
-            }
+        self.cameras.open = true;
+        if !self.cameras.is_open() {
+            let ctx = self.ctx.clone();
+            self.cameras.start_discovery(move || ctx.request_repaint());
         }
     }
 
